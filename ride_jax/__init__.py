@@ -1,0 +1,33 @@
+"""ride_jax: vehicle ride comfort in JAX.
+
+A 10-degree-of-freedom full-car model with a seated driver (the validation paper in
+``shared/paper/``), as pure, jit-able, vmappable and differentiable functions of its parameters.
+"""
+
+import importlib.metadata
+
+from ._model import CHANNELS as CHANNELS
+from ._model import DOF_NAMES as DOF_NAMES
+from ._model import GRAVITY as GRAVITY
+from ._model import Matrices as Matrices
+from ._model import StateSpace as StateSpace
+from ._model import StaticEquilibrium as StaticEquilibrium
+from ._model import matrices as matrices
+from ._model import state_space as state_space
+from ._model import static_equilibrium as static_equilibrium
+from ._modes import MODE_LABELS as MODE_LABELS
+from ._modes import Modes as Modes
+from ._modes import modes as modes
+from ._modes import natural_frequencies as natural_frequencies
+from ._reproduce import table3 as table3
+from ._vehicle import FIELD_NAMES as FIELD_NAMES
+from ._vehicle import PER_CORNER as PER_CORNER
+from ._vehicle import Vehicle as Vehicle
+from ._vehicle import load_vehicle as load_vehicle
+from ._vehicle import paper_vehicle as paper_vehicle
+from ._vehicle import save_vehicle as save_vehicle
+
+try:
+    __version__ = importlib.metadata.version("ride-jax")
+except importlib.metadata.PackageNotFoundError:  # running from a source tree
+    __version__ = "0.0.0"

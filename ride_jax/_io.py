@@ -1,0 +1,56 @@
+"""Atomic file output: a result file is either complete or absent, never half-written."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO
+
+__all__ = ["write_text_atomic", "write_bytes_atomic", "atomic_path", "check_writable_dir"]
+
+
+def check_writable_dir(path: str | os.PathLike, *, what: str = "output") -> Path:
+    """Raise ValueError unless the folder that will hold ``path`` exists and is writable."""
+    folder = Path(path).resolve().parent
+    if not folder.is_dir():
+        raise ValueError(f"{what} path {str(path)!r}: folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"{what} path {str(path)!r}: folder {str(folder)!r} is not writable")
+    return folder
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, *, what: str = "output") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success it is renamed onto ``path``.
+
+    If the body raises, the temporary file is removed and ``path`` is left untouched.
+    """
+    path = Path(path)
+    folder = check_writable_dir(path, what=what)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=folder)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def _write(path: str | os.PathLike, writer: Callable[[IO], None], mode: str) -> None:
+    with atomic_path(path) as tmp, open(tmp, mode) as fh:
+        writer(fh)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` atomically."""
+    _write(path, lambda fh: fh.write(text), "w")
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically."""
+    _write(path, lambda fh: fh.write(data), "wb")

@@ -1,0 +1,151 @@
+"""Modal analysis: natural frequencies, damping ratios, mode shapes and mode labels."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from ._model import N_DOF, matrices, state_space
+from ._vehicle import Vehicle
+
+__all__ = ["MODE_LABELS", "Modes", "modes", "natural_frequencies"]
+
+# One label per DOF: a mode takes the label of the DOF holding most of its kinetic energy.
+MODE_LABELS: tuple[str, ...] = (
+    "head",
+    "body",
+    "seat",
+    "bounce",
+    "pitch",
+    "roll",
+    "wheel 1",
+    "wheel 2",
+    "wheel 3",
+    "wheel 4",
+)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Modes:
+    """Modes of one vehicle (or a batch, with leading axes), sorted by undamped frequency.
+
+    Attributes:
+        frequency_hz: undamped natural frequencies, Hz, shape (10,).
+        damped_frequency_hz: damped natural frequencies (imaginary part of the state-space
+            eigenvalue / 2 pi), Hz, (10,); 0 for an overdamped mode.
+        damping_ratio: damping ratios of the state-space eigenvalues, (10,).
+        shapes: mass-normalised undamped mode shapes, one per column, (10, 10), DOF order of
+            :data:`ride_jax.DOF_NAMES`.
+        energy_share: kinetic-energy share of each DOF (rows) in each mode (columns), (10, 10).
+        label_index: index into :data:`MODE_LABELS` of each mode, (10,) int.
+    """
+
+    frequency_hz: jax.Array
+    damped_frequency_hz: jax.Array
+    damping_ratio: jax.Array
+    shapes: jax.Array
+    energy_share: jax.Array
+    label_index: jax.Array
+
+    @property
+    def labels(self) -> list[str]:
+        """Mode labels of a single vehicle, in frequency order."""
+        idx = jnp.asarray(self.label_index)
+        if idx.ndim != 1:
+            raise ValueError("labels needs a single vehicle's modes; index the batch first")
+        return [MODE_LABELS[int(i)] for i in idx]
+
+
+def natural_frequencies(vehicle: Vehicle) -> jax.Array:
+    """Undamped natural frequencies of one vehicle, Hz, ascending, shape (10,).
+
+    Solves ``K v = w^2 M v`` as the symmetric problem ``M^-1/2 K M^-1/2``; differentiable.
+    """
+    mats = matrices(vehicle)
+    return _undamped(mats.M, mats.K)[0]
+
+
+def _undamped(M: jax.Array, K: jax.Array) -> tuple[jax.Array, jax.Array]:
+    # M is diagonal by construction (every DOF is a separate mass or a principal rotation).
+    s = 1.0 / jnp.sqrt(jnp.diag(M))
+    w2, u = jnp.linalg.eigh(s[:, None] * K * s[None, :])
+    freq = jnp.sqrt(jnp.clip(w2, 0.0)) / (2 * jnp.pi)
+    shapes = s[:, None] * u  # mass-normalised: shapes^T M shapes = I
+    return freq, shapes
+
+
+def _greedy_assign(score: jax.Array) -> jax.Array:
+    """Assign each column of ``score`` (rows x cols) a distinct row, best score first.
+
+    Returns the row index chosen for each column. Plain jnp, so it jits and vmaps.
+    """
+    n_rows, n_cols = score.shape
+    assigned = jnp.full((n_cols,), -1)
+    s = score
+    for _ in range(n_cols):
+        flat = jnp.argmax(s)
+        r, c = flat // n_cols, flat % n_cols
+        assigned = assigned.at[c].set(r)
+        s = s.at[r, :].set(-jnp.inf).at[:, c].set(-jnp.inf)
+    return assigned
+
+
+def modes(vehicle: Vehicle) -> Modes:
+    """Undamped and damped modes of one vehicle, sorted by undamped frequency.
+
+    Labels come from the dominant DOF by kinetic-energy share, assigned so that no two modes
+    share a label. Each damped eigenvalue pair of the 20-state system is matched to the undamped
+    mode whose shape it resembles most (mass-weighted overlap), so the damping ratio of "seat" is
+    the seat mode's even when damping reorders frequencies. Frequencies are differentiable;
+    use ``jax.vmap`` over a batch of vehicles.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle`.
+
+    Returns:
+        :class:`Modes`.
+    """
+    mats = matrices(vehicle)
+    freq, shapes = _undamped(mats.M, mats.K)
+    m = jnp.diag(mats.M)
+    energy = m[:, None] * shapes**2  # columns sum to 1
+    label_index = _greedy_assign(jax.lax.stop_gradient(energy))
+
+    # Eigenvalue derivatives are well defined for distinct eigenvalues; eigenvectors only feed
+    # the (non-differentiated) matching, so opting in to their derivatives is harmless.
+    lam, vec = jax.lax.linalg.eig(
+        state_space(vehicle).A, compute_left_eigenvectors=False, enable_eigvec_derivs=True
+    )
+    psi = vec[:N_DOF, :]  # displacement part of each eigenvector
+    # Mass-weighted correlation between undamped shape j and complex shape k.
+    num = jnp.abs(shapes.T @ (m[:, None] * psi)) ** 2
+    den = jnp.sum(m[:, None] * jnp.abs(psi) ** 2, axis=0)
+    overlap = jax.lax.stop_gradient(num / den)  # (10 modes, 20 eigenvalues)
+    # Prefer the upper half plane: conjugates carry the same information.
+    upper = jnp.imag(lam) >= 0
+    score = jnp.where(upper[None, :], overlap, -1.0).T  # (20, 10)
+    pick = _greedy_assign(score)
+    lam1 = lam[pick]
+    is_real = jnp.abs(jnp.imag(lam1)) <= 1e-9 * jnp.abs(lam1)
+    # An overdamped mode has two real eigenvalues: find its partner (next best real overlap).
+    real_mask = (jnp.abs(jnp.imag(lam)) <= 1e-9 * jnp.abs(lam))[:, None]
+    taken = jnp.zeros((2 * N_DOF, N_DOF), bool).at[pick, jnp.arange(N_DOF)].set(True)
+    partner_score = jnp.where(real_mask & ~taken, overlap.T, -1.0)
+    lam2 = lam[jnp.argmax(partner_score, axis=0)]
+    wn_pair = jnp.abs(lam1)
+    zeta_pair = -jnp.real(lam1) / wn_pair
+    wn_real = jnp.sqrt(jnp.abs(jnp.real(lam1) * jnp.real(lam2)))
+    zeta_real = -(jnp.real(lam1) + jnp.real(lam2)) / (2 * wn_real)
+    damping_ratio = jnp.where(is_real, zeta_real, zeta_pair)
+    damped = jnp.where(is_real, 0.0, jnp.abs(jnp.imag(lam1)) / (2 * jnp.pi))
+    return Modes(
+        frequency_hz=freq,
+        damped_frequency_hz=damped,
+        damping_ratio=damping_ratio,
+        shapes=shapes,
+        energy_share=energy,
+        label_index=label_index,
+    )
