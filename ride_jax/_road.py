@@ -1,0 +1,331 @@
+"""Roads: the paper's sine, ISO 8608 random profiles, discrete events and measured profiles.
+
+Every road is a PyTree (array fields are leaves, choices are static). Wheel order is the model's
+corner order: 1 front left, 2 front right, 3 rear right, 4 rear left; the rear wheels see the
+front wheels' track delayed by wheelbase / speed.
+
+ISO 8608 spatial PSD (one-sided, displacement): ``G_d(n) = G_d(n0) (n / n0)^-w`` with
+``n0 = 0.1`` cycles/m, zero outside ``[n_min, n_max]``. Left/right tracks are ``identical``,
+``independent`` or ``coherent`` (partially coherent, real coherence
+``gamma(n) = exp(-n / n_coherence)``: long waves are common to both tracks, short ones are not).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = [
+    "ISO8608_CLASSES",
+    "N0",
+    "SineRoad",
+    "ISO8608Road",
+    "EventRoad",
+    "ProfileRoad",
+    "Road",
+    "iso8608_road",
+    "iso8608_psd",
+    "track_coherence",
+    "parse_road_spec",
+    "load_profile",
+    "profile_road",
+]
+
+N0 = 0.1  # cycles/m, ISO 8608 reference spatial frequency
+# Geometric-mean G_d(n0) of each class, m^3 (ISO 8608; class bounds are half and double).
+ISO8608_CLASSES: dict[str, float] = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
+TRACKS = ("identical", "independent", "coherent")
+
+
+def _concrete(x) -> bool:
+    """False for tracers and for the placeholders JAX puts in trees while transforming them."""
+    return not isinstance(x, jax.core.Tracer) and x is not None and type(x) is not object
+
+
+def _check(name: str, value, rule: str, unit: str) -> None:
+    """Raise ValueError if a concrete value (scalar or batch) breaks ``rule`` ("pos"/"nonneg")."""
+    if not _concrete(value):
+        return
+    arr = np.asarray(value, dtype=float)
+    ok = np.isfinite(arr) & ((arr > 0) if rule == "pos" else (arr >= 0))
+    if not np.all(ok):
+        bad = float(arr[~ok].ravel()[0])
+        op = ">" if rule == "pos" else ">="
+        raise ValueError(f"{name} must be {op} 0 {unit} and finite, got {bad!r}".replace("  ", " "))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SineRoad:
+    """The paper's road: ``u(t) = amplitude sin(2 pi frequency_hz t)`` under the front wheels from
+    ``t = 0`` (flat before), the same sine delayed by wheelbase / speed under the rear wheels, left
+    and right identical. Defined in time, so speed only sets the rear delay.
+
+    Attributes:
+        amplitude: m (the paper: 0.001).
+        frequency_hz: Hz (the paper: 0.8; its "5.0265 Hz" is rad/s).
+    """
+
+    amplitude: jax.Array | float = 0.001
+    frequency_hz: jax.Array | float = 0.8
+
+    def __post_init__(self):
+        _check("amplitude", self.amplitude, "nonneg", "m")
+        _check("frequency_hz", self.frequency_hz, "pos", "Hz")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ISO8608Road:
+    """A stationary random road with the ISO 8608 displacement PSD.
+
+    Attributes:
+        gd_n0: G_d(n0) at n0 = 0.1 cycles/m, m^3 (class C geometric mean: 256e-6).
+        waviness: exponent w (ISO 8608: 2).
+        n_min, n_max: spatial band, cycles/m (usual: 0.01-10).
+        n_coherence: cycles/m, scale of the left/right coherence for ``tracks="coherent"``.
+        tracks: static; ``"identical"``, ``"independent"`` or ``"coherent"``.
+    """
+
+    gd_n0: jax.Array | float = ISO8608_CLASSES["C"]
+    waviness: jax.Array | float = 2.0
+    n_min: jax.Array | float = 0.01
+    n_max: jax.Array | float = 10.0
+    n_coherence: jax.Array | float = 0.2
+    tracks: Literal["identical", "independent", "coherent"] = dataclasses.field(
+        default="identical", metadata=dict(static=True)
+    )
+
+    def __post_init__(self):
+        if self.tracks not in TRACKS:
+            raise ValueError(f"tracks must be one of {', '.join(TRACKS)}, got {self.tracks!r}")
+        for name, unit in (
+            ("gd_n0", "m^3"),
+            ("waviness", ""),
+            ("n_min", "cycles/m"),
+            ("n_max", "cycles/m"),
+            ("n_coherence", "cycles/m"),
+        ):
+            _check(name, getattr(self, name), "pos", unit)
+        if (
+            _concrete(self.n_min)
+            and _concrete(self.n_max)
+            and np.ndim(self.n_min) == 0
+            and np.ndim(self.n_max) == 0
+            and not float(self.n_min) < float(self.n_max)
+        ):
+            raise ValueError(
+                f"n_min must be < n_max, got n_min={float(self.n_min)!r}, "
+                f"n_max={float(self.n_max)!r} cycles/m"
+            )
+
+
+EVENT_KINDS = ("bump", "pothole", "step")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class EventRoad:
+    """A single discrete event on an otherwise flat road, the same on both tracks.
+
+    ``bump``: half-sine of ``height`` over ``length``; ``pothole``: the same downwards;
+    ``step``: a rise of ``height`` (``length`` unused, a ramp of zero length). The event starts
+    ``position`` metres ahead of the front wheels at t = 0.
+
+    Attributes:
+        height: m (> 0).
+        length: m (> 0 for bump and pothole).
+        position: m (>= 0).
+        kind: static; one of ``"bump"``, ``"pothole"``, ``"step"``.
+    """
+
+    height: jax.Array | float = 0.05
+    length: jax.Array | float = 0.5
+    position: jax.Array | float = 1.0
+    kind: Literal["bump", "pothole", "step"] = dataclasses.field(
+        default="bump", metadata=dict(static=True)
+    )
+
+    def __post_init__(self):
+        if self.kind not in EVENT_KINDS:
+            raise ValueError(f"kind must be one of {', '.join(EVENT_KINDS)}, got {self.kind!r}")
+        _check("height", self.height, "pos", "m")
+        if self.kind != "step":
+            _check("length", self.length, "pos", "m")
+        _check("position", self.position, "nonneg", "m")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ProfileRoad:
+    """A measured profile: heights ``z`` (m) of the left and right tracks at distances ``x`` (m).
+
+    Attributes:
+        x: (N,) strictly increasing distances, m, starting at the front wheels' position at t = 0.
+        z: (N, 2) heights of the left and right tracks, m.
+    """
+
+    x: jax.Array
+    z: jax.Array
+
+
+Road = SineRoad | ISO8608Road | EventRoad | ProfileRoad
+
+
+def iso8608_road(road_class: str = "C", **kwargs) -> ISO8608Road:
+    """An ISO 8608 road of a class ``"A"`` .. ``"H"`` (geometric-mean G_d(n0)).
+
+    Raises:
+        ValueError: for an unknown class.
+    """
+    cls = str(road_class).upper()
+    if cls not in ISO8608_CLASSES:
+        raise ValueError(f"unknown ISO 8608 road class {road_class!r}; valid: A-H")
+    return ISO8608Road(gd_n0=ISO8608_CLASSES[cls], **kwargs)
+
+
+def iso8608_psd(road: ISO8608Road, n: jax.Array) -> jax.Array:
+    """One-sided spatial displacement PSD G_d(n), m^3, at spatial frequencies ``n`` (cycles/m)."""
+    n = jnp.asarray(n)
+    inside = (n >= road.n_min) & (n <= road.n_max)
+    safe = jnp.where(inside, n, N0)
+    return jnp.where(inside, road.gd_n0 * (safe / N0) ** (-road.waviness), 0.0)
+
+
+def track_coherence(road: ISO8608Road, n: jax.Array) -> jax.Array:
+    """Coherence between left and right tracks (real, 0..1) at spatial frequencies ``n``."""
+    n = jnp.asarray(n)
+    if road.tracks == "identical":
+        return jnp.ones_like(n)
+    if road.tracks == "independent":
+        return jnp.zeros_like(n)
+    return jnp.exp(-n / road.n_coherence)
+
+
+def parse_road_spec(spec: str, *, tracks: str = "identical") -> tuple[Road, int]:
+    """Parse a command-line road SPEC into ``(road, seed)``.
+
+    SPEC is one of ``sine[:AMPLITUDE_M:FREQ_HZ]``, ``iso8608:CLASS[:SEED]``,
+    ``bump:HEIGHT_M:LENGTH_M``, ``pothole:DEPTH_M:LENGTH_M``, ``step:HEIGHT_M``, ``profile:FILE``.
+
+    Raises:
+        ValueError: naming the part of the SPEC that is wrong and what is allowed.
+    """
+    kind, _, rest = spec.partition(":")
+    parts = rest.split(":") if rest else []
+
+    def numbers(names: list[str]) -> list[float]:
+        if len(parts) != len(names):
+            raise ValueError(
+                f"--road {spec!r}: {kind} takes {':'.join(n.upper() for n in names) or 'nothing'}"
+            )
+        out = []
+        for name, p in zip(names, parts, strict=True):
+            try:
+                out.append(float(p))
+            except ValueError:
+                raise ValueError(f"--road {spec!r}: {name} must be a number, got {p!r}") from None
+        return out
+
+    if kind == "sine":
+        if not parts:
+            return SineRoad(), 0
+        amplitude, freq = numbers(["amplitude_m", "freq_hz"])
+        return SineRoad(amplitude=amplitude, frequency_hz=freq), 0
+    if kind == "iso8608":
+        if len(parts) not in (1, 2):
+            raise ValueError(f"--road {spec!r}: iso8608 takes CLASS[:SEED], CLASS one of A-H")
+        seed = 0
+        if len(parts) == 2:
+            try:
+                seed = int(parts[1])
+            except ValueError:
+                raise ValueError(
+                    f"--road {spec!r}: SEED must be an integer, got {parts[1]!r}"
+                ) from None
+        return iso8608_road(parts[0], tracks=tracks), seed
+    if kind in ("bump", "pothole"):
+        height, length = numbers(["height_m", "length_m"])
+        return EventRoad(height=height, length=length, kind=kind), 0
+    if kind == "step":
+        (height,) = numbers(["height_m"])
+        return EventRoad(height=height, length=0.0, kind="step"), 0
+    if kind == "profile":
+        if not rest:
+            raise ValueError(f"--road {spec!r}: profile takes FILE")
+        return load_profile(rest), 0
+    raise ValueError(
+        f"--road {spec!r}: unknown road kind {kind!r}; valid: sine, iso8608, bump, pothole, "
+        "step, profile"
+    )
+
+
+def load_profile(path: str) -> ProfileRoad:
+    """Load a measured profile from ``.csv`` (columns ``x,z`` or ``x,z_left,z_right``, a header
+    line allowed) or ``.npz`` (arrays ``x`` (N,) and ``z`` (N,) or (N, 2)), SI units.
+
+    Raises:
+        ValueError: if the file cannot be read, has NaN, fewer than 2 points, or x not increasing.
+    """
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        if p.suffix.lower() == ".npz":
+            with np.load(p) as data:
+                x, z = np.asarray(data["x"], float), np.asarray(data["z"], float)
+        elif p.suffix.lower() == ".csv":
+            table = np.genfromtxt(p, delimiter=",", skip_header=_header_lines(p))
+            table = np.atleast_2d(table)
+            if table.shape[1] not in (2, 3):
+                raise ValueError(
+                    f"profile {path!r} must have 2 or 3 columns (x, z[, z_right]), "
+                    f"got {table.shape[1]}"
+                )
+            x, z = table[:, 0], table[:, 1:]
+        else:
+            raise ValueError(f"profile {path!r} must end in .csv or .npz")
+    except OSError as err:
+        raise ValueError(f"profile {path!r} cannot be read: {err}") from None
+    except KeyError as err:
+        raise ValueError(f"profile {path!r} lacks array {err}; needs x and z") from None
+    return profile_road(x, z, source=str(path))
+
+
+def _header_lines(p) -> int:
+    with open(p) as fh:
+        first = fh.readline()
+    try:
+        [float(v) for v in first.split(",")]
+        return 0
+    except ValueError:
+        return 1
+
+
+def profile_road(x, z, *, source: str = "profile") -> ProfileRoad:
+    """Validated :class:`ProfileRoad` from distances ``x`` (N,) and heights ``z`` (N,) or (N, 2).
+
+    Raises:
+        ValueError: for NaN or infinite values, fewer than 2 points, or x not strictly increasing.
+    """
+    x = np.asarray(x, dtype=float)
+    z = np.asarray(z, dtype=float)
+    if z.ndim == 1 or (z.ndim == 2 and z.shape[1] == 1):
+        z = np.repeat(z.reshape(-1, 1), 2, axis=1)
+    if x.ndim != 1 or z.shape != (x.shape[0], 2):
+        raise ValueError(f"{source}: x must be (N,) and z (N,) or (N, 2), got {x.shape}, {z.shape}")
+    if x.shape[0] < 2:
+        raise ValueError(f"{source}: needs at least 2 points, got {x.shape[0]}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(z))):
+        raise ValueError(f"{source}: profile contains NaN or infinite values")
+    if not np.all(np.diff(x) > 0):
+        i = int(np.argmin(np.diff(x) > 0))
+        raise ValueError(
+            f"{source}: x must be strictly increasing, but x[{i + 1}] = {x[i + 1]!r} "
+            f"<= x[{i}] = {x[i]!r}"
+        )
+    return ProfileRoad(x=jnp.asarray(x), z=jnp.asarray(z))
