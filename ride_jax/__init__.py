@@ -19,6 +19,12 @@ from ._modes import MODE_LABELS as MODE_LABELS
 from ._modes import Modes as Modes
 from ._modes import modes as modes
 from ._modes import natural_frequencies as natural_frequencies
+from ._mujoco import MujocoModes as MujocoModes
+from ._mujoco import MujocoResponse as MujocoResponse
+from ._mujoco import mujoco_model as mujoco_model
+from ._mujoco import mujoco_modes as mujoco_modes
+from ._mujoco import mujoco_simulate as mujoco_simulate
+from ._mujoco import mujoco_xml as mujoco_xml
 from ._reproduce import table3 as table3
 from ._vehicle import FIELD_NAMES as FIELD_NAMES
 from ._vehicle import PER_CORNER as PER_CORNER
