@@ -25,6 +25,12 @@ from ._mujoco import mujoco_model as mujoco_model
 from ._mujoco import mujoco_modes as mujoco_modes
 from ._mujoco import mujoco_simulate as mujoco_simulate
 from ._mujoco import mujoco_xml as mujoco_xml
+from ._problem import DesignProblem as DesignProblem
+from ._problem import DesignVariable as DesignVariable
+from ._problem import Scenario as Scenario
+from ._problem import load_problem as load_problem
+from ._problem import save_problem as save_problem
+from ._problem import standard_problem as standard_problem
 from ._reproduce import table3 as table3
 from ._vehicle import FIELD_NAMES as FIELD_NAMES
 from ._vehicle import PER_CORNER as PER_CORNER
