@@ -32,12 +32,32 @@ from ._problem import load_problem as load_problem
 from ._problem import save_problem as save_problem
 from ._problem import standard_problem as standard_problem
 from ._reproduce import table3 as table3
+from ._road import ISO8608_CLASSES as ISO8608_CLASSES
+from ._road import EventRoad as EventRoad
+from ._road import ISO8608Road as ISO8608Road
+from ._road import ProfileRoad as ProfileRoad
+from ._road import Road as Road
+from ._road import SineRoad as SineRoad
+from ._road import iso8608_psd as iso8608_psd
+from ._road import iso8608_road as iso8608_road
+from ._road import load_profile as load_profile
+from ._road import parse_road_spec as parse_road_spec
+from ._road import profile_road as profile_road
+from ._road import track_coherence as track_coherence
+from ._simulate import Discrete as Discrete
+from ._simulate import Metrics as Metrics
+from ._simulate import Response as Response
+from ._simulate import discretise as discretise
+from ._simulate import simulate as simulate
+from ._simulate import simulate_metrics as simulate_metrics
 from ._vehicle import FIELD_NAMES as FIELD_NAMES
 from ._vehicle import PER_CORNER as PER_CORNER
 from ._vehicle import Vehicle as Vehicle
 from ._vehicle import load_vehicle as load_vehicle
 from ._vehicle import paper_vehicle as paper_vehicle
 from ._vehicle import save_vehicle as save_vehicle
+from ._wheel_inputs import iso8608_profile as iso8608_profile
+from ._wheel_inputs import wheel_inputs as wheel_inputs
 
 try:
     __version__ = importlib.metadata.version("ride-jax")

@@ -1,0 +1,564 @@
+"""Time-domain simulation: exact discretisation of the linear model, stepped with ``lax.scan``.
+
+The road input ``u`` (4 wheels) is taken linear between samples (first-order hold), so the road
+velocity ``u'`` is constant over each step and the state ``x = [q, q']`` obeys exactly
+
+    x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1},
+
+with ``Phi``, ``G0`` and ``G1`` read off one matrix exponential of an augmented matrix (no
+Runge-Kutta or Euler error; the only approximation is the hold on the road between samples).
+Outputs are ``y_k = C x_k + D_u u_k + D_v u'_k`` with ``u'_k`` the central difference of the
+road at ``t_k`` (``D_v`` is zero without tyre damping).
+
+Two steppers give the same numbers to round-off:
+
+- ``"dense"``: the 20 x 20 recursion above. Differentiable with ``jax.grad`` in every vehicle
+  field; the reference path.
+- ``"modal"``: the same recursion in the real block-diagonal (2 x 2 blocks) eigenbasis of ``A``,
+  with the batch of designs on the innermost axis, about 3x fewer operations per step. Used by
+  :func:`simulate_metrics` for batches; its gradient is the dense path's (a custom VJP), so it
+  never differentiates eigenvectors.
+
+The vehicle starts in static equilibrium on the road height under its wheels at ``t = 0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._model import CHANNELS, matrices, state_space
+from ._road import Road, _concrete
+from ._vehicle import Vehicle
+from ._wheel_inputs import (
+    _check_key,
+    _check_speed,
+    _wheel_inputs,
+    check_road_covers,
+    prepare_road,
+    road_grid,
+)
+
+__all__ = [
+    "Discrete",
+    "Response",
+    "Metrics",
+    "discretise",
+    "simulate",
+    "simulate_metrics",
+    "DEFAULT_MAX_BYTES",
+]
+
+N_STATE = 20
+N_WHEEL = 4
+DEFAULT_MAX_BYTES = 2 * 1024**3  # 2 GiB of stored history before simulate() refuses
+METHODS = ("dense", "modal")
+
+
+class Discrete(NamedTuple):
+    """Exact first-order-hold discretisation of one vehicle at step ``dt``.
+
+    ``x_{k+1} = Phi x_k + G0 u_k + G1 u_{k+1}``; ``y_k = C x_k + D_u u_k + D_v u'_k``.
+    Shapes: ``Phi`` (20, 20), ``G0``, ``G1`` (20, 4), ``C`` (n_channels, 20), ``D_u``, ``D_v``
+    (n_channels, 4); outputs in :data:`ride_jax.CHANNELS` order unless chosen.
+    """
+
+    Phi: jax.Array
+    G0: jax.Array
+    G1: jax.Array
+    C: jax.Array
+    D_u: jax.Array
+    D_v: jax.Array
+
+
+def discretise(vehicle: Vehicle, dt, channels: Sequence[str] | None = None) -> Discrete:
+    """Exact discretisation (matrix exponential, first-order hold on the road) of one vehicle.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle`.
+        dt: time step, s.
+        channels: output names from :data:`ride_jax.CHANNELS` (default: all).
+
+    Returns:
+        :class:`Discrete`.
+    """
+    ss = state_space(vehicle)
+    idx = _channel_index(channels)
+    n, m = N_STATE, N_WHEEL
+    B_u, B_v = ss.B[:, :m], ss.B[:, m:]
+    # Augmented state [x, u_k, zeta, du] over sigma = (t - t_k) / dt in [0, 1]:
+    # dx/dsigma = dt (A x + B_u (u_k + zeta)) + B_v du, dzeta/dsigma = du (zeta(0) = 0), so that
+    # u(t) = u_k + sigma du and u' = du / dt. The top row of expm holds Phi and the input gains.
+    Z = jnp.zeros((n + 3 * m, n + 3 * m), dtype=ss.A.dtype)
+    Z = Z.at[:n, :n].set(ss.A * dt)
+    Z = Z.at[:n, n : n + m].set(B_u * dt)
+    Z = Z.at[:n, n + m : n + 2 * m].set(B_u * dt)
+    Z = Z.at[:n, n + 2 * m :].set(B_v)
+    Z = Z.at[n + m : n + 2 * m, n + 2 * m :].set(jnp.eye(m, dtype=ss.A.dtype))
+    E = jax.scipy.linalg.expm(Z)
+    Phi, F_hold, F_ramp = E[:n, :n], E[:n, n : n + m], E[:n, n + 2 * m :]
+    C = ss.C[idx, :]
+    D = ss.D[idx, :]
+    return Discrete(Phi, F_hold - F_ramp, F_ramp, C, D[:, :m], D[:, m:])
+
+
+def _channel_index(channels: Sequence[str] | None) -> np.ndarray:
+    if channels is None:
+        return np.arange(len(CHANNELS))
+    return np.array([CHANNELS.index(c) for c in channels], dtype=int)
+
+
+def _check_channels(channels) -> tuple[str, ...]:
+    if channels is None:
+        return CHANNELS
+    if isinstance(channels, str):
+        channels = (channels,)
+    channels = tuple(channels)
+    for c in channels:
+        if c not in CHANNELS:
+            raise ValueError(f"unknown channel {c!r}; valid channels: {', '.join(CHANNELS)}")
+    if not channels:
+        raise ValueError("channels must name at least one channel")
+    return channels
+
+
+def _static_state(vehicle: Vehicle, u0: jax.Array) -> jax.Array:
+    """State [q, 0] of static equilibrium on road heights ``u0`` (4,)."""
+    mats = matrices(vehicle)
+    q0 = jnp.linalg.solve(mats.K, mats.K_road @ u0)
+    return jnp.concatenate([q0, jnp.zeros_like(q0)])
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Response:
+    """Time histories of one simulation (or of a batch: leading axes on every array).
+
+    Attributes:
+        t: (n,) times, s.
+        channels: dict of channel name (see :data:`ride_jax.CHANNELS`, SI units) to array
+            (..., n); ``response["seat_acc"]`` is a shortcut.
+        road: (..., n, 4) road height under each wheel, m (corners 1 FL, 2 FR, 3 RR, 4 RL).
+    """
+
+    t: jax.Array
+    channels: dict[str, jax.Array]
+    road: jax.Array
+
+    def __getitem__(self, name: str) -> jax.Array:
+        try:
+            return self.channels[name]
+        except KeyError:
+            raise KeyError(
+                f"channel {name!r} not in this response; it has {', '.join(self.channels)}"
+            ) from None
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Channel names held, in order."""
+        return tuple(self.channels)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Metrics:
+    """Streaming statistics of chosen channels over ``t >= t_start``.
+
+    Attributes:
+        rms: dict channel -> r.m.s. value (batch shape), channel units.
+        peak: dict channel -> max |y| (batch shape), channel units.
+    """
+
+    rms: dict[str, jax.Array]
+    peak: dict[str, jax.Array]
+
+    def __getitem__(self, name: str) -> tuple[jax.Array, jax.Array]:
+        """``(rms, peak)`` of one channel."""
+        return self.rms[name], self.peak[name]
+
+
+# --- checks at the boundary ----------------------------------------------------------------------
+
+
+def _positive(name: str, value, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number > 0 {unit}, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be > 0 {unit} and finite, got {v!r}")
+    return v
+
+
+def _n_samples(duration: float, dt: float) -> int:
+    """Number of samples t_k = k dt, k = 0..n-1, with t_{n-1} <= duration."""
+    return int(math.floor(duration / dt * (1 + 1e-12))) + 1
+
+
+def _check_run(vehicle, road, speed, duration, dt, key, method) -> tuple[float, float, int]:
+    if not isinstance(vehicle, Vehicle):
+        raise ValueError(f"vehicle must be a ride_jax.Vehicle, got {type(vehicle).__name__}")
+    dt = _positive("dt", dt, "s")
+    duration = _positive("duration", duration, "s")
+    _check_speed(speed)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    _check_key(road, key)
+    n = _n_samples(duration, dt)
+    if n < 2:
+        raise ValueError(f"duration must be >= dt, got duration={duration!r} s, dt={dt!r} s")
+    check_road_covers(road, vehicle.wheelbase, speed, (n - 1) * dt)
+    return dt, duration, n
+
+
+def _flatten(vehicle: Vehicle) -> tuple[Vehicle, tuple[int, ...]]:
+    """A batch of any shape as one leading axis (a single vehicle gets a batch of 1)."""
+    shape = vehicle.batch_shape
+    size = int(np.prod(shape)) if shape else 1
+
+    def leaf(x):
+        x = jnp.asarray(x)
+        core = x.shape[len(shape) :]
+        return jnp.broadcast_to(x, (*shape, *core)).reshape(size, *core)
+
+    return jax.tree.map(leaf, vehicle), shape
+
+
+def _unflatten(tree, shape: tuple[int, ...]):
+    return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), tree)
+
+
+def _uniform_wheelbase(flat: Vehicle) -> bool:
+    wb = flat.wheelbase
+    if not _concrete(wb):
+        return False
+    wb = np.asarray(wb)
+    return bool(np.all(wb == wb[0]))
+
+
+# --- road samples ----------------------------------------------------------------------------
+
+
+def _road_samples(road: Road, wheelbase, speed, dt, n: int):
+    """``(U, U')``: (n, 4) heights at t_k and central-difference velocities (held before 0)."""
+    t_ext = (jnp.arange(n + 2) - 1.0) * dt
+    U_ext = _wheel_inputs(road, wheelbase, speed, t_ext)
+    return U_ext[1:-1], (U_ext[2:] - U_ext[:-2]) / (2 * dt)
+
+
+# --- dense stepper ---------------------------------------------------------------------------
+
+
+def _dense_states(d: Discrete, x0: jax.Array, U: jax.Array, unroll: int) -> jax.Array:
+    def step(x, uu):
+        u0, u1 = uu
+        x1 = d.Phi @ x + d.G0 @ u0 + d.G1 @ u1
+        return x1, x1
+
+    _, xs = jax.lax.scan(step, x0, (U[:-1], U[1:]), unroll=unroll)
+    return jnp.concatenate([x0[None], xs])
+
+
+def _simulate_one(vehicle, road, speed, dt, n, channels, unroll):
+    """Histories of one vehicle on a prepared road."""
+    U, Ud = _road_samples(road, vehicle.wheelbase, speed, dt, n)
+    d = discretise(vehicle, dt, channels)
+    X = _dense_states(d, _static_state(vehicle, U[0]), U, unroll)
+    Y = X @ d.C.T + U @ d.D_u.T + Ud @ d.D_v.T
+    return Y, U
+
+
+@partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll"))
+def _simulate_jit(flat_vehicle, road, key, speed, dt, *, n, channels, grid, unroll):
+    road = prepare_road(road, key, grid)
+    Y, U = jax.vmap(lambda v: _simulate_one(v, road, speed, dt, n, channels, unroll))(flat_vehicle)
+    return jnp.arange(n) * dt, Y, U
+
+
+def simulate(
+    vehicle: Vehicle,
+    road: Road,
+    *,
+    speed,
+    duration: float,
+    dt: float,
+    key: jax.Array | None = None,
+    channels: Sequence[str] | None = None,
+    max_bytes: float = DEFAULT_MAX_BYTES,
+    unroll: int = 4,
+) -> Response:
+    """Simulate the vehicle on a road and return the time histories.
+
+    Arguments:
+        vehicle: a :class:`Vehicle`, or a batch of them (leading axes on every leaf; the
+            response gets the same leading axes).
+        road: :class:`SineRoad`, :class:`ISO8608Road`, :class:`EventRoad` or
+            :class:`ProfileRoad`.
+        speed: forward speed, m/s (> 0).
+        duration: simulated time, s (> 0); samples ``t_k = k dt`` up to ``duration``.
+        dt: time step, s (> 0).
+        key: JAX PRNG key, required for an ISO 8608 road (the same key gives the same road).
+        channels: names from :data:`ride_jax.CHANNELS` to keep (default: all).
+        max_bytes: refuse a request whose stored history would exceed this many bytes.
+        unroll: time steps per ``lax.scan`` iteration (speed only, not the result).
+
+    Returns:
+        :class:`Response` with ``t`` (n,), ``channels`` (..., n) and ``road`` (..., n, 4).
+
+    Raises:
+        ValueError: for dt, duration or speed <= 0, an unknown channel, a missing key, a profile
+            shorter than the run, or a history larger than ``max_bytes`` (use
+            :func:`simulate_metrics` to stream r.m.s. and peak values instead).
+
+    Compiles once per (batch size, number of samples, channels, road type); ``jax.vmap`` and
+    ``jax.grad`` compose with it.
+    """
+    dt, duration, n = _check_run(vehicle, road, speed, duration, dt, key, "dense")
+    channels = _check_channels(channels)
+    flat, shape = _flatten(vehicle)
+    size = flat.m_sprung.shape[0]
+    itemsize = jnp.zeros((), dtype=float).dtype.itemsize
+    need = size * n * (len(channels) + 2 * N_WHEEL + N_STATE) * itemsize
+    if need > max_bytes:
+        raise ValueError(
+            f"the stored history would take {need / 1e9:.3g} GB (batch {size} x {n} samples x "
+            f"{len(channels)} channels), over max_bytes={max_bytes / 1e9:.3g} GB; use "
+            "ride_jax.simulate_metrics for streaming r.m.s. and peak values, fewer channels, "
+            "a shorter duration, a larger dt, or raise max_bytes"
+        )
+    grid = road_grid(road, flat.wheelbase, speed, (n - 1) * dt, dt)
+    key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
+    t, Y, U = _simulate_jit(
+        flat, road, key, speed, dt, n=n, channels=channels, grid=grid, unroll=unroll
+    )
+    Y = _unflatten(Y, shape)
+    U = _unflatten(U, shape)
+    return Response(t=t, channels={c: Y[..., i] for i, c in enumerate(channels)}, road=U)
+
+
+# --- streaming metrics -------------------------------------------------------------------------
+
+
+def _dense_metrics_one(vehicle, road, speed, dt, t_start, n, channels, unroll):
+    """Sum of squares, peak |y| and sample count of one vehicle, accumulated in the scan."""
+    U, Ud = _road_samples(road, vehicle.wheelbase, speed, dt, n)
+    d = discretise(vehicle, dt, channels)
+    mask = (jnp.arange(n) * dt >= t_start - 1e-9 * dt).astype(U.dtype)
+    U_next = jnp.concatenate([U[1:], U[-1:]])
+
+    def step(carry, inp):
+        x, ss, pk = carry
+        u0, u1, ud, w = inp
+        y = d.C @ x + d.D_u @ u0 + d.D_v @ ud
+        ss = ss + w * y * y
+        pk = jnp.maximum(pk, w * jnp.abs(y))
+        return (d.Phi @ x + d.G0 @ u0 + d.G1 @ u1, ss, pk), None
+
+    zeros = jnp.zeros(len(channels), dtype=U.dtype)
+    carry0 = (_static_state(vehicle, U[0]), zeros, zeros)
+    (_, ss, pk), _ = jax.lax.scan(step, carry0, (U, U_next, Ud, mask), unroll=unroll)
+    return ss, pk
+
+
+def _real_modal_basis(A: jax.Array) -> jax.Array:
+    """Real basis T (20, 20) in which A is block diagonal with 2 x 2 blocks.
+
+    LAPACK returns complex eigenvalues as consecutive conjugate pairs; a stable sort moves the
+    real ones (overdamped modes, an even number) to the end, where they pair up.
+    """
+    lam, V = jnp.linalg.eig(A)
+    order = jnp.argsort((jnp.imag(lam) == 0).astype(jnp.int32), stable=True)
+    lam, V = lam[order], V[:, order]
+    first, second = V[:, 0::2], V[:, 1::2]
+    complex_pair = jnp.imag(lam[0::2]) != 0
+    col_b = jnp.where(complex_pair[None, :], jnp.imag(first), jnp.real(second))
+    T = jnp.stack([jnp.real(first), col_b], axis=-1).reshape(A.shape)
+    return T
+
+
+class _Modal(NamedTuple):
+    """Per-design modal coefficients, batch axis last (see :func:`_modal_coefficients`)."""
+
+    P: jax.Array  # (4, 10, B): p, q, r, s of each 2x2 block
+    H: jax.Array  # (2, 10, 4, B): input gains of the shifted state, block coordinates a and b
+    Cm: jax.Array  # (2, n_ch, 10, B): output gains on the two block coordinates
+    E: jax.Array  # (n_ch, 4, B): output gain on u_k
+    Dv: jax.Array  # (n_ch, 4, B): output gain on u'_k
+    xi0: jax.Array  # (2, 10, B): initial shifted state
+
+
+def _modal_one(vehicle: Vehicle, dt, channels, u0):
+    """Modal form of one design: the dense recursion, changed to the block eigenbasis.
+
+    With xi = T^-1 x and the shifted state s_k = xi_k - H1 u_k (which removes u_{k+1} from the
+    update): s_{k+1} = P s_k + (P H1 + H0) u_k and y_k = C T s_k + (C T H1 + D_u) u_k + D_v u'_k.
+    """
+    d = discretise(vehicle, dt, channels)
+    T = _real_modal_basis(state_space(vehicle).A)
+    T_inv = jnp.linalg.inv(T)
+    P_full = T_inv @ d.Phi @ T
+    nb = N_STATE // 2
+    blocks = P_full.reshape(nb, 2, nb, 2)[jnp.arange(nb), :, jnp.arange(nb), :]  # (10, 2, 2)
+    P_blk = jax.scipy.linalg.block_diag(*[blocks[i] for i in range(nb)])
+    H0, H1 = T_inv @ d.G0, T_inv @ d.G1
+    H = P_blk @ H1 + H0
+    CT = d.C @ T
+    E = CT @ H1 + d.D_u
+    s0 = T_inv @ _static_state(vehicle, u0) - H1 @ u0
+    P4 = jnp.stack([blocks[:, 0, 0], blocks[:, 0, 1], blocks[:, 1, 0], blocks[:, 1, 1]])
+    H2 = jnp.stack([H[0::2], H[1::2]])  # (2, 10, 4)
+    C2 = jnp.stack([CT[:, 0::2], CT[:, 1::2]])  # (2, n_ch, 10)
+    return _Modal(P4, H2, C2, E, d.D_v, jnp.stack([s0[0::2], s0[1::2]]))
+
+
+def _modal_scan(m: _Modal, inputs, mask, unroll: int):
+    """Run the block recursion; ``inputs`` yields (u_k, u'_k) as (4, 1) or (4, B) per step."""
+    p, q, r, s = m.P
+    Ha, Hb = m.H
+    Ca, Cb = m.Cm
+    n_ch, B = m.E.shape[0], m.E.shape[-1]
+
+    def step(carry, inp):
+        a, b, ss, pk = carry
+        u, ud, w = inp
+        y = (
+            jnp.sum(Ca * a[None] + Cb * b[None], axis=1)
+            + jnp.sum(m.E * u[None], axis=1)
+            + jnp.sum(m.Dv * ud[None], axis=1)
+        )
+        ss = ss + w * y * y
+        pk = jnp.maximum(pk, w * jnp.abs(y))
+        a1 = p * a + q * b + jnp.sum(Ha * u[None], axis=1)
+        b1 = r * a + s * b + jnp.sum(Hb * u[None], axis=1)
+        return (a1, b1, ss, pk), None
+
+    zeros = jnp.zeros((n_ch, B), dtype=m.E.dtype)
+    carry0 = (m.xi0[0], m.xi0[1], zeros, zeros)
+    (_, _, ss, pk), _ = jax.lax.scan(step, carry0, (*inputs, mask), unroll=unroll)
+    return ss.T, pk.T  # (B, n_ch)
+
+
+def _metrics_dense(flat, road, speed, dt, t_start, n, channels, unroll):
+    return jax.vmap(lambda v: _dense_metrics_one(v, road, speed, dt, t_start, n, channels, unroll))(
+        flat
+    )
+
+
+def _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, shared):
+    t = jnp.arange(n) * dt
+    mask = (t >= t_start - 1e-9 * dt).astype(t.dtype)
+    if shared:  # one road for every design: sample it once
+        U, Ud = _road_samples(road, flat.wheelbase[0], speed, dt, n)
+        u0 = U[0]
+        modal = jax.vmap(lambda v: _modal_one(v, dt, channels, u0))(flat)
+        inputs = (U[:, :, None], Ud[:, :, None])
+    else:  # the wheelbase differs: sample each design's road, shape (n, 4, B)
+        U, Ud = jax.vmap(lambda wb: _road_samples(road, wb, speed, dt, n), out_axes=-1)(
+            flat.wheelbase
+        )
+        modal = jax.vmap(lambda v, u0: _modal_one(v, dt, channels, u0))(flat, U[0].T)
+        inputs = (U, Ud)
+    modal = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), modal)
+    return _modal_scan(modal, inputs, mask, unroll)
+
+
+@partial(jax.custom_vjp, nondiff_argnums=(5, 6, 7, 8))
+def _metrics_modal(flat, road, speed, dt, t_start, n, channels, unroll, shared):
+    return _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, shared)
+
+
+def _metrics_modal_fwd(flat, road, speed, dt, t_start, n, channels, unroll, shared):
+    out = _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, shared)
+    return out, (flat, road, speed, dt, t_start)
+
+
+def _metrics_modal_bwd(n, channels, unroll, shared, res, g):
+    # The gradient is the dense stepper's (same numbers to round-off), so eigenvectors are never
+    # differentiated (they are not differentiable where modes are degenerate).
+    _, vjp = jax.vjp(lambda *a: _metrics_dense(*a, n, channels, unroll), *res)
+    return vjp(g)
+
+
+_metrics_modal.defvjp(_metrics_modal_fwd, _metrics_modal_bwd)
+
+
+@partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll", "method", "shared"))
+def _metrics_jit(flat, road, key, speed, dt, t_start, *, n, channels, grid, unroll, method, shared):
+    road = prepare_road(road, key, grid)
+    if method == "dense":
+        ss, pk = _metrics_dense(flat, road, speed, dt, t_start, n, channels, unroll)
+    else:
+        ss, pk = _metrics_modal(flat, road, speed, dt, t_start, n, channels, unroll, shared)
+    t = jnp.arange(n) * dt
+    count = jnp.sum(t >= t_start - 1e-9 * dt)
+    return jnp.sqrt(ss / count), pk
+
+
+def simulate_metrics(
+    vehicle: Vehicle,
+    road: Road,
+    *,
+    speed,
+    duration: float,
+    dt: float,
+    key: jax.Array | None = None,
+    channels: Sequence[str] = ("seat_acc", "head_acc"),
+    t_start: float = 0.0,
+    method: str = "modal",
+    unroll: int = 8,
+) -> Metrics:
+    """R.m.s. and peak of chosen channels, accumulated inside the scan (no history stored).
+
+    Memory is that of the designs' coefficients and one road, so 10 000 designs x 30 s fit.
+
+    Arguments:
+        vehicle: a :class:`Vehicle` or a batch (leading axes on every leaf).
+        road, speed, duration, dt, key: as for :func:`simulate`.
+        channels: names from :data:`ride_jax.CHANNELS`.
+        t_start: statistics over ``t >= t_start``, s (skip the start transient).
+        method: ``"modal"`` (fast, batch innermost) or ``"dense"``; equal to round-off, and
+            both differentiable (the modal path's gradient is the dense path's).
+        unroll: time steps per ``lax.scan`` iteration (speed only).
+
+    Returns:
+        :class:`Metrics`; ``rms[c]`` and ``peak[c]`` have the vehicle's batch shape.
+
+    Raises:
+        ValueError: as :func:`simulate`, and for ``t_start`` outside ``[0, duration]``.
+    """
+    dt, duration, n = _check_run(vehicle, road, speed, duration, dt, key, method)
+    channels = _check_channels(channels)
+    t_start = float(t_start)
+    if not (0.0 <= t_start <= (n - 1) * dt):
+        raise ValueError(
+            f"t_start must be in [0, {(n - 1) * dt!r}] s (the run's last sample), got {t_start!r}"
+        )
+    flat, shape = _flatten(vehicle)
+    grid = road_grid(road, flat.wheelbase, speed, (n - 1) * dt, dt)
+    key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
+    rms, peak = _metrics_jit(
+        flat,
+        road,
+        key,
+        speed,
+        dt,
+        t_start,
+        n=n,
+        channels=channels,
+        grid=grid,
+        unroll=int(unroll),
+        method=method,
+        shared=_uniform_wheelbase(flat),
+    )
+    rms, peak = _unflatten((rms, peak), shape)
+    return Metrics(
+        rms={c: rms[..., i] for i, c in enumerate(channels)},
+        peak={c: peak[..., i] for i, c in enumerate(channels)},
+    )
