@@ -64,21 +64,26 @@ def paper_road(
 def ride_jax_response(
     vehicle: rj.Vehicle, t: np.ndarray, amplitude: float = AMPLITUDE
 ) -> dict[str, np.ndarray]:
-    """ride_jax's linear model on the paper road, at the uniform times ``t``.
+    """ride_jax's response (``ride_jax.simulate``) on the paper road at the uniform times ``t``.
 
-    Integrates ``ride_jax.state_space`` with scipy's ``lsim`` on a grid at most 0.125 ms fine
-    (``lsim`` interpolates the input linearly: an error of (w dt)^2 / 8, 2e-8 of the sine at that
-    step, so the reference does not blur the MuJoCo time-step study), then samples it at ``t``.
+    Simulated on a grid at most 0.125 ms fine and sampled at ``t``: ``simulate`` holds the input
+    first-order (linear) between samples, an error of about (w dt)^2 / 12 on the sine (2e-6 at
+    1 ms, 1e-8 at 0.125 ms), which would otherwise blur the MuJoCo time-step study.
     """
-    from scipy import signal
-
     dt = float(t[1] - t[0])
     sub = max(1, int(np.ceil(dt / 1.25e-4 - 1e-9)))
-    fine = np.arange((len(t) - 1) * sub + 1) * (dt / sub)
-    u, u_dot = paper_road(vehicle, fine, amplitude)
-    A, B, C, D = (np.asarray(x) for x in rj.state_space(vehicle))
-    _, y, _ = signal.lsim(signal.StateSpace(A, B, C, D), np.hstack([u, u_dot]), fine)
-    return {name: y[::sub, i] for i, name in enumerate(rj.CHANNELS)}
+    res = rj.simulate(
+        vehicle,
+        rj.SineRoad(amplitude=amplitude, frequency_hz=FREQUENCY_HZ),
+        speed=SPEED_KMH / 3.6,
+        duration=float(t[-1]),
+        dt=dt / sub,
+        channels=list(PEAKS),
+    )
+    out = {name: np.asarray(y)[::sub] for name, y in res.channels.items()}
+    if len(out["bounce"]) != len(t):
+        raise ValueError(f"ride_jax returned {len(out['bounce'])} samples, expected {len(t)}")
+    return out
 
 
 def steady_peaks(t: np.ndarray, channels: dict[str, np.ndarray]) -> dict[str, float]:
@@ -308,7 +313,7 @@ def run(vehicle: rj.Vehicle, *, timestep: float, integrator: str, study: bool) -
         timestep_s=timestep,
         integrator=integrator,
         mujoco_seconds=seconds,
-        ride_jax_side="scipy.signal.lsim on ride_jax.state_space",
+        ride_jax_side="ride_jax.simulate (dt <= 0.125 ms, sampled at the MuJoCo steps)",
         gravity="off (displacements about static equilibrium)",
     )
     result = dict(

@@ -102,12 +102,18 @@ def test_transition_damped_frequencies_converge_first_order():
 
 
 def test_paper_scenario_steady_state_peaks():
+    # MuJoCo against ride_jax.simulate on the paper's road test, peaks over the last 10 s.
     vehicle = rj.paper_vehicle()
     duration, dt = 30.0, 2e-3
     res = rj.mujoco_simulate(vehicle, duration=duration, timestep=dt, integrator="RK4")
-    u, u_dot = _paper_road(vehicle, res.t)
+    u, _ = _paper_road(vehicle, res.t)
     np.testing.assert_allclose(res.road, u, atol=1e-15)
-    ref = _lsim_reference(vehicle, res.t, u, u_dot)
+    ours = rj.simulate(
+        vehicle, rj.SineRoad(amplitude=1e-3, frequency_hz=0.8), speed=80.0 / 3.6,
+        duration=duration, dt=dt, channels=PEAK_CHANNELS,
+    )  # fmt: skip
+    np.testing.assert_allclose(np.asarray(ours.t), res.t, atol=1e-9)
+    ref = {name: np.asarray(y) for name, y in ours.channels.items()}
     steady = res.t >= duration - 10.0
     for name in PEAK_CHANNELS:
         peak_mj = np.max(np.abs(res.channels[name][steady]))
