@@ -329,7 +329,7 @@ def run(vehicle: rj.Vehicle, *, timestep: float, integrator: str, study: bool) -
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
-    parser.add_argument("--out", default="mujoco_results", help="output folder (created)")
+    parser.add_argument("--out", default="ride_jax_results/mujoco", help="output folder (created)")
     parser.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo time step, s")
     parser.add_argument("--integrator", default="RK4", help="MuJoCo integrator (default RK4)")
     parser.add_argument("--vehicle", help="vehicle file (TOML or JSON); default: the paper's")
