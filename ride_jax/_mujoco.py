@@ -6,7 +6,7 @@ rigid bodies, joints and spring-damper tendons, and MuJoCo does its own kinemati
 integration. Agreement with ride_jax is evidence that the element assembly (and the paper's errata
 as resolved in ``shared/paper/NOTES.md``) is right, not just self-consistent.
 
-Model (MuJoCo world frame: x forward, y left, z up; 1 m of free height between levels so every
+Model (MuJoCo world frame: x forward, y left, z up; sites stacked 0.3 m apart, so every
 tendon is vertical and 0.3 m long at rest):
 
 - ``sprung``: the body, at the CG, with three joints in series at the CG: slide ``bounce`` (z),
