@@ -3,7 +3,7 @@
 Degrees of freedom, in this order (index: name, unit):
 
     0 z_head, 1 z_body, 2 z_seat (m): driver head, driver body, seat mass;
-    3 bounce z_s (m), 4 pitch theta (rad, nose down), 5 roll phi (rad, right side down);
+    3 bounce z_s (m), 4 pitch theta (rad, nose down), 5 roll phi (rad, right side up);
     6..9 z_wheel_1..4 (m): unsprung masses, corners 1 front left, 2 front right, 3 rear right,
     4 rear left.
 

@@ -8,7 +8,7 @@ Coordinates and signs (used everywhere in ride_jax, stated once here):
   ``y_seat`` positive to the right of it), so nobody has to remember that ``x`` points backwards.
 - Corners: 1 front left, 2 front right, 3 rear right, 4 rear left (the paper's numbering, eqs.
   7-10).
-- Pitch ``theta`` is positive nose down, roll ``phi`` positive right side down. The vertical
+- Pitch ``theta`` is positive nose down, roll ``phi`` positive right side up. The vertical
   displacement of a body point at paper coordinates ``(x, y)`` is ``z_s + x theta + y phi``.
 - Every displacement is measured from static equilibrium (gravity only enters
   :func:`ride_jax.static_equilibrium`).
