@@ -6,6 +6,15 @@ A 10-degree-of-freedom full-car model with a seated driver (the validation paper
 
 import importlib.metadata
 
+from ._frequency import GRID as GRID
+from ._frequency import Grid as Grid
+from ._frequency import RideMetrics as RideMetrics
+from ._frequency import frequency_response as frequency_response
+from ._frequency import ride_metrics as ride_metrics
+from ._frequency import stationary_psd as stationary_psd
+from ._frequency import stationary_rms as stationary_rms
+from ._frequency import track_response as track_response
+from ._frequency import transmissibility as transmissibility
 from ._model import CHANNELS as CHANNELS
 from ._model import DOF_NAMES as DOF_NAMES
 from ._model import GRAVITY as GRAVITY
@@ -56,6 +65,11 @@ from ._vehicle import Vehicle as Vehicle
 from ._vehicle import load_vehicle as load_vehicle
 from ._vehicle import paper_vehicle as paper_vehicle
 from ._vehicle import save_vehicle as save_vehicle
+from ._weighting import WEIGHTINGS as WEIGHTINGS
+from ._weighting import weight_signal as weight_signal
+from ._weighting import weighting as weighting
+from ._weighting import weighting_response as weighting_response
+from ._weighting import weighting_state_space as weighting_state_space
 from ._wheel_inputs import iso8608_profile as iso8608_profile
 from ._wheel_inputs import wheel_inputs as wheel_inputs
 

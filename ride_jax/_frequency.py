@@ -1,0 +1,543 @@
+"""Frequency-domain ride response: exact transfer functions from the road and the stationary
+random response on an ISO 8608 road.
+
+**Transfer functions.** At each frequency the dynamic stiffness ``Z = K - w^2 M + j w C`` is
+complex symmetric and sparse (the driver chain hangs off the body, each wheel touches only the
+body, its tyre and its anti-roll-bar partner). It is factorised by an unrolled sparse
+``L D L^T`` elimination (wheels and driver chain first, the 3x3 body block last; no fill-in), so a
+frequency costs a few hundred complex operations and no LAPACK call, vectorised over frequencies
+and, under ``jax.vmap``, over designs. No pivoting is needed: every pivot carries the damping of
+its element (``j w c``), which is nonzero for a damped design. Outputs are the model's
+:data:`ride_jax.CHANNELS`, computed with the state-space output rows (``y = C x + D w``), so the
+frequency response agrees with :func:`ride_jax.state_space` exactly.
+
+**Road input.** Corner order 1 front left, 2 front right, 3 rear right, 4 rear left. The rear
+wheels see their track delayed by ``L / v`` (``exp(-j w L / v)``, exact). The left and right tracks
+have the same one-sided temporal PSD ``G(f) = G_d(f / v) / v`` (m^2/Hz, ``iso8608_psd``) and
+cross-spectrum ``gamma(f / v) G(f)`` with ``gamma`` from ``ride_jax._road.track_coherence``
+(identical: 1, independent: 0, coherent: ``exp(-n / n_coherence)``). So an output ``y`` with
+responses ``a`` to the left track and ``b`` to the right track has the PSD
+``G (|a|^2 + |b|^2 + 2 gamma Re(a conj(b)))``.
+
+**Quadrature (the grid).** ``rms^2 = int_{n_min v}^{n_max v} |W(f)|^2 G_y(f) df`` is integrated in
+``x = ln f`` by Gauss-Legendre panels (``GRID.order`` points each) between sorted breakpoints:
+``GRID.n_base`` equal panels in ``ln f`` over the band, plus, around each undamped natural
+frequency ``f_k`` of the design (``eigvalsh`` of ``M^-1/2 K M^-1/2``, differentiable),
+breakpoints at ``ln f_k + zeta_ref * o`` for the offsets ``GRID.offsets``. A resonance with
+damping ratio ``zeta`` has a half-power half-width of ``zeta`` in ``ln f``; ``zeta_ref = 0.02`` is
+the lightest damping the grid is built for, so the panels at a resonance are a fraction of the
+narrowest allowed peak, and they widen geometrically to meet the base panels. Breakpoints move
+with the design (and with the speed), so the gradient is the exact derivative of the computed
+value. The default, 172 nodes, was chosen on 100 random designs (every field 0.4-2.5x the paper's,
+all damping ratios >= 0.02, 30 of them with the lightest mode at 0.02-0.026) at speeds 5-40 m/s
+on identical, independent and coherent tracks: worst error 0.19 % against a 12 000-node
+reference, on seat and head a_w, suspension deflection and tyre force
+(``tests/test_frequency.py`` checks 0.5 % on a seeded sample).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._model import CHANNELS, N_DOF, N_ROAD, _output_rows, matrices, static_equilibrium
+from ._road import ISO8608Road, iso8608_psd, track_coherence
+from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
+from ._weighting import WEIGHTINGS, weighting
+
+__all__ = [
+    "GRID",
+    "Grid",
+    "RideMetrics",
+    "frequency_response",
+    "track_response",
+    "transmissibility",
+    "stationary_rms",
+    "stationary_psd",
+    "ride_metrics",
+    "quadrature_grid",
+]
+
+# Elimination order: driver chain (head, body, seat), wheels, then the body (bounce, pitch, roll).
+_ORDER = (0, 1, 2, 6, 7, 8, 9, 3, 4, 5)
+_WHEEL_ROWS = (6, 7, 8, 9)
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """Static description of the frequency quadrature (see the module docstring).
+
+    Attributes:
+        n_base: equal panels in ln f across the band.
+        offsets: breakpoint offsets around each natural frequency, in units of ``zeta_ref``.
+        zeta_ref: lightest damping ratio the grid resolves to 0.5 %.
+        order: Gauss-Legendre points per panel.
+    """
+
+    n_base: int = 16
+    offsets: tuple[float, ...] = (-8.0, -3.0, -1.0, 0.0, 1.0, 3.0, 8.0)
+    zeta_ref: float = 0.02
+    order: int = 2
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of frequency nodes (static)."""
+        return self.order * (self.n_base + N_DOF * len(self.offsets))
+
+    def scaled(self, factor: int) -> Grid:
+        """A grid with ``factor`` times as many panels everywhere (for convergence checks)."""
+        lo, hi = min(self.offsets), max(self.offsets)
+        offsets = tuple(np.linspace(lo, hi, factor * (len(self.offsets) - 1) + 1).tolist())
+        return Grid(self.n_base * factor, offsets, self.zeta_ref, self.order)
+
+
+GRID = Grid()
+
+
+# --- sparse complex-symmetric solve ------------------------------------------------------------
+
+
+@functools.cache
+def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]]:
+    """Structural nonzeros of the model, from a vehicle with every field nonzero and generic.
+
+    Returns ``(pairs (i <= j) of Z, rows of the road forcing, nonzero columns of each output row
+    in [q, q', u, u'])``.
+    """
+    with jax.ensure_compile_time_eval():
+        rng = np.random.default_rng(0)
+        generic = Vehicle(
+            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
+        )
+        mats = matrices(generic)
+        c_out, d_out = _output_rows(generic, mats)
+        m, c, k, kr, cr = (np.asarray(a) for a in mats)
+        c_out, d_out = np.asarray(c_out), np.asarray(d_out)
+    z = (m != 0) | (c != 0) | (k != 0)
+    pairs = frozenset((i, j) for i in range(N_DOF) for j in range(i, N_DOF) if z[i, j])
+    road_rows = tuple(int(i) for i in np.flatnonzero(np.any((kr != 0) | (cr != 0), axis=1)))
+    full = np.concatenate([c_out, d_out], axis=1)
+    cols = tuple(tuple(int(j) for j in np.flatnonzero(row != 0)) for row in full)
+    return pairs, road_rows, cols
+
+
+def _key(i: int, j: int) -> tuple[int, int]:
+    return (i, j) if i <= j else (j, i)
+
+
+def _ldl_solve(z: dict, rhs: dict) -> dict:
+    """Solve ``Z x = r`` for complex symmetric sparse ``Z`` by unrolled elimination.
+
+    ``z`` maps index pairs (i <= j) to arrays (...,); ``rhs`` maps rows to arrays (..., n_rhs)
+    (missing rows are zero). Returns the solution as a dict row -> (..., n_rhs).
+    """
+    a = dict(z)
+    r = dict(rhs)
+    adj: dict[int, set[int]] = {i: set() for i in range(N_DOF)}
+    for i, j in a:
+        if i != j:
+            adj[i].add(j)
+            adj[j].add(i)
+    done: set[int] = set()
+    neighbours: dict[int, list[int]] = {}
+    for k in _ORDER:
+        nb = sorted(adj[k] - done)
+        neighbours[k] = nb
+        inv = 1.0 / a[(k, k)]
+        mult = {i: a[_key(i, k)] * inv for i in nb}
+        for p, i in enumerate(nb):
+            for j in nb[p:]:
+                a[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[i] * a[_key(j, k)]
+                if i != j:
+                    adj[i].add(j)
+                    adj[j].add(i)
+            if k in r:
+                r[i] = r.get(i, 0.0) - mult[i][..., None] * r[k]
+        done.add(k)
+    x: dict = {}
+    for k in reversed(_ORDER):
+        acc = r.get(k, 0.0)
+        for j in neighbours[k]:
+            acc = acc - a[_key(k, j)][..., None] * x[j]
+        x[k] = acc / a[(k, k)][..., None]
+    return x
+
+
+def _channel_index(channels: tuple[str, ...]) -> tuple[int, ...]:
+    if isinstance(channels, str):
+        raise ValueError(f"channels must be a tuple of names, got the string {channels!r}")
+    bad = [c for c in channels if c not in CHANNELS]
+    if bad:
+        raise ValueError(f"unknown channel {bad[0]!r}; valid: {', '.join(CHANNELS)}")
+    if not channels:
+        raise ValueError("channels must name at least one output channel")
+    return tuple(CHANNELS.index(c) for c in channels)
+
+
+def _response(vehicle: Vehicle, omega: jax.Array, road_in: jax.Array, idx: tuple[int, ...]):
+    """Outputs ``idx`` for road inputs ``road_in`` (n_f, 4, n_rhs) at ``omega`` (n_f,) rad/s.
+
+    Returns complex (n_f, len(idx), n_rhs).
+    """
+    pairs, road_rows, cols = _patterns()
+    mats = matrices(vehicle)
+    M, C, K, K_road, C_road = mats
+    jw = 1j * omega
+    z = {(i, j): K[i, j] - omega**2 * M[i, j] + jw * C[i, j] for i, j in pairs}
+    force = (K_road[None] + jw[:, None, None] * C_road[None]) @ road_in  # (n_f, 10, n_rhs)
+    q = _ldl_solve(z, {i: force[:, i, :] for i in road_rows})
+    c_out, d_out = _output_rows(vehicle, mats)
+    full = jnp.concatenate([c_out, d_out], axis=1)  # columns: q, q', u, u'
+    # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
+    terms = [*(q[i] for i in range(N_DOF)), *(jw[:, None] * q[i] for i in range(N_DOF))]
+    terms += [road_in[:, i, :] for i in range(N_ROAD)]
+    terms += [jw[:, None] * road_in[:, i, :] for i in range(N_ROAD)]
+    zero = jnp.zeros((omega.shape[0], road_in.shape[-1]), dtype=complex)
+    outs = [sum((full[ch, col] * terms[col] for col in cols[ch]), zero) for ch in idx]
+    return jnp.stack(outs, axis=1)
+
+
+def _check_freq(freq_hz) -> None:
+    if isinstance(freq_hz, jax.core.Tracer):
+        return
+    arr = np.asarray(freq_hz, dtype=float)
+    bad = ~np.isfinite(arr) | (arr < 0)
+    if np.any(bad):
+        raise ValueError(f"freq_hz must be finite and >= 0 Hz, got {float(arr[bad].ravel()[0])!r}")
+
+
+def _check_speed(speed) -> None:
+    if isinstance(speed, jax.core.Tracer):
+        return
+    arr = np.asarray(speed, dtype=float)
+    if not np.all(np.isfinite(arr) & (arr > 0)):
+        raise ValueError(f"speed must be > 0 m/s and finite, got {float(np.ravel(arr)[0])!r}")
+
+
+@functools.partial(jax.jit, static_argnames=("idx",))
+def _frequency_response_jit(vehicle, freq_hz, idx):
+    f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
+    eye = jnp.broadcast_to(jnp.eye(N_ROAD, dtype=complex), (f.shape[0], N_ROAD, N_ROAD))
+    h = _response(vehicle, 2 * jnp.pi * f, eye, idx)
+    return h.reshape((*jnp.shape(freq_hz), len(idx), N_ROAD))
+
+
+def frequency_response(
+    vehicle: Vehicle, freq_hz, *, channels: tuple[str, ...] = CHANNELS
+) -> jax.Array:
+    """Complex response of output channels to a unit road displacement under each wheel.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` (``jax.vmap`` for a batch).
+        freq_hz: frequencies, Hz, any shape, finite and >= 0.
+        channels: names from :data:`ride_jax.CHANNELS` (static).
+
+    Returns:
+        complex array ``freq_hz.shape + (len(channels), 4)``: output unit per metre of road
+        under wheel 1..4 (front left, front right, rear right, rear left), the others still.
+
+    Raises:
+        ValueError: for an unknown channel or a negative or non-finite frequency.
+    """
+    idx = _channel_index(tuple(channels))
+    _check_freq(freq_hz)
+    return _frequency_response_jit(vehicle, freq_hz, idx)
+
+
+def _track_inputs(omega, delay, n_tracks: int) -> jax.Array:
+    """Wheel inputs (n_f, 4, n_tracks) of the left and right tracks (rear delayed)."""
+    e = jnp.exp(-1j * omega * delay)
+    one = jnp.ones_like(e)
+    zero = jnp.zeros_like(e)
+    left = jnp.stack([one, zero, zero, e], axis=-1)
+    right = jnp.stack([zero, one, e, zero], axis=-1)
+    if n_tracks == 1:
+        return (left + right)[..., None]
+    return jnp.stack([left, right], axis=-1)
+
+
+@functools.partial(jax.jit, static_argnames=("idx", "n_tracks"))
+def _track_response_jit(vehicle, freq_hz, speed, idx, n_tracks):
+    f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
+    omega = 2 * jnp.pi * f
+    u = _track_inputs(omega, vehicle.wheelbase / speed, n_tracks)
+    h = _response(vehicle, omega, u, idx)
+    return h.reshape((*jnp.shape(freq_hz), len(idx), n_tracks))
+
+
+def track_response(
+    vehicle: Vehicle,
+    freq_hz,
+    *,
+    speed,
+    channels: tuple[str, ...] = CHANNELS,
+    tracks: str = "identical",
+) -> jax.Array:
+    """Complex response to the left and right tracks, the rear wheels delayed by ``L / speed``.
+
+    This combines the four wheel inputs of :func:`frequency_response` for a track model:
+    ``a = h_1 + h_4 exp(-j w L / v)`` (left), ``b = h_2 + h_3 exp(-j w L / v)`` (right).
+
+    Arguments:
+        vehicle: a single :class:`Vehicle`.
+        freq_hz: frequencies, Hz, finite and >= 0.
+        speed: forward speed, m/s (> 0).
+        channels: names from :data:`ride_jax.CHANNELS` (static).
+        tracks: ``"identical"`` (one column: both tracks the same profile), ``"independent"`` or
+            ``"coherent"`` (two columns: left track, right track).
+
+    Returns:
+        complex array ``freq_hz.shape + (len(channels), n_tracks)``, output unit per metre.
+
+    Raises:
+        ValueError: for an unknown channel or tracks value, a bad frequency or speed.
+    """
+    idx = _channel_index(tuple(channels))
+    if tracks not in ("identical", "independent", "coherent"):
+        raise ValueError(f"tracks must be one of identical, independent, coherent, got {tracks!r}")
+    _check_freq(freq_hz)
+    _check_speed(speed)
+    return _track_response_jit(vehicle, freq_hz, speed, idx, 1 if tracks == "identical" else 2)
+
+
+def transmissibility(
+    vehicle: Vehicle, freq_hz, *, speed, channels: tuple[str, ...] = CHANNELS
+) -> jax.Array:
+    """Gain ``|output| / |road|`` for identical tracks with the rear delay (the paper's Fig. 14).
+
+    Arguments and errors as :func:`track_response`. Returns real ``freq_hz.shape +
+    (len(channels),)`` (output unit per metre of road amplitude).
+    """
+    return jnp.abs(
+        track_response(vehicle, freq_hz, speed=speed, channels=channels, tracks="identical")[..., 0]
+    )
+
+
+# --- stationary random response ----------------------------------------------------------------
+
+
+def _gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
+    xi, wi = np.polynomial.legendre.leggauss(order)
+    return xi, wi
+
+
+def quadrature_grid(vehicle: Vehicle, road: ISO8608Road, speed, grid: Grid = GRID):
+    """Frequency nodes (Hz) and weights (Hz) of the stationary-response quadrature.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle`.
+        road: the :class:`ISO8608Road` (its band ``n_min``-``n_max`` cycles/m).
+        speed: m/s.
+        grid: static :class:`Grid`.
+
+    Returns:
+        ``(freq_hz, weight_hz)``, each (grid.n_nodes,): ``int g df ~= sum(weight * g(freq))``.
+    """
+    x_lo = jnp.log(road.n_min * speed)
+    x_hi = jnp.log(road.n_max * speed)
+    base = x_lo + (x_hi - x_lo) * jnp.linspace(0.0, 1.0, grid.n_base + 1)
+    mats = matrices(vehicle)
+    s = 1.0 / jnp.sqrt(jnp.diag(mats.M))
+    w2 = jnp.linalg.eigvalsh(s[:, None] * mats.K * s[None, :])
+    x_k = 0.5 * jnp.log(jnp.clip(w2, 1e-12)) - jnp.log(2 * jnp.pi)
+    local = x_k[:, None] + grid.zeta_ref * jnp.asarray(grid.offsets)[None, :]
+    breaks = jnp.sort(jnp.concatenate([base, jnp.clip(local.ravel(), x_lo, x_hi)]))
+    a, b = breaks[:-1], breaks[1:]
+    xi, wi = _gauss_legendre(grid.order)
+    half = 0.5 * (b - a)
+    x = (0.5 * (a + b))[:, None] + half[:, None] * xi[None, :]
+    f = jnp.exp(x).ravel()
+    w = (half[:, None] * wi[None, :]).ravel() * f  # df = f dx
+    return f, w
+
+
+def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
+    """|W|^2 per channel, (n_f, n_channels)."""
+    cols = [jnp.ones_like(f) if w is None else weighting(w, f) ** 2 for w in weightings]
+    return jnp.stack(cols, axis=-1)
+
+
+def _output_psd(vehicle, road, speed, f, idx, weightings):
+    """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz)."""
+    n_tracks = 1 if road.tracks == "identical" else 2
+    omega = 2 * jnp.pi * f
+    u = _track_inputs(omega, vehicle.wheelbase / speed, n_tracks)
+    h = _response(vehicle, omega, u, idx)  # (n_f, n_ch, n_tracks)
+    n = f / speed
+    g = iso8608_psd(road, n) / speed  # m^2/Hz
+    if n_tracks == 1:
+        s = jnp.abs(h[..., 0]) ** 2
+    else:
+        gamma = track_coherence(road, n)[:, None]
+        a, b = h[..., 0], h[..., 1]
+        s = jnp.abs(a) ** 2 + jnp.abs(b) ** 2 + 2 * gamma * jnp.real(a * jnp.conj(b))
+    return g[:, None] * s * _weight_sq(weightings, f)
+
+
+def _stationary_rms(vehicle, road, speed, idx, weightings, grid):
+    f, w = quadrature_grid(vehicle, road, speed, grid)
+    psd = _output_psd(vehicle, road, speed, f, idx, weightings)
+    return jnp.sqrt(jnp.sum(w[:, None] * psd, axis=0))
+
+
+_stationary_rms_jit = jax.jit(_stationary_rms, static_argnames=("idx", "weightings", "grid"))
+
+
+def _normalise_weightings(weightings, n: int) -> tuple[str | None, ...]:
+    if weightings is None:
+        return (None,) * n
+    if isinstance(weightings, str):
+        weightings = (weightings,) * n
+    weightings = tuple(None if w in (None, "", "none") else w for w in weightings)
+    if len(weightings) != n:
+        raise ValueError(f"weightings must have one entry per channel ({n}), got {len(weightings)}")
+    for w in weightings:
+        if w is not None and w not in WEIGHTINGS:
+            raise ValueError(f"unknown weighting {w!r}; valid: {', '.join(WEIGHTINGS)} or None")
+    return weightings
+
+
+def _check_road(road) -> None:
+    if not isinstance(road, ISO8608Road):
+        raise ValueError(
+            f"the frequency-domain response needs an ISO8608Road, got {type(road).__name__}; "
+            "use the time-domain simulation for other roads"
+        )
+
+
+def stationary_rms(
+    vehicle: Vehicle,
+    road: ISO8608Road,
+    *,
+    speed,
+    channels: tuple[str, ...],
+    weightings: tuple[str | None, ...] | str | None = None,
+    grid: Grid = GRID,
+) -> jax.Array:
+    """Stationary r.m.s. of output channels on an ISO 8608 road at constant speed.
+
+    Exact frequency-domain response (rear delay, track coherence) integrated over the road band
+    ``n_min v``-``n_max v`` Hz with the design-adapted quadrature of the module docstring.
+    Jit-compiled (one compile per channel/weighting/grid choice and shape), vmappable over
+    vehicles, roads and speeds, differentiable with respect to every vehicle field and the speed.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle`.
+        road: :class:`ride_jax.ISO8608Road`.
+        speed: forward speed, m/s (> 0).
+        channels: names from :data:`ride_jax.CHANNELS` (static).
+        weightings: one ISO 2631-1 weighting name (``"Wk"``, ...) or ``None`` per channel, or one
+            name for all (static); default unweighted.
+        grid: quadrature :class:`Grid` (static).
+
+    Returns:
+        (len(channels),) r.m.s. values in the channels' units.
+
+    Raises:
+        ValueError: for a non-ISO-8608 road, an unknown channel or weighting, or a bad speed.
+    """
+    _check_road(road)
+    channels = tuple(channels)
+    idx = _channel_index(channels)
+    wts = _normalise_weightings(weightings, len(channels))
+    _check_speed(speed)
+    return _stationary_rms_jit(vehicle, road, jnp.asarray(speed, dtype=float), idx, wts, grid)
+
+
+def stationary_psd(
+    vehicle: Vehicle,
+    road: ISO8608Road,
+    freq_hz,
+    *,
+    speed,
+    channels: tuple[str, ...],
+    weightings: tuple[str | None, ...] | str | None = None,
+) -> jax.Array:
+    """One-sided PSD of (weighted) output channels at ``freq_hz`` on an ISO 8608 road.
+
+    Arguments as :func:`stationary_rms`; ``freq_hz`` (n_f,) Hz, finite and >= 0.
+
+    Returns:
+        (n_f, len(channels)) PSD, channel unit^2 / Hz.
+    """
+    _check_road(road)
+    channels = tuple(channels)
+    idx = _channel_index(channels)
+    wts = _normalise_weightings(weightings, len(channels))
+    _check_speed(speed)
+    _check_freq(freq_hz)
+    f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
+    return _output_psd(vehicle, road, jnp.asarray(speed, dtype=float), f, idx, wts)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RideMetrics:
+    """Stationary ride metrics of one design on one road (leading batch axes under vmap).
+
+    Attributes:
+        seat_aw: ISO 2631-1 Wk-weighted r.m.s. seat acceleration, m/s^2.
+        head_aw: Wk-weighted r.m.s. head acceleration, m/s^2.
+        susp_defl_rms: (4,) r.m.s. suspension deflection per corner, m.
+        tyre_force_rms: (4,) r.m.s. dynamic tyre force per corner, N.
+        static_tyre_load: (4,) static tyre load under gravity, N.
+        tyre_load_ratio: (4,) dynamic r.m.s. / static tyre load.
+    """
+
+    seat_aw: jax.Array
+    head_aw: jax.Array
+    susp_defl_rms: jax.Array
+    tyre_force_rms: jax.Array
+    static_tyre_load: jax.Array
+    tyre_load_ratio: jax.Array
+
+
+_METRIC_CHANNELS = (
+    "seat_acc",
+    "head_acc",
+    *(f"susp_defl_{i}" for i in range(1, 5)),
+    *(f"tyre_force_{i}" for i in range(1, 5)),
+)
+_METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
+
+
+@functools.partial(jax.jit, static_argnames=("grid",))
+def _ride_metrics_jit(vehicle, road, speed, grid):
+    idx = tuple(CHANNELS.index(c) for c in _METRIC_CHANNELS)
+    rms = _stationary_rms(vehicle, road, speed, idx, _METRIC_WEIGHTS, grid)
+    static = static_equilibrium(vehicle).tyre_load
+    return RideMetrics(
+        seat_aw=rms[0],
+        head_aw=rms[1],
+        susp_defl_rms=rms[2:6],
+        tyre_force_rms=rms[6:10],
+        static_tyre_load=static,
+        tyre_load_ratio=rms[6:10] / static,
+    )
+
+
+def ride_metrics(vehicle: Vehicle, road: ISO8608Road, *, speed, grid: Grid = GRID) -> RideMetrics:
+    """Seat and head a_w, suspension deflection and dynamic tyre load on an ISO 8608 road.
+
+    One jit-compiled evaluation (one compile per shape) of :func:`stationary_rms` on the ten
+    channels it needs; vmappable and differentiable.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle`.
+        road: :class:`ride_jax.ISO8608Road`.
+        speed: m/s (> 0).
+        grid: quadrature :class:`Grid` (static).
+
+    Returns:
+        :class:`RideMetrics`.
+
+    Raises:
+        ValueError: for a non-ISO-8608 road or a bad speed.
+    """
+    _check_road(road)
+    _check_speed(speed)
+    return _ride_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid)

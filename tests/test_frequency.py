@@ -1,0 +1,257 @@
+"""Frequency-domain response: transfer functions, stationary r.m.s. on ISO 8608 roads, gradients."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import ride_jax as rj
+from ride_jax import _frequency as F
+from ride_jax._road import iso8608_psd, iso8608_road, track_coherence
+from ride_jax._weighting import weighting
+
+
+def _random_designs(n, seed, zeta_min=0.02):
+    """Seeded random designs (fields 0.4-2.5x the paper's) whose damping ratios are >= zeta_min."""
+    rng = np.random.default_rng(seed)
+    base = rj.paper_vehicle()
+    out = []
+    while len(out) < n:
+        ch = {}
+        for name in (
+            "k_susp c_susp k_tyre k_seat c_seat k_body c_body k_head c_head m_sprung I_roll "
+            "I_pitch m_unsprung m_seat m_body m_head"
+        ).split():
+            val = np.asarray(getattr(base, name))
+            ch[name] = val * np.exp(rng.uniform(np.log(0.4), np.log(2.5), val.shape))
+        ch.update(
+            l_front=rng.uniform(0.9, 1.6),
+            l_rear=rng.uniform(0.9, 1.6),
+            x_seat=rng.uniform(-0.5, 0.5),
+            y_seat=rng.uniform(-0.4, 0.4),
+            k_arb_front=rng.uniform(0, 2e4),
+            c_tyre=rng.uniform(0, 100),
+        )
+        v = base.replace(**ch)
+        if float(np.min(rj.modes(v).damping_ratio)) >= zeta_min:
+            out.append(v)
+    return out
+
+
+def _numpy_response(vehicle, freq_hz):
+    """Reference: dense complex solve of the state-space model, (n_f, n_channels, 4)."""
+    A, B, C, D = (np.asarray(x) for x in rj.state_space(vehicle))
+    out = []
+    for f in np.atleast_1d(freq_hz):
+        s = 2j * np.pi * f
+        x = np.linalg.solve(s * np.eye(20) - A, B[:, :4] + s * B[:, 4:])
+        out.append(C @ x + D[:, :4] + s * D[:, 4:])
+    return np.array(out)
+
+
+def _numpy_rms(vehicle, road, speed, channels, weightings, n=20000):
+    """Reference r.m.s.: 4x4 road cross-spectral matrix on a dense log grid (Simpson in ln f)."""
+    idx = [rj.CHANNELS.index(c) for c in channels]
+    x = np.linspace(np.log(road.n_min * speed), np.log(road.n_max * speed), n + 1)
+    f = np.exp(x)
+    M, Cm, K, Kr, Cr = (np.asarray(a) for a in rj.matrices(vehicle))
+    from ride_jax._model import _output_rows
+
+    c_out, d_out = (np.asarray(a) for a in _output_rows(vehicle, rj.matrices(vehicle)))
+    w = 2 * np.pi * f
+    Z = K[None] - w[:, None, None] ** 2 * M[None] + 1j * w[:, None, None] * Cm[None]
+    q = np.linalg.solve(Z, Kr[None] + 1j * w[:, None, None] * Cr[None])  # (n, 10, 4)
+    jw = 1j * w[:, None, None]
+    h = (
+        c_out[None, idx, :10] @ q
+        + c_out[None, idx, 10:] @ (jw * q)
+        + d_out[None, idx, :4]
+        + jw * d_out[None, idx, 4:]
+    )
+    nsp = f / speed
+    g = np.asarray(iso8608_psd(road, nsp)) / speed
+    gam = np.asarray(track_coherence(road, nsp))
+    e = np.exp(-1j * w * float(vehicle.wheelbase) / speed)
+    # Wheel displacements: u = [L, R, R e, L e]; S_u = G [[1, g], [g, 1]] on (L, R).
+    T = np.zeros((n + 1, 4, 2), complex)
+    T[:, 0, 0] = 1
+    T[:, 3, 0] = e
+    T[:, 1, 1] = 1
+    T[:, 2, 1] = e
+    S_lr = (
+        g[:, None, None] * np.array([[1.0, 0.0], [0.0, 1.0]])[None]
+        + (g * gam)[:, None, None] * np.array([[0.0, 1.0], [1.0, 0.0]])[None]
+    )
+    S_u = T @ S_lr @ np.conj(np.swapaxes(T, 1, 2))
+    psd = np.real(np.einsum("fci,fij,fcj->fc", h, S_u, np.conj(h)))
+    for k, wt in enumerate(weightings):
+        if wt is not None:
+            psd[:, k] *= np.asarray(weighting(wt, f)) ** 2
+    from scipy.integrate import simpson
+
+    return np.sqrt(simpson(psd * f[:, None], x=x, axis=0))
+
+
+CH = ("seat_acc", "head_acc", "susp_defl_1", "susp_defl_3", "tyre_force_1", "tyre_force_4")
+WT = ("Wk", "Wk", None, None, None, None)
+
+
+def test_frequency_response_matches_state_space_solve():
+    for v in [rj.paper_vehicle(), *_random_designs(2, seed=3)]:
+        f = np.array([0.0, 0.3, 0.8, 1.5, 9.14, 20.0, 150.0])
+        h = np.asarray(F.frequency_response(v, f))
+        ref = _numpy_response(v, f)
+        np.testing.assert_allclose(h, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+
+
+def test_static_transmissibility_is_one():
+    # At f -> 0 the whole car follows the road: wheels and bounce move 1:1, no pitch or roll.
+    g = np.asarray(
+        F.transmissibility(
+            rj.paper_vehicle(),
+            np.array([1e-5]),
+            speed=22.2,
+            channels=("z_wheel_1", "z_wheel_3", "bounce", "z_seat", "z_head"),
+        )
+    )
+    np.testing.assert_allclose(g[0], 1.0, rtol=1e-6)
+
+
+def test_track_response_combines_wheels_with_delay():
+    v = rj.paper_vehicle()
+    f = np.array([0.5, 2.0, 7.0])
+    speed = 15.0
+    h = np.asarray(F.frequency_response(v, f, channels=("seat_acc", "roll")))
+    t = np.asarray(
+        F.track_response(v, f, speed=speed, channels=("seat_acc", "roll"), tracks="coherent")
+    )
+    e = np.exp(-2j * np.pi * f * float(v.wheelbase) / speed)[:, None]
+    np.testing.assert_allclose(t[..., 0], h[..., 0] + e * h[..., 3], rtol=1e-12)
+    np.testing.assert_allclose(t[..., 1], h[..., 1] + e * h[..., 2], rtol=1e-12)
+
+
+@pytest.mark.parametrize("tracks", ["identical", "independent", "coherent"])
+def test_stationary_rms_matches_dense_reference(tracks):
+    road = iso8608_road("C", tracks=tracks)
+    designs = [rj.paper_vehicle(), *_random_designs(3, seed={"identical": 1}.get(tracks, 2))]
+    speeds = [22.2, 6.0, 35.0, 14.0]
+    for v, speed in zip(designs, speeds, strict=True):
+        ours = np.asarray(F.stationary_rms(v, road, speed=speed, channels=CH, weightings=WT))
+        ref = _numpy_rms(v, road, speed, CH, WT)
+        np.testing.assert_allclose(ours, ref, rtol=5e-3)
+
+
+def test_lightly_damped_designs_within_half_percent():
+    # Damping scaled down until the lightest mode has zeta just above 0.02.
+    road = iso8608_road("B", tracks="independent")
+    for i, v in enumerate(_random_designs(3, seed=7)):
+        zeta = float(np.min(rj.modes(v).damping_ratio))
+        scale = 0.021 / zeta
+        v = v.replace(
+            **{n: np.asarray(getattr(v, n)) * scale for n in "c_susp c_seat c_body c_head".split()}
+        )
+        assert float(np.min(rj.modes(v).damping_ratio)) >= 0.02
+        speed = (8.0, 20.0, 30.0)[i]
+        ours = np.asarray(F.stationary_rms(v, road, speed=speed, channels=CH, weightings=WT))
+        ref = _numpy_rms(v, road, speed, CH, WT, n=40000)
+        np.testing.assert_allclose(ours, ref, rtol=5e-3)
+
+
+def test_coherence_limits():
+    v = rj.paper_vehicle()
+    ch = ("seat_acc", "roll", "susp_defl_2")
+
+    def rms(tracks, n_coh=0.2):
+        road = rj.ISO8608Road(tracks=tracks, n_coherence=n_coh)
+        return np.asarray(F.stationary_rms(v, road, speed=20.0, channels=ch))
+
+    np.testing.assert_allclose(rms("coherent", 1e9), rms("identical"), rtol=1e-6)
+    np.testing.assert_allclose(rms("coherent", 1e-9), rms("independent"), rtol=1e-6)
+
+
+def test_gradient_matches_finite_differences():
+    v = rj.paper_vehicle()
+    road = iso8608_road("C")
+
+    def aw(veh):
+        return F.stationary_rms(veh, road, speed=22.2, channels=("seat_acc",), weightings="Wk")[0]
+
+    grad = jax.grad(aw)(v)
+    for name in ("k_susp", "c_susp", "k_seat", "c_seat"):
+        x0 = np.asarray(getattr(v, name), dtype=float)
+        g = np.atleast_1d(np.asarray(getattr(grad, name)))
+        for i in range(x0.size):
+            step = np.zeros_like(x0).ravel()
+            step[i] = np.sqrt(np.finfo(float).eps) * x0.ravel()[i] * 10
+            step = step.reshape(x0.shape)
+            fd = (aw(v.replace(**{name: x0 + step})) - aw(v.replace(**{name: x0 - step}))) / (
+                2 * step.ravel()[i]
+            )
+            np.testing.assert_allclose(g[i], float(fd), rtol=1e-5, err_msg=f"{name}[{i}]")
+
+
+def test_symmetric_car_gradient_is_finite():
+    # Seat on the CG and equal axle distances: the wheel modes are as close as they get.
+    v = rj.paper_vehicle().replace(x_seat=0.0, y_seat=0.0, l_front=1.25, l_rear=1.25)
+    road = iso8608_road("C", tracks="coherent")
+    grad = jax.grad(lambda veh: jnp.sum(F.ride_metrics(veh, road, speed=20.0).seat_aw))(v)
+    for leaf in jax.tree.leaves(grad):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+
+
+def test_vmap_matches_loop_and_compiles_once():
+    road = iso8608_road("D")
+    designs = _random_designs(3, seed=11)
+    batch = jax.tree.map(lambda *x: jnp.stack(x), *designs)
+    speeds = jnp.array([10.0, 20.0, 30.0])
+
+    def one(v, s):
+        return F.stationary_rms(v, road, speed=s, channels=CH, weightings=WT)
+
+    batched = np.asarray(jax.vmap(one)(batch, speeds))
+    F._stationary_rms_jit.clear_cache()
+    loop = np.array([np.asarray(one(v, s)) for v, s in zip(designs, speeds, strict=True)])
+    assert F._stationary_rms_jit._cache_size() == 1
+    np.testing.assert_allclose(batched, loop, rtol=1e-12)
+
+
+def test_ride_metrics_consistent_with_stationary_rms():
+    v = rj.paper_vehicle()
+    road = iso8608_road("C")
+    m = F.ride_metrics(v, road, speed=22.2)
+    rms = np.asarray(
+        F.stationary_rms(
+            v,
+            road,
+            speed=22.2,
+            channels=("seat_acc", "head_acc", "susp_defl_2", "tyre_force_3"),
+            weightings=("Wk", "Wk", None, None),
+        )
+    )
+    np.testing.assert_allclose(
+        [m.seat_aw, m.head_aw, m.susp_defl_rms[1], m.tyre_force_rms[2]], rms, rtol=1e-12
+    )
+    # Static tyre loads carry the whole weight.
+    total = sum(float(getattr(v, n)) for n in ("m_sprung", "m_seat", "m_body", "m_head"))
+    total += float(np.sum(v.m_unsprung))
+    np.testing.assert_allclose(float(np.sum(m.static_tyre_load)), total * rj.GRAVITY, rtol=1e-10)
+    np.testing.assert_allclose(m.tyre_load_ratio, m.tyre_force_rms / m.static_tyre_load)
+
+
+def test_bad_input():
+    v = rj.paper_vehicle()
+    road = iso8608_road("C")
+    with pytest.raises(ValueError, match="unknown weighting"):
+        F.stationary_rms(v, road, speed=20.0, channels=("seat_acc",), weightings=("Wz",))
+    with pytest.raises(ValueError, match="unknown channel"):
+        F.stationary_rms(v, road, speed=20.0, channels=("seat",))
+    with pytest.raises(ValueError, match="speed"):
+        F.stationary_rms(v, road, speed=-1.0, channels=("seat_acc",))
+    with pytest.raises(ValueError, match="freq_hz"):
+        F.frequency_response(v, np.array([1.0, -2.0]))
+    with pytest.raises(ValueError, match="freq_hz"):
+        F.frequency_response(v, np.array([np.nan]))
+    with pytest.raises(ValueError, match="ISO8608Road"):
+        F.stationary_rms(v, rj.SineRoad(), speed=20.0, channels=("seat_acc",))
+    with pytest.raises(ValueError, match="road class"):
+        iso8608_road("Z")
