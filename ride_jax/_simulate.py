@@ -36,7 +36,7 @@ import numpy as np
 
 from ._model import CHANNELS, matrices, state_space
 from ._road import Road, _concrete
-from ._vehicle import Vehicle
+from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
 from ._wheel_inputs import (
     _check_key,
     _check_speed,
@@ -220,15 +220,19 @@ def _check_run(vehicle, road, speed, duration, dt, key, method) -> tuple[float, 
 
 def _flatten(vehicle: Vehicle) -> tuple[Vehicle, tuple[int, ...]]:
     """A batch of any shape as one leading axis (a single vehicle gets a batch of 1)."""
-    shape = vehicle.batch_shape
+    leads = {
+        name: jnp.shape(getattr(vehicle, name))[: -1 if name in PER_CORNER else None]
+        for name in FIELD_NAMES
+    }
+    shape = tuple(np.broadcast_shapes(*leads.values()))
     size = int(np.prod(shape)) if shape else 1
-
-    def leaf(x):
-        x = jnp.asarray(x)
-        core = x.shape[len(shape) :]
-        return jnp.broadcast_to(x, (*shape, *core)).reshape(size, *core)
-
-    return jax.tree.map(leaf, vehicle), shape
+    fields = {}
+    for name in FIELD_NAMES:
+        x = jnp.asarray(getattr(vehicle, name))
+        core = (4,) if name in PER_CORNER else ()
+        fields[name] = jnp.broadcast_to(x, (*shape, *core)).reshape(size, *core)
+    flat = jax.tree.unflatten(jax.tree.structure(vehicle), [fields[n] for n in FIELD_NAMES])
+    return flat, shape
 
 
 def _unflatten(tree, shape: tuple[int, ...]):
