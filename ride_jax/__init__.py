@@ -6,6 +6,18 @@ A 10-degree-of-freedom full-car model with a seated driver (the validation paper
 
 import importlib.metadata
 
+from ._batch import COMFORT_BAND_NAMES as COMFORT_BAND_NAMES
+from ._batch import Drive as Drive
+from ._batch import ParameterRange as ParameterRange
+from ._batch import Sensitivities as Sensitivities
+from ._batch import evaluate as evaluate
+from ._batch import parameter_values as parameter_values
+from ._batch import pareto_front as pareto_front
+from ._batch import parse_range as parse_range
+from ._batch import read_table as read_table
+from ._batch import sample as sample
+from ._batch import sensitivities as sensitivities
+from ._batch import write_table as write_table
 from ._frequency import GRID as GRID
 from ._frequency import Grid as Grid
 from ._frequency import RideMetrics as RideMetrics

@@ -91,6 +91,107 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    import numpy as np
+
+    from ._batch import DEFAULT_METRICS, Drive, _check_output_path, evaluate, parse_range, sample
+    from ._problem import Scenario, load_problem, standard_problem
+    from ._road import ISO8608Road
+
+    ranges = [parse_range(text) for text in args.vary]
+    if not ranges:
+        raise ValueError("--vary NAME=LO:HI[:log] is required (repeatable)")
+    vehicle = _vehicle_from_args(args)
+    drive = Drive.from_spec(
+        args.road,
+        args.speed_kmh,
+        tracks=args.tracks,
+        duration=args.duration,
+        dt=args.dt,
+        t_start=args.t_start,
+    )
+    iso = isinstance(drive.road, ISO8608Road)
+    if args.metrics:
+        metrics = tuple(m.strip() for m in args.metrics.split(",") if m.strip())
+    elif iso:
+        metrics = (*DEFAULT_METRICS, "feasible")
+    else:
+        metrics = ("seat_acc_rms", "head_acc_rms", "seat_acc_peak", "head_acc_peak")
+    problem = None
+    if "feasible" in metrics:
+        if args.problem:
+            problem = load_problem(args.problem)
+        elif iso:
+            road = drive.road
+            scenario = Scenario(
+                gd_n0=float(road.gd_n0),
+                speed_kmh=drive.speed * 3.6,
+                waviness=float(road.waviness),
+                n_min=float(road.n_min),
+                n_max=float(road.n_max),
+                tracks=road.tracks,
+                n_coherence=float(road.n_coherence),
+            )
+            problem = standard_problem().replace(scenarios=(scenario,), vehicle=vehicle)
+        else:
+            raise ValueError("metric 'feasible' on a non-ISO road needs --problem FILE")
+    out = Path(args.out)
+    _check_output_path(out)
+    plot_path = out.with_suffix(".png") if args.plot else None
+    designs = sample(ranges, args.n, method=args.method, seed=args.seed, vehicle=vehicle)
+    start = time.perf_counter()
+    table = evaluate(
+        designs,
+        drive,
+        metrics=metrics,
+        problem=problem,
+        parameters=[r.name for r in ranges],
+        chunk=args.chunk,
+        progress=not args.quiet,
+        out=out,
+    )
+    elapsed = time.perf_counter() - start
+    if plot_path is not None:
+        from ._plot import plot_sweep
+
+        plot_sweep(
+            table,
+            plot_path,
+            title=f"{len(designs.m_sprung)} designs, {args.road}, {args.speed_kmh:g} km/h",
+        )
+    n = len(next(iter(table.values())))
+    summary: dict[str, Any] = {
+        "designs": n,
+        "seconds": elapsed,
+        "designs_per_second": n / elapsed if elapsed > 0 else None,
+        "out": str(out),
+        "plot": None if plot_path is None else str(plot_path),
+    }
+    if "feasible" in table:
+        feasible = table["feasible"].astype(bool)
+        summary["feasible"] = int(feasible.sum())
+        if feasible.any() and "comfort" in table:
+            best = int(np.flatnonzero(feasible)[np.argmin(table["comfort"][feasible])])
+            summary["best_feasible"] = {
+                **{r.name: float(table[r.name][best]) for r in ranges},
+                "comfort": float(table["comfort"][best]),
+            }
+    if args.json:
+        _print_json(summary)
+    else:
+        print(f"{n} designs in {elapsed:.1f} s ({summary['designs_per_second']:.0f} designs/s)")
+        if "feasible" in summary:
+            print(f"feasible: {summary['feasible']} of {n}")
+        if "best_feasible" in summary:
+            best = ", ".join(f"{k}={v:.6g}" for k, v in summary["best_feasible"].items())
+            print(f"most comfortable feasible design: {best}")
+        print(f"table written to {out}" + (f", figure to {plot_path}" if plot_path else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ride-jax",
@@ -113,6 +214,41 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("sweep", help="evaluate a sampled design space (one CSV row per design)")
+    _add_vehicle_options(p)
+    p.add_argument("--n", type=int, required=True, help="number of designs (grid: m^d <= N)")
+    p.add_argument(
+        "--vary",
+        metavar="NAME=LO:HI[:log]",
+        action="append",
+        default=[],
+        help="a varied vehicle field (repeatable); per-corner fields take _front, _rear or "
+        "_1.._4 for some corners",
+    )
+    p.add_argument("--method", choices=["lhs", "sobol", "halton", "random", "grid"], default="lhs")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--road", default="iso8608:C", metavar="SPEC", help="road (default iso8608:C)")
+    p.add_argument(
+        "--tracks", choices=["identical", "independent", "coherent"], default="identical"
+    )
+    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
+    p.add_argument(
+        "--metrics",
+        metavar="M1,M2",
+        help="comma-separated metrics (default: seat_aw, head_aw, comfort, susp_defl_rms, "
+        "tyre_load_ratio, frequencies, comfort_band, feasible; <channel>_rms/_peak run in time)",
+    )
+    p.add_argument("--problem", metavar="FILE", help="design problem file for 'feasible'")
+    p.add_argument("--duration", type=float, default=10.0, help="time-domain run, s")
+    p.add_argument("--dt", type=float, default=0.002, help="time-domain step, s")
+    p.add_argument("--t-start", type=float, default=1.0, help="time-domain statistics from, s")
+    p.add_argument("--chunk", type=int, default=8192, help="designs per chunk (default 8192)")
+    p.add_argument("--out", default="sweep.csv", metavar="FILE", help=".csv or .npz")
+    p.add_argument("--plot", action="store_true", help="also write FILE.png (comfort vs grip)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 

@@ -12,7 +12,14 @@ from pathlib import Path
 
 from ._io import atomic_path
 
-__all__ = ["new_figure", "save_figure", "shade_comfort_bands", "COMFORT_BANDS", "PAPER_STYLE"]
+__all__ = [
+    "new_figure",
+    "save_figure",
+    "shade_comfort_bands",
+    "COMFORT_BANDS",
+    "PAPER_STYLE",
+    "plot_sweep",
+]
 
 # ISO 2631-1 Annex C comfort reactions, m/s^2 (the bands overlap on purpose).
 COMFORT_BANDS: tuple[tuple[str, float, float], ...] = (
@@ -84,3 +91,110 @@ def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
 # --- optimisation figures (Optimiser issue) -----------------------------------------------------
 
 # --- sweep figures (Batch issue) ----------------------------------------------------------------
+
+
+def plot_sweep(
+    table, path: str | os.PathLike, *, title: str | None = None, max_points: int = 20000
+):
+    """The designs of a sweep in the comfort / road-holding plane, saved as PNG.
+
+    x: seat a_w (m/s^2); y: r.m.s. over the four corners of the dynamic tyre-load ratio. Points
+    are coloured by ISO 2631-1 comfort band (filled: feasible, hollow: infeasible, when the table
+    has a ``feasible`` column); the Pareto front of the feasible designs is drawn in black. At
+    most ``max_points`` designs are drawn (an even subsample, the front always complete).
+
+    Arguments:
+        table: a table of :func:`ride_jax.evaluate` with ``seat_aw`` and ``tyre_load_ratio_1..4``.
+        path: PNG path (written atomically).
+        title: figure title.
+        max_points: cap on the plotted points.
+
+    Raises:
+        ValueError: if the table lacks the columns.
+    """
+    import numpy as np
+
+    from ._batch import _BAND_EDGES, COMFORT_BAND_NAMES, pareto_front
+
+    need = ["seat_aw", *(f"tyre_load_ratio_{c}" for c in range(1, 5))]
+    missing = [c for c in need if c not in table]
+    if missing:
+        raise ValueError(f"the sweep figure needs column {missing[0]!r}; add it to --metrics")
+    x = np.asarray(table["seat_aw"], dtype=float)
+    y = np.sqrt(np.mean([np.asarray(table[c], dtype=float) ** 2 for c in need[1:]], axis=0))
+    n = x.size
+    band = np.searchsorted(np.asarray(_BAND_EDGES), x, side="right") - 1
+    has_feasible = "feasible" in table
+    feasible = np.asarray(table["feasible"], bool) if has_feasible else np.ones(n, bool)
+    front = pareto_front(x, y, feasible)
+    shown = np.arange(n) if n <= max_points else np.linspace(0, n - 1, max_points).astype(int)
+    fig, ax = new_figure(width=7.5, height=5.0)
+    size = 14 if shown.size <= 2000 else 5
+    for b, name in enumerate(COMFORT_BAND_NAMES):
+        sel = shown[band[shown] == b]
+        if sel.size == 0:
+            continue
+        count = int(np.sum(band == b))
+        ok, bad = sel[feasible[sel]], sel[~feasible[sel]]
+        colour = _BAND_COLOURS[b]
+        ax.scatter(
+            x[ok],
+            y[ok],
+            s=size,
+            color=colour,
+            edgecolors="0.35",
+            linewidths=0.3,
+            label=f"{name} ({count})",
+            rasterized=True,
+            zorder=2,
+        )
+        if bad.size:
+            ax.scatter(
+                x[bad],
+                y[bad],
+                s=size,
+                facecolors="none",
+                edgecolors=colour,
+                linewidths=0.6,
+                rasterized=True,
+                zorder=1,
+                label=None if ok.size else f"{name} ({count})",
+            )
+    if front.size:
+        what = "feasible Pareto front" if has_feasible else "Pareto front"
+        ax.plot(
+            x[front],
+            y[front],
+            color="black",
+            lw=1.6,
+            marker="o",
+            ms=3.5,
+            zorder=3,
+            label=f"{what} ({front.size})",
+        )
+    for edge in _BAND_EDGES[1:]:
+        if x.min() <= edge <= x.max():
+            ax.axvline(edge, color="0.5", lw=0.7, ls=":", zorder=0)
+    ax.set_xlabel("seat a_w, ISO 2631-1 Wk-weighted r.m.s. (m/s$^2$)")
+    ax.set_ylabel("r.m.s. dynamic tyre load / static load")
+    note = "filled: feasible, hollow: infeasible" if has_feasible else ""
+    ax.set_title(title or "sweep: comfort vs road holding", fontsize=11)
+    if note:
+        ax.text(
+            0.99,
+            0.01,
+            note,
+            transform=ax.transAxes,
+            ha="right",
+            va="bottom",
+            fontsize=8,
+            color="0.3",
+        )
+    ax.legend(
+        fontsize=8,
+        loc="upper right",
+        framealpha=0.9,
+        title="comfort band (designs)",
+        title_fontsize=8,
+    )
+    return save_figure(fig, path)

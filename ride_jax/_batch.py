@@ -1,0 +1,1000 @@
+"""Batch evaluation: sample a design space, evaluate every design, sensitivities, result tables.
+
+**Sampling.** A design space is a tuple of :class:`ParameterRange` (a vehicle field, or some
+corners of a per-corner field, with bounds and a linear or log scale). :func:`sample` draws ``n``
+points (grid, uniform random, Latin hypercube, Sobol or Halton) and returns a batched
+:class:`~ride_jax.Vehicle` (leading axis ``n`` on every leaf, per-corner fields ``(n, 4)``), the
+fields that do not vary broadcast from a base vehicle.
+
+**Evaluation.** :func:`evaluate` cuts the batch into chunks of one fixed size (the last one padded
+by repeating its last design, then trimmed), so memory stays bounded and each chunk runs the same
+compiled program. Each chunk is laid out over every device with JAX's own sharding: a
+``Mesh`` over ``jax.devices()`` with one axis ``"designs"``, the design axis of every leaf
+sharded as ``NamedSharding(mesh, P("designs"))``, road and speed replicated, and the per-design
+function (``jax.vmap``) compiled by ``jax.jit`` with those input and output shardings. Designs are
+independent, so no device talks to another and the result does not depend on the device count.
+Under ``jax.distributed`` (several hosts) every process builds the same design batch (sampling is
+seeded) and ``jax.make_array_from_callback`` hands each process only the rows of its own devices;
+the results are gathered back onto every host.
+
+**Metrics** (names for ``metrics=``; the table columns they produce):
+
+- stationary, on an ISO 8608 road (:func:`ride_jax.stationary_rms`): ``seat_aw``, ``head_aw``
+  (ISO 2631-1 Wk-weighted r.m.s., m/s^2), ``comfort`` (``sqrt((seat_aw^2 + head_aw^2) / 2)``,
+  m/s^2), ``susp_defl_rms`` (``susp_defl_rms_1..4``, m), ``tyre_load_ratio``
+  (``tyre_load_ratio_1..4``: r.m.s. dynamic tyre force / static load), ``comfort_band``
+  (``comfort_band``: index into :data:`COMFORT_BAND_NAMES` of the seat a_w, the ISO 2631-1
+  Annex C bands made disjoint at their lower edges);
+- ``frequencies``: undamped natural frequency of each labelled mode (``f_head_hz`` ...
+  ``f_wheel_4_hz``, labels of :data:`ride_jax.MODE_LABELS`), Hz;
+- ``feasible`` (needs ``problem=``, a :class:`~ride_jax.DesignProblem`): ``constraint_max`` (the
+  largest normalised constraint of ``problem.constraint_values``) and ``feasible`` (1 iff every
+  constraint is <= 0); the constraints use the problem's own scenarios;
+- time domain, any road (:func:`ride_jax.simulate_metrics`, streaming, no history stored):
+  ``<channel>_rms`` and ``<channel>_peak`` for a channel of :data:`ride_jax.CHANNELS`, in the
+  channel's unit, over ``t >= drive.t_start``.
+
+**Sensitivities.** :func:`sensitivities` returns per-design gradients ``d metric / d parameter``
+(``jax.jacfwd`` of the stationary metrics, vmapped and chunked like :func:`evaluate`) and
+elasticities ``d ln metric / d ln parameter``. A parameter that names several corners moves them
+together, so its gradient is the sum of the corners' partial derivatives.
+
+SciPy is imported lazily, only for the ``sobol`` and ``halton`` methods.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import os
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from ._io import atomic_path, check_writable_dir
+from ._model import CHANNELS, static_equilibrium
+from ._modes import MODE_LABELS, _greedy_assign, _undamped
+from ._progress import Progress
+from ._road import ISO8608Road, Road, iso8608_road, parse_road_spec
+from ._vehicle import _FIELDS, FIELD_NAMES, PER_CORNER, Vehicle, _check_value, paper_vehicle
+
+__all__ = [
+    "ParameterRange",
+    "Drive",
+    "METHODS",
+    "METRICS",
+    "COMFORT_BAND_NAMES",
+    "parse_range",
+    "sample",
+    "parameter_values",
+    "evaluate",
+    "sensitivities",
+    "Sensitivities",
+    "write_table",
+    "metric_columns",
+    "pareto_front",
+    "read_table",
+]
+
+METHODS = ("lhs", "sobol", "halton", "random", "grid")
+SCALES = ("linear", "log")
+_CORNERS = {
+    "front": (0, 1),
+    "rear": (2, 3),
+    **{str(i): (i - 1,) for i in range(1, 5)},
+}
+STATIONARY = ("seat_aw", "head_aw", "comfort", "susp_defl_rms", "tyre_load_ratio", "comfort_band")
+METRICS = (*STATIONARY, "frequencies", "feasible")
+DEFAULT_METRICS = (
+    "seat_aw",
+    "head_aw",
+    "comfort",
+    "susp_defl_rms",
+    "tyre_load_ratio",
+    "frequencies",
+    "comfort_band",
+)
+# ISO 2631-1 Annex C reactions, disjoint at their lower edges (m/s^2): band i is
+# [_BAND_EDGES[i], _BAND_EDGES[i + 1]).
+COMFORT_BAND_NAMES = (
+    "not uncomfortable",
+    "a little uncomfortable",
+    "fairly uncomfortable",
+    "uncomfortable",
+    "very uncomfortable",
+    "extremely uncomfortable",
+)
+_BAND_EDGES = (0.0, 0.315, 0.5, 0.8, 1.25, 2.0)
+_MODE_COLUMNS = tuple(f"f_{label.replace(' ', '_')}_hz" for label in MODE_LABELS)
+_TD_SUFFIXES = ("_rms", "_peak")
+
+
+# --- design space --------------------------------------------------------------------------------
+
+
+def _resolve(label: str) -> tuple[str, tuple[int, ...] | None]:
+    """``(field, corners)`` of a parameter label; corners None for a field with one value."""
+    if label in FIELD_NAMES:
+        return label, ((0, 1, 2, 3) if label in PER_CORNER else None)
+    field, _, part = label.rpartition("_")
+    if field in PER_CORNER and part in _CORNERS:
+        return field, _CORNERS[part]
+    raise ValueError(
+        f"unknown parameter {label!r}: give a vehicle field ({', '.join(FIELD_NAMES)}), or a "
+        "per-corner field with _front, _rear or _1.._4 (e.g. k_susp_front)"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class ParameterRange:
+    """One axis of a design space.
+
+    Attributes:
+        name: a vehicle field (:data:`ride_jax.FIELD_NAMES`; a per-corner field then sets all four
+            corners), or a per-corner field with ``_front`` (corners 1-2), ``_rear`` (3-4) or
+            ``_1`` .. ``_4`` (one corner), e.g. ``k_susp_front``.
+        low, high: bounds in the field's unit, ``low < high``, both valid values of the field.
+        scale: ``"linear"`` or ``"log"`` (needs ``low > 0``; samples uniform in ``ln``).
+
+    Raises:
+        ValueError: for an unknown name, an empty or reversed range, a bound the field does not
+            allow, an unknown scale, or a log range with a bound <= 0.
+    """
+
+    name: str
+    low: float
+    high: float
+    scale: str = "linear"
+
+    def __post_init__(self):
+        field, _ = _resolve(self.name)
+        unit = _FIELDS[field][0]
+        bounds = []
+        for what, value in (("low", self.low), ("high", self.high)):
+            if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+                raise ValueError(f"{self.name}: {what} bound must be a number, got {value!r}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ValueError(f"{self.name}: {what} bound must be finite, got {value!r}")
+            bounds.append(value)
+        low, high = bounds
+        if not low < high:
+            kind = "empty" if low == high else "reversed"
+            raise ValueError(
+                f"range of {self.name} is {kind}: need low < high, got {low!r}:{high!r} {unit}"
+            )
+        if self.scale not in SCALES:
+            raise ValueError(
+                f"scale of {self.name} must be one of {', '.join(SCALES)}, got {self.scale!r}"
+            )
+        if self.scale == "log" and not low > 0:
+            raise ValueError(
+                f"log range of {self.name} needs both bounds > 0, got {low!r}:{high!r} {unit}"
+            )
+        for value in (low, high):
+            try:
+                _check_value(field, value)
+            except ValueError as err:
+                raise ValueError(f"range of {self.name}: {err}") from None
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+
+    @property
+    def field(self) -> str:
+        """The vehicle field this range sets."""
+        return _resolve(self.name)[0]
+
+    @property
+    def corners(self) -> tuple[int, ...] | None:
+        """Corner indices (0-based) set by this range, or None for a field with one value."""
+        return _resolve(self.name)[1]
+
+    def values(self, u: np.ndarray) -> np.ndarray:
+        """Map unit-interval samples ``u`` (any shape, in [0, 1]) to the range."""
+        u = np.asarray(u, dtype=float)
+        if self.scale == "log":
+            lo, hi = math.log(self.low), math.log(self.high)
+            return np.exp(lo + (hi - lo) * u)
+        return self.low + (self.high - self.low) * u
+
+
+def parse_range(text: str) -> ParameterRange:
+    """Parse ``NAME=LO:HI`` or ``NAME=LO:HI:log`` (also ``:linear``) into a :class:`ParameterRange`.
+
+    Raises:
+        ValueError: naming the text and what is wrong with it.
+    """
+    if "=" not in text:
+        raise ValueError(f"--vary takes NAME=LO:HI[:log], got {text!r}")
+    name, _, spec = text.partition("=")
+    parts = spec.split(":")
+    if len(parts) not in (2, 3):
+        raise ValueError(f"--vary {text!r}: the range must be LO:HI or LO:HI:log")
+    scale = parts[2].strip() if len(parts) == 3 else "linear"
+    try:
+        low, high = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValueError(f"--vary {text!r}: LO and HI must be numbers") from None
+    return ParameterRange(name.strip(), low, high, scale)
+
+
+def _as_ranges(ranges) -> tuple[ParameterRange, ...]:
+    if isinstance(ranges, ParameterRange | str):
+        ranges = (ranges,)
+    out = []
+    for r in ranges:
+        if isinstance(r, str):
+            r = parse_range(r)
+        elif not isinstance(r, ParameterRange):
+            r = ParameterRange(*r)
+        out.append(r)
+    if not out:
+        raise ValueError("a design space needs at least one ParameterRange")
+    taken: dict[tuple[str, int | None], str] = {}
+    for r in out:
+        for c in r.corners or (None,):
+            if (r.field, c) in taken:
+                raise ValueError(
+                    f"parameters {taken[(r.field, c)]!r} and {r.name!r} both set {r.field}"
+                    + ("" if c is None else f" at corner {c + 1}")
+                )
+            taken[(r.field, c)] = r.name
+    return tuple(out)
+
+
+def _check_n(n: Any) -> int:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n <= 0:
+        raise ValueError(f"n must be an integer >= 1, got {n!r}")
+    return int(n)
+
+
+def _unit_sample(d: int, n: int, method: str, seed: int) -> np.ndarray:
+    """(n', d) points in [0, 1]^d; n' = n except for ``"grid"`` (m^d with m = floor(n^(1/d)))."""
+    rng = np.random.default_rng(seed)
+    if method == "random":
+        return rng.random((n, d))
+    if method == "lhs":
+        # One point in each of n equal strata per axis, strata paired at random across axes.
+        strata = np.stack([rng.permutation(n) for _ in range(d)], axis=1)
+        return (strata + rng.random((n, d))) / n
+    if method == "grid":
+        m = max(int(math.floor(n ** (1.0 / d) + 1e-9)), 1)
+        axis = np.linspace(0.0, 1.0, m) if m > 1 else np.array([0.5])
+        mesh = np.meshgrid(*([axis] * d), indexing="ij")
+        return np.stack([g.ravel() for g in mesh], axis=1)
+    from scipy.stats import qmc  # only these two methods need scipy
+
+    if method == "sobol":
+        with warnings.catch_warnings():  # balance properties need n = 2^k; any n is still valid
+            warnings.simplefilter("ignore", UserWarning)
+            return qmc.Sobol(d, scramble=True, seed=rng).random(n)
+    return qmc.Halton(d, scramble=True, seed=rng).random(n)
+
+
+def sample(
+    ranges: Sequence[ParameterRange | str] | ParameterRange | str,
+    n: int,
+    *,
+    method: str = "lhs",
+    seed: int = 0,
+    vehicle: Vehicle | None = None,
+) -> Vehicle:
+    """Sample a design space: a batch of vehicles with the ranged fields varied.
+
+    Arguments:
+        ranges: :class:`ParameterRange` objects (or ``"NAME=LO:HI[:log]"`` strings).
+        n: number of designs (>= 1). For ``"grid"``, ``m = floor(n^(1/d))`` points per axis
+            (``m^d <= n`` designs, both bounds included; ``m = 1`` takes the midpoint).
+        method: ``"lhs"`` (Latin hypercube), ``"sobol"``, ``"halton"`` (scrambled, SciPy),
+            ``"random"`` (uniform) or ``"grid"``.
+        seed: integer seed (every method but ``"grid"`` is random; the same seed gives the same
+            designs).
+        vehicle: base design for the fields not varied (default: the paper's vehicle).
+
+    Returns:
+        a :class:`~ride_jax.Vehicle` whose leaves are NumPy arrays with a leading axis of the
+        number of designs (per-corner fields ``(n, 4)``); fields that do not vary are read-only
+        broadcast views of the base vehicle, so they take no memory.
+
+    Raises:
+        ValueError: for a bad range (see :class:`ParameterRange`), ``n <= 0``, two ranges setting
+            the same field and corner, or an unknown method.
+    """
+    ranges = _as_ranges(ranges)
+    n = _check_n(n)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise ValueError(f"seed must be an integer, got {seed!r}")
+    base = paper_vehicle() if vehicle is None else vehicle
+    if not isinstance(base, Vehicle) or base.batch_shape:
+        raise ValueError("vehicle must be a single ride_jax.Vehicle")
+    u = _unit_sample(len(ranges), n, method, int(seed))
+    values = np.stack([r.values(u[:, i]) for i, r in enumerate(ranges)], axis=1)
+    return designs_from_values(ranges, values, vehicle=base)
+
+
+def designs_from_values(
+    ranges: Sequence[ParameterRange], values: np.ndarray, *, vehicle: Vehicle | None = None
+) -> Vehicle:
+    """A batch of vehicles with ``values[:, i]`` set into ``ranges[i]`` (bounds not enforced).
+
+    Arguments:
+        ranges: the parameters, (d,).
+        values: (n, d) values in the fields' units.
+        vehicle: base design (default: the paper's vehicle).
+
+    Returns:
+        a batched :class:`~ride_jax.Vehicle` (NumPy leaves), as :func:`sample`.
+    """
+    ranges = _as_ranges(ranges)
+    base = paper_vehicle() if vehicle is None else vehicle
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or values.shape[1] != len(ranges):
+        raise ValueError(f"values must be (n, {len(ranges)}), got shape {values.shape}")
+    n = values.shape[0]
+    leaves = {}
+    for name in FIELD_NAMES:
+        core = (4,) if name in PER_CORNER else ()
+        leaves[name] = np.broadcast_to(np.asarray(getattr(base, name), dtype=float), (n, *core))
+    for i, r in enumerate(ranges):
+        _check_value(r.field, values[:, i])
+        leaf = leaves[r.field]
+        if not leaf.flags.writeable:
+            leaf = leaves[r.field] = leaf.copy()
+        if r.corners is None:
+            leaf[:] = values[:, i]
+        else:
+            leaf[:, list(r.corners)] = values[:, i : i + 1]
+    for leaf in leaves.values():
+        leaf.flags.writeable = False
+    return jax.tree.unflatten(jax.tree.structure(base), [leaves[n_] for n_ in FIELD_NAMES])
+
+
+def parameter_values(designs: Vehicle, name: str) -> np.ndarray:
+    """Values of a parameter label over a batch: the field, or the mean over its corners.
+
+    Returns:
+        (n,) array in the field's unit.
+    """
+    field, corners = _resolve(name)
+    arr = np.asarray(getattr(designs, field), dtype=float)
+    if corners is None:
+        return arr
+    return arr[..., list(corners)].mean(axis=-1)
+
+
+# --- the drive -----------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Drive:
+    """What every design is evaluated on: a road at a constant speed.
+
+    Attributes:
+        road: any road (:class:`~ride_jax.ISO8608Road` for the stationary metrics; any road for
+            the time-domain ``<channel>_rms`` / ``_peak`` metrics). Default: ISO 8608 class C.
+        speed: forward speed, m/s (> 0).
+        duration: time-domain run length, s (> 0).
+        dt: time-domain step, s (> 0, < duration).
+        t_start: time-domain statistics over ``t >= t_start``, s.
+        seed: seed of a random road's realisation in the time domain.
+
+    Raises:
+        ValueError: for a bad speed, duration, step or start time.
+    """
+
+    road: Road = dataclasses.field(default_factory=lambda: iso8608_road("C"))
+    speed: float = 80.0 / 3.6
+    duration: float = 10.0
+    dt: float = 0.002
+    t_start: float = 1.0
+    seed: int = 0
+
+    def __post_init__(self):
+        for name, unit in (("speed", "m/s"), ("duration", "s"), ("dt", "s")):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"drive {name} must be a number > 0 {unit}, got {value!r}"
+                ) from None
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"drive {name} must be > 0 {unit} and finite, got {value!r}")
+            object.__setattr__(self, name, value)
+        if not self.dt < self.duration:
+            raise ValueError(
+                f"drive dt must be < duration, got dt={self.dt!r} s, duration={self.duration!r} s"
+            )
+        t_start = float(self.t_start)
+        if not 0.0 <= t_start < self.duration:
+            raise ValueError(
+                f"drive t_start must be in [0, duration={self.duration!r}) s, got {t_start!r}"
+            )
+        object.__setattr__(self, "t_start", t_start)
+
+    @classmethod
+    def from_scenario(cls, scenario: Any, **kwargs) -> Drive:
+        """The drive of a :class:`ride_jax.Scenario` (its ISO 8608 road and speed)."""
+        return cls(road=scenario.road(), speed=scenario.speed, **kwargs)
+
+    @classmethod
+    def from_spec(cls, road: str = "iso8608:C", speed_kmh: float = 80.0, **kwargs) -> Drive:
+        """A drive from a command-line road SPEC (:func:`ride_jax.parse_road_spec`) and km/h."""
+        road_, seed = parse_road_spec(road, tracks=kwargs.pop("tracks", "identical"))
+        kwargs.setdefault("seed", seed)
+        try:
+            speed = float(speed_kmh) / 3.6
+        except (TypeError, ValueError):
+            raise ValueError(f"speed_kmh must be a number > 0 km/h, got {speed_kmh!r}") from None
+        return cls(road=road_, speed=speed, **kwargs)
+
+
+def _as_drive(scenario: Any) -> Drive:
+    if isinstance(scenario, Drive):
+        return scenario
+    if hasattr(scenario, "road") and hasattr(scenario, "speed_kmh"):  # ride_jax.Scenario
+        return Drive.from_scenario(scenario)
+    raise ValueError(
+        f"scenario must be a ride_jax.Drive or ride_jax.Scenario, got {type(scenario).__name__}"
+    )
+
+
+# --- metrics ------------------------------------------------------------------------------------
+
+
+def metric_columns(metric: str) -> tuple[str, ...]:
+    """Table columns produced by one metric name (see the module docstring).
+
+    Raises:
+        ValueError: for an unknown metric.
+    """
+    if metric in ("seat_aw", "head_aw", "comfort", "comfort_band"):
+        return (metric,)
+    if metric in ("susp_defl_rms", "tyre_load_ratio"):
+        return tuple(f"{metric}_{c}" for c in range(1, 5))
+    if metric == "frequencies":
+        return _MODE_COLUMNS
+    if metric == "feasible":
+        return ("constraint_max", "feasible")
+    for suffix in _TD_SUFFIXES:
+        if metric.endswith(suffix) and metric[: -len(suffix)] in CHANNELS:
+            return (metric,)
+    raise ValueError(
+        f"unknown metric {metric!r}; valid: {', '.join(METRICS)}, or <channel>_rms / "
+        f"<channel>_peak for a channel of ride_jax.CHANNELS ({', '.join(CHANNELS)})"
+    )
+
+
+def _check_metrics(metrics, problem) -> tuple[str, ...]:
+    if isinstance(metrics, str):
+        metrics = tuple(m.strip() for m in metrics.split(",") if m.strip())
+    metrics = tuple(dict.fromkeys(metrics))  # keep order, drop repeats
+    if not metrics:
+        raise ValueError("metrics must name at least one metric")
+    for m in metrics:
+        metric_columns(m)
+    if "feasible" in metrics and problem is None:
+        raise ValueError("metric 'feasible' needs problem= (a ride_jax.DesignProblem)")
+    return metrics
+
+
+def _is_time_domain(metric: str) -> bool:
+    return metric.endswith(_TD_SUFFIXES) and metric not in METRICS
+
+
+def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax.Array]:
+    """Columns of the stationary metrics of one design (plain jnp: jit, vmap, jacfwd)."""
+    from ._frequency import stationary_rms
+
+    channels: list[str] = []
+    weights: list[str | None] = []
+    if any(m in metrics for m in ("seat_aw", "head_aw", "comfort", "comfort_band")):
+        channels += ["seat_acc", "head_acc"]
+        weights += ["Wk", "Wk"]
+    if "susp_defl_rms" in metrics:
+        channels += [f"susp_defl_{c}" for c in range(1, 5)]
+        weights += [None] * 4
+    if "tyre_load_ratio" in metrics:
+        channels += [f"tyre_force_{c}" for c in range(1, 5)]
+        weights += [None] * 4
+    out: dict[str, jax.Array] = {}
+    if channels:
+        rms = stationary_rms(
+            vehicle, road, speed=speed, channels=tuple(channels), weightings=tuple(weights)
+        )
+        at = {c: rms[i] for i, c in enumerate(channels)}
+        if "seat_aw" in metrics:
+            out["seat_aw"] = at["seat_acc"]
+        if "head_aw" in metrics:
+            out["head_aw"] = at["head_acc"]
+        if "comfort" in metrics:
+            out["comfort"] = jnp.sqrt(0.5 * (at["seat_acc"] ** 2 + at["head_acc"] ** 2))
+        if "susp_defl_rms" in metrics:
+            for c in range(1, 5):
+                out[f"susp_defl_rms_{c}"] = at[f"susp_defl_{c}"]
+        if "tyre_load_ratio" in metrics:
+            static = static_equilibrium(vehicle).tyre_load
+            for c in range(1, 5):
+                out[f"tyre_load_ratio_{c}"] = at[f"tyre_force_{c}"] / static[c - 1]
+        if "comfort_band" in metrics:
+            edges = jnp.asarray(_BAND_EDGES[1:])
+            out["comfort_band"] = jnp.sum(at["seat_acc"] >= edges).astype(jnp.int32)
+    if "frequencies" in metrics:
+        from ._model import matrices
+
+        mats = matrices(vehicle)
+        freq, shapes = _undamped(mats.M, mats.K)
+        energy = jnp.diag(mats.M)[:, None] * shapes**2
+        label_index = _greedy_assign(jax.lax.stop_gradient(energy))
+        for i, col in enumerate(_MODE_COLUMNS):
+            out[col] = jnp.sum(jnp.where(label_index == i, freq, 0.0))
+    if "feasible" in metrics:
+        g = problem.constraint_values(vehicle)
+        out["constraint_max"] = jnp.max(g)
+        out["feasible"] = jnp.all(g <= 0.0)
+    return out
+
+
+def _shift(vehicle: Vehicle, parameters: tuple[str, ...], delta: jax.Array) -> Vehicle:
+    """``vehicle`` with ``delta[j]`` added to the field (and corners) of ``parameters[j]``."""
+    changes: dict[str, jax.Array] = {}
+    for j, label in enumerate(parameters):
+        field, corners = _resolve(label)
+        value = changes.get(field, jnp.asarray(getattr(vehicle, field)))
+        if corners is None:
+            value = value + delta[j]
+        else:
+            value = value + delta[j] * jnp.zeros(4).at[jnp.array(corners)].set(1.0)
+        changes[field] = value
+    leaves = [changes.get(n, getattr(vehicle, n)) for n in FIELD_NAMES]
+    return jax.tree.unflatten(jax.tree.structure(vehicle), leaves)
+
+
+# --- devices and compiled programs ----------------------------------------------------------------
+
+
+@functools.cache
+def _mesh(device_ids: tuple[int, ...]) -> Mesh:
+    by_id = {d.id: d for d in jax.devices()}
+    return Mesh(np.array([by_id[i] for i in device_ids]), ("designs",))
+
+
+@functools.cache
+def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], problem, ids):
+    """The jitted, sharded per-chunk program (one per configuration; jit caches per shape)."""
+    mesh = _mesh(ids)
+    rows = NamedSharding(mesh, P("designs"))
+    replicated = NamedSharding(mesh, P())
+
+    if kind == "metrics":
+
+        def one(vehicle, road, speed):
+            return _stationary_columns(vehicle, road, speed, metrics, problem)
+
+    else:
+
+        def one(vehicle, road, speed):
+            def f(delta):
+                cols = _stationary_columns(
+                    _shift(vehicle, parameters, delta), road, speed, metrics, problem
+                )
+                return jnp.stack([cols[c] for m in metrics for c in metric_columns(m)])
+
+            zero = jnp.zeros(len(parameters))
+            return f(zero), jax.jacfwd(f)(zero)
+
+    return jax.jit(
+        jax.vmap(one, in_axes=(0, None, None)),
+        in_shardings=(rows, replicated, replicated),
+        out_shardings=rows,
+    )
+
+
+def _check_devices(devices) -> tuple:
+    if devices is None:
+        return tuple(jax.devices())
+    devices = tuple(devices)
+    if not devices:
+        raise ValueError("devices must list at least one jax device")
+    return devices
+
+
+def _chunk_size(chunk: Any, n: int, n_dev: int) -> int:
+    if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk <= 0:
+        raise ValueError(f"chunk must be an integer >= 1 (designs per chunk), got {chunk!r}")
+    size = min(int(chunk), n)
+    return -(-size // n_dev) * n_dev  # a multiple of the device count: equal shards
+
+
+def _host_leaves(designs: Vehicle) -> tuple[list[np.ndarray], int]:
+    if not isinstance(designs, Vehicle):
+        raise ValueError(
+            f"designs must be a batched ride_jax.Vehicle, got {type(designs).__name__}"
+        )
+    shape = designs.batch_shape
+    if len(shape) != 1:
+        raise ValueError(
+            f"designs must have one batch axis (n designs), got batch shape {shape}; "
+            "use ride_jax.sample, or reshape the leaves"
+        )
+    n = shape[0]
+    leaves = []
+    for name in FIELD_NAMES:
+        core = (4,) if name in PER_CORNER else ()
+        leaf = np.asarray(getattr(designs, name), dtype=float)
+        if leaf.shape != (n, *core):
+            leaf = np.broadcast_to(leaf, (n, *core))
+        leaves.append(leaf)
+    if n == 0:
+        raise ValueError("designs is empty (0 designs)")
+    return leaves, n
+
+
+def _chunk(leaves: list[np.ndarray], start: int, size: int, n: int) -> list[np.ndarray]:
+    """Rows ``start:start+size``, the tail padded by repeating the last design."""
+    stop = min(start + size, n)
+    out = []
+    for leaf in leaves:
+        part = leaf[start:stop]
+        if stop - start < size:
+            pad = np.broadcast_to(leaf[stop - 1], (size - (stop - start), *leaf.shape[1:]))
+            part = np.concatenate([part, pad])
+        out.append(np.ascontiguousarray(part))
+    return out
+
+
+def _put(leaves: list[np.ndarray], sharding: NamedSharding, treedef) -> Vehicle:
+    """A sharded global batch; each process materialises only its own devices' rows."""
+    arrays = [
+        jax.make_array_from_callback(leaf.shape, sharding, lambda idx, leaf=leaf: leaf[idx])
+        for leaf in leaves
+    ]
+    return jax.tree.unflatten(treedef, arrays)
+
+
+def _to_host(tree):
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return jax.tree.map(np.asarray, multihost_utils.process_allgather(tree, tiled=True))
+    return jax.tree.map(np.asarray, tree)
+
+
+# --- evaluate ------------------------------------------------------------------------------------
+
+
+def _check_output_path(out) -> Path | None:
+    if out is None:
+        return None
+    path = Path(out)
+    if path.suffix.lower() not in (".csv", ".npz"):
+        raise ValueError(f"output path {str(out)!r} must end in .csv or .npz")
+    check_writable_dir(path)
+    return path
+
+
+def evaluate(
+    designs: Vehicle,
+    scenario: Drive | Any | None = None,
+    *,
+    metrics: Sequence[str] | str = DEFAULT_METRICS,
+    problem: Any = None,
+    parameters: Sequence[str] = (),
+    chunk: int = 8192,
+    devices: Sequence[Any] | None = None,
+    progress: bool = True,
+    out: str | os.PathLike | None = None,
+) -> dict[str, np.ndarray]:
+    """Evaluate every design of a batch on one drive: a table with one row per design.
+
+    Chunked (fixed chunk shape, the last chunk padded), compiled once per configuration and
+    chunk shape, and sharded over ``devices`` along the design axis (module docstring).
+
+    Arguments:
+        designs: a batched :class:`~ride_jax.Vehicle`, one leading axis of n designs
+            (:func:`sample`).
+        scenario: a :class:`Drive` or a :class:`ride_jax.Scenario`; default ``Drive()`` (ISO 8608
+            class C, 80 km/h).
+        metrics: metric names (module docstring), or one comma-separated string.
+        problem: a :class:`ride_jax.DesignProblem`, needed for ``"feasible"``.
+        parameters: parameter labels (``ParameterRange.name``) to put first in the table, each
+            the field's value (mean over its corners), in its unit.
+        chunk: designs per chunk (rounded up to a multiple of the device count; at most n).
+        devices: jax devices to shard over; default ``jax.devices()`` (every host's under
+            ``jax.distributed``).
+        progress: draw a progress bar on stderr.
+        out: write the table to this ``.csv`` or ``.npz`` file (atomically; the folder is checked
+            before any work).
+
+    Returns:
+        dict column name -> NumPy array (n,): the parameters, then the metrics' columns.
+
+    Raises:
+        ValueError: for an unknown metric or parameter, a stationary metric on a road that is
+            not ISO 8608, bad chunk or designs, an output path with another suffix or in a
+            missing or read-only folder. A NaN in a result is reported with a warning.
+    """
+    drive = Drive() if scenario is None else _as_drive(scenario)
+    metrics = _check_metrics(metrics, problem)
+    parameters = tuple(parameters)
+    for p in parameters:
+        _resolve(p)
+    path = _check_output_path(out)
+    leaves, n = _host_leaves(designs)
+    devices = _check_devices(devices)
+    size = _chunk_size(chunk, n, len(devices))
+    stationary = tuple(m for m in metrics if not _is_time_domain(m))
+    timed = tuple(m for m in metrics if _is_time_domain(m))
+    needs_iso = [m for m in stationary if m in STATIONARY]
+    if needs_iso and not isinstance(drive.road, ISO8608Road):
+        raise ValueError(
+            f"metric {needs_iso[0]!r} is stationary and needs an ISO 8608 road, got "
+            f"{type(drive.road).__name__}; use time-domain metrics such as seat_acc_rms"
+        )
+
+    table: dict[str, np.ndarray] = {p: parameter_values(designs, p) for p in parameters}
+    columns = {c: None for m in metrics for c in metric_columns(m)}
+    results: dict[str, np.ndarray] = {}
+    ids = tuple(d.id for d in devices)
+    rows = NamedSharding(_mesh(ids), P("designs"))
+    treedef = jax.tree.structure(designs)
+    program = _program("metrics", stationary, (), problem, ids) if stationary else None
+    td_channels = tuple(dict.fromkeys(m.rsplit("_", 1)[0] for m in timed))
+    speed = jnp.asarray(drive.speed, dtype=float)
+    with Progress(n, "evaluate", unit="designs", enabled=progress) as bar:
+        for start in range(0, n, size):
+            stop = min(start + size, n)
+            batch = _put(_chunk(leaves, start, size, n), rows, treedef)
+            part: dict[str, Any] = {}
+            if program is not None:
+                part.update(program(batch, drive.road, speed))
+            if timed:
+                from ._simulate import simulate_metrics
+
+                res = simulate_metrics(
+                    batch,
+                    drive.road,
+                    speed=drive.speed,
+                    duration=drive.duration,
+                    dt=drive.dt,
+                    key=jax.random.key(drive.seed) if isinstance(drive.road, ISO8608Road) else None,
+                    channels=td_channels,
+                    t_start=drive.t_start,
+                )
+                for m in timed:
+                    ch, stat = m.rsplit("_", 1)
+                    part[m] = (res.rms if stat == "rms" else res.peak)[ch]
+            for col, value in _to_host(part).items():
+                if col not in results:
+                    results[col] = np.empty(n, dtype=value.dtype)
+                results[col][start:stop] = value[: stop - start]
+            bar.update(stop - start)
+    for col in columns:
+        table[col] = results[col]
+    _warn_nan(table)
+    if path is not None:
+        write_table(table, path)
+    return table
+
+
+def _warn_nan(table: Mapping[str, np.ndarray]) -> None:
+    for col, value in table.items():
+        if np.issubdtype(value.dtype, np.floating):
+            bad = ~np.isfinite(value)
+            if np.any(bad):
+                warnings.warn(
+                    f"column {col!r}: {int(bad.sum())} design(s) gave a non-finite value, first "
+                    f"at row {int(np.argmax(bad))} (an undamped or unstable design?)",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+
+
+# --- sensitivities -------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensitivities:
+    """Per-design derivatives of metrics with respect to parameters.
+
+    Attributes:
+        metrics: metric column names, (m,).
+        parameters: parameter labels, (p,).
+        values: (n, m) metric values.
+        parameter_values: (n, p) parameter values (mean over the parameter's corners).
+        gradient: (n, m, p) ``d metric / d parameter`` (metric unit per parameter unit).
+        elasticity: (n, m, p) ``d ln metric / d ln parameter`` (dimensionless).
+    """
+
+    metrics: tuple[str, ...]
+    parameters: tuple[str, ...]
+    values: np.ndarray
+    parameter_values: np.ndarray
+    gradient: np.ndarray
+    elasticity: np.ndarray
+
+    def to_table(self) -> dict[str, np.ndarray]:
+        """Columns: the parameters, the metrics, ``grad_<metric>_wrt_<parameter>`` and
+        ``elast_<metric>_wrt_<parameter>``."""
+        table = {p: self.parameter_values[:, j] for j, p in enumerate(self.parameters)}
+        table.update({m: self.values[:, i] for i, m in enumerate(self.metrics)})
+        for kind, arr in (("grad", self.gradient), ("elast", self.elasticity)):
+            for i, m in enumerate(self.metrics):
+                for j, p in enumerate(self.parameters):
+                    table[f"{kind}_{m}_wrt_{p}"] = arr[:, i, j]
+        return table
+
+
+_SENSITIVE = ("seat_aw", "head_aw", "comfort", "susp_defl_rms", "tyre_load_ratio", "frequencies")
+
+
+def sensitivities(
+    designs: Vehicle,
+    scenario: Drive | Any | None = None,
+    *,
+    metrics: Sequence[str] | str = ("seat_aw", "head_aw"),
+    parameters: Sequence[str],
+    chunk: int = 2048,
+    devices: Sequence[Any] | None = None,
+    progress: bool = False,
+) -> Sensitivities:
+    """Gradients and elasticities of stationary metrics for every design of a batch.
+
+    ``jax.jacfwd`` of the metrics with respect to one additive shift per parameter (moving all
+    its corners together), vmapped, chunked and sharded as :func:`evaluate`. The elasticity is
+    ``gradient * parameter / metric``.
+
+    Arguments:
+        designs: a batched :class:`~ride_jax.Vehicle` (one leading axis).
+        scenario: a :class:`Drive` with an ISO 8608 road, or a :class:`ride_jax.Scenario`.
+        metrics: any of ``seat_aw``, ``head_aw``, ``comfort``, ``susp_defl_rms``,
+            ``tyre_load_ratio``, ``frequencies`` (expanded to their columns).
+        parameters: parameter labels (``k_susp``, ``k_susp_front``, ``c_seat`` ...).
+        chunk, devices, progress: as :func:`evaluate`.
+
+    Returns:
+        :class:`Sensitivities`.
+
+    Raises:
+        ValueError: for an unknown or non-differentiable metric, an unknown parameter, a road
+            that is not ISO 8608, or bad designs or chunk.
+    """
+    drive = Drive() if scenario is None else _as_drive(scenario)
+    names = _check_metrics(metrics, None)
+    for m in names:
+        if m not in _SENSITIVE:
+            raise ValueError(
+                f"sensitivities of metric {m!r} are not available; valid: {', '.join(_SENSITIVE)}"
+            )
+    if isinstance(parameters, str):
+        parameters = (parameters,)
+    parameters = tuple(parameters)
+    if not parameters:
+        raise ValueError("parameters must name at least one parameter")
+    for p in parameters:
+        _resolve(p)
+    _as_ranges([ParameterRange(p, 1.0, 2.0) for p in parameters])  # no field set twice
+    if not isinstance(drive.road, ISO8608Road):
+        raise ValueError(
+            f"sensitivities need an ISO 8608 road (stationary metrics), got "
+            f"{type(drive.road).__name__}"
+        )
+    leaves, n = _host_leaves(designs)
+    devices = _check_devices(devices)
+    size = _chunk_size(chunk, n, len(devices))
+    columns = tuple(c for m in names for c in metric_columns(m))
+    ids = tuple(d.id for d in devices)
+    rows = NamedSharding(_mesh(ids), P("designs"))
+    treedef = jax.tree.structure(designs)
+    program = _program("sensitivities", names, parameters, None, ids)
+    speed = jnp.asarray(drive.speed, dtype=float)
+    values = np.empty((n, len(columns)))
+    grad = np.empty((n, len(columns), len(parameters)))
+    with Progress(n, "sensitivities", unit="designs", enabled=progress) as bar:
+        for start in range(0, n, size):
+            stop = min(start + size, n)
+            batch = _put(_chunk(leaves, start, size, n), rows, treedef)
+            v, g = _to_host(program(batch, drive.road, speed))
+            values[start:stop] = v[: stop - start]
+            grad[start:stop] = g[: stop - start]
+            bar.update(stop - start)
+    pvals = np.stack([parameter_values(designs, p) for p in parameters], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        elasticity = grad * pvals[:, None, :] / values[:, :, None]
+    return Sensitivities(columns, parameters, values, pvals, grad, elasticity)
+
+
+def pareto_front(x: np.ndarray, y: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """Indices of the designs no other design beats in both ``x`` and ``y`` (both minimised).
+
+    Arguments:
+        x, y: (n,) objectives (e.g. seat a_w and r.m.s. tyre-load ratio).
+        mask: (n,) bool, the designs allowed on the front (e.g. the feasible ones); default all.
+
+    Returns:
+        indices into the inputs, sorted by increasing ``x`` (then ``y`` decreasing along the
+        front); empty if no design is allowed.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    keep = np.isfinite(x) & np.isfinite(y)
+    if mask is not None:
+        keep &= np.asarray(mask, dtype=bool)
+    idx = np.flatnonzero(keep)
+    if idx.size == 0:
+        return idx
+    idx = idx[np.lexsort((y[idx], x[idx]))]  # by x, ties by y
+    best = np.minimum.accumulate(y[idx])
+    # A design is on the front iff its y is strictly below every y of a design with smaller x.
+    on = np.concatenate([[True], y[idx][1:] < best[:-1]])
+    return idx[on]
+
+
+# --- tables --------------------------------------------------------------------------------------
+
+
+def write_table(table: Mapping[str, Any], path: str | os.PathLike) -> Path:
+    """Write a table (column name -> (n,) array) to ``.csv`` or ``.npz``, atomically.
+
+    CSV: a header line of the column names, then one row per design; floats with 17 significant
+    digits (they read back exactly), integer and boolean columns as integers.
+
+    Raises:
+        ValueError: for another suffix, columns of unequal length, or a missing or read-only
+            folder (no file is left behind on any failure).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".csv", ".npz"):
+        raise ValueError(f"output path {str(path)!r} must end in .csv or .npz")
+    cols = {k: np.asarray(v) for k, v in table.items()}
+    lengths = {v.shape for v in cols.values()}
+    if len(lengths) > 1 or any(len(s) != 1 for s in lengths):
+        raise ValueError(f"table columns must all be (n,) arrays, got shapes {sorted(lengths)}")
+    for name in cols:
+        if "," in name or "\n" in name:
+            raise ValueError(f"column name {name!r} cannot hold a comma or a newline")
+    with atomic_path(path, what="table") as tmp, open(tmp, "wb") as fh:
+        if suffix == ".npz":
+            np.savez(fh, **cols)
+        else:
+            fh.write((",".join(cols) + "\n").encode())
+            fmt = ["%.17g" if np.issubdtype(v.dtype, np.floating) else "%d" for v in cols.values()]
+            data = (
+                np.column_stack([v.astype(float) if v.dtype == bool else v for v in cols.values()])
+                if cols
+                else np.empty((0, 0))
+            )
+            np.savetxt(fh, data, fmt=fmt, delimiter=",")
+    return path
+
+
+def read_table(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a table written by :func:`write_table` (``.csv`` or ``.npz``).
+
+    Raises:
+        ValueError: if the file cannot be read or has another suffix.
+    """
+    path = Path(path)
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path) as data:
+                return {k: data[k] for k in data.files}
+        if path.suffix.lower() == ".csv":
+            with open(path) as fh:
+                names = fh.readline().strip().split(",")
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+            return {name: data[:, i] for i, name in enumerate(names)}
+    except OSError as err:
+        raise ValueError(f"table {str(path)!r} cannot be read: {err}") from None
+    raise ValueError(f"table {str(path)!r} must end in .csv or .npz")
