@@ -105,8 +105,8 @@ GRID = Grid()
 def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]]:
     """Structural nonzeros of the model, from a vehicle with every field nonzero and generic.
 
-    Returns ``(pairs (i <= j) of Z, rows of the road forcing, nonzero columns of each output row
-    in [q, q', u, u'])``.
+    Returns ``(pairs (i <= j) of Z, (row, wheel) pairs of the road forcing, nonzero columns of
+    each output row in [q, q', u, u'])``.
     """
     with jax.ensure_compile_time_eval():
         rng = np.random.default_rng(0)
@@ -119,52 +119,98 @@ def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]
         c_out, d_out = np.asarray(c_out), np.asarray(d_out)
     z = (m != 0) | (c != 0) | (k != 0)
     pairs = frozenset((i, j) for i in range(N_DOF) for j in range(i, N_DOF) if z[i, j])
-    road_rows = tuple(int(i) for i in np.flatnonzero(np.any((kr != 0) | (cr != 0), axis=1)))
+    road = tuple((int(i), int(j)) for i, j in zip(*np.nonzero((kr != 0) | (cr != 0)), strict=True))
     full = np.concatenate([c_out, d_out], axis=1)
     cols = tuple(tuple(int(j) for j in np.flatnonzero(row != 0)) for row in full)
-    return pairs, road_rows, cols
+    return pairs, road, cols
 
 
 def _key(i: int, j: int) -> tuple[int, int]:
     return (i, j) if i <= j else (j, i)
 
 
-def _ldl_solve(z: dict, rhs: dict) -> dict:
-    """Solve ``Z x = r`` for complex symmetric sparse ``Z`` by unrolled elimination.
-
-    ``z`` maps index pairs (i <= j) to arrays (...,); ``rhs`` maps rows to arrays (..., n_rhs)
-    (missing rows are zero). Returns the solution as a dict row -> (..., n_rhs).
-    """
-    a = dict(z)
-    r = dict(rhs)
+@functools.cache
+def _schedule() -> dict[int, tuple[int, ...]]:
+    """Symbolic elimination: the not-yet-eliminated neighbours of each pivot (fill-in included)."""
+    pairs = _patterns()[0]
     adj: dict[int, set[int]] = {i: set() for i in range(N_DOF)}
-    for i, j in a:
+    for i, j in pairs:
         if i != j:
             adj[i].add(j)
             adj[j].add(i)
     done: set[int] = set()
-    neighbours: dict[int, list[int]] = {}
+    sched = {}
     for k in _ORDER:
         nb = sorted(adj[k] - done)
-        neighbours[k] = nb
+        sched[k] = tuple(nb)
+        for i in nb:
+            adj[i].update(j for j in nb if j != i)
+        done.add(k)
+    return sched
+
+
+def _factor(z: dict) -> tuple[dict, dict, dict]:
+    """Numeric ``L D L^T`` factors: updated entries, inverse pivots, multipliers ``L[i, k]``."""
+    sched = _schedule()
+    a = dict(z)
+    pivots, mult = {}, {}
+    for k in _ORDER:
+        nb = sched[k]
         inv = 1.0 / a[(k, k)]
-        mult = {i: a[_key(i, k)] * inv for i in nb}
+        pivots[k] = inv
+        mult[k] = {i: a[_key(i, k)] * inv for i in nb}
         for p, i in enumerate(nb):
             for j in nb[p:]:
-                a[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[i] * a[_key(j, k)]
-                if i != j:
-                    adj[i].add(j)
-                    adj[j].add(i)
-            if k in r:
-                r[i] = r.get(i, 0.0) - mult[i][..., None] * r[k]
-        done.add(k)
+                a[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[k][i] * a[_key(j, k)]
+    return a, pivots, mult
+
+
+def _substitute(factors: tuple[dict, dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
+    """Forward and back substitution with the factors; ``rhs`` rows (..., n_rhs), others 0."""
+    a, pivots, mult = factors
+    sched = _schedule()
+    r = dict(rhs)
+    for k in _ORDER:
+        if k in r:
+            for i in sched[k]:
+                r[i] = (
+                    r[i] - mult[k][i][..., None] * r[k] if i in r else -mult[k][i][..., None] * r[k]
+                )
     x: dict = {}
     for k in reversed(_ORDER):
-        acc = r.get(k, 0.0)
-        for j in neighbours[k]:
+        acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
+        for j in sched[k]:
             acc = acc - a[_key(k, j)][..., None] * x[j]
-        x[k] = acc / a[(k, k)][..., None]
+        x[k] = acc * pivots[k][..., None]
     return x
+
+
+@jax.custom_jvp
+def _ldl_solve(z: dict, rhs: dict) -> dict:
+    """Solve ``Z x = r`` for complex symmetric sparse ``Z`` by unrolled elimination.
+
+    ``z`` maps index pairs (i <= j) to arrays (n_f,); ``rhs`` maps rows to arrays (n_f, n_rhs)
+    (missing rows are zero). Returns the solution as a dict row -> (n_f, n_rhs). The derivative
+    is ``dx = Z^-1 (dr - dZ x)`` with the same factors, so reverse mode costs one more
+    substitution instead of differentiating the elimination.
+    """
+    shape = next(iter(rhs.values())).shape
+    return _substitute(_factor(z), rhs, shape)
+
+
+@_ldl_solve.defjvp
+def _ldl_solve_jvp(primals, tangents):
+    z, rhs = primals
+    dz, drhs = tangents
+    shape = next(iter(rhs.values())).shape
+    factors = _factor(z)
+    x = _substitute(factors, rhs, shape)
+    t = dict(drhs)
+    for (i, j), d in dz.items():
+        t[i] = t[i] - d[..., None] * x[j] if i in t else -d[..., None] * x[j]
+        if i != j:
+            t[j] = t[j] - d[..., None] * x[i] if j in t else -d[..., None] * x[i]
+    return x, _substitute(factors, t, shape)
 
 
 def _channel_index(channels: tuple[str, ...]) -> tuple[int, ...]:
@@ -183,13 +229,16 @@ def _response(vehicle: Vehicle, omega: jax.Array, road_in: jax.Array, idx: tuple
 
     Returns complex (n_f, len(idx), n_rhs).
     """
-    pairs, road_rows, cols = _patterns()
+    pairs, road, cols = _patterns()
     mats = matrices(vehicle)
     M, C, K, K_road, C_road = mats
     jw = 1j * omega
     z = {(i, j): K[i, j] - omega**2 * M[i, j] + jw * C[i, j] for i, j in pairs}
-    force = (K_road[None] + jw[:, None, None] * C_road[None]) @ road_in  # (n_f, 10, n_rhs)
-    q = _ldl_solve(z, {i: force[:, i, :] for i in road_rows})
+    force: dict = {}
+    for i, j in road:
+        term = (K_road[i, j] + jw * C_road[i, j])[:, None] * road_in[:, j, :]
+        force[i] = force[i] + term if i in force else term
+    q = _ldl_solve(z, force)
     c_out, d_out = _output_rows(vehicle, mats)
     full = jnp.concatenate([c_out, d_out], axis=1)  # columns: q, q', u, u'
     # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
