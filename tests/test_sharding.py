@@ -1,0 +1,62 @@
+"""Sharded evaluation over 4 forced CPU devices equals the single-device run (within 1e-12).
+
+The device count is fixed when jax starts, so the comparison runs in a subprocess with
+``XLA_FLAGS=--xla_force_host_platform_device_count=4`` and float64.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+SCRIPT = textwrap.dedent(
+    """
+    import json
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import ride_jax as rj
+    from ride_jax import _batch
+
+    devices = jax.devices()
+    assert len(devices) == 4, devices
+    designs = rj.sample(
+        ["k_susp=10000:60000:log", "c_susp_front=300:4000:log", "k_seat=10000:100000:log"],
+        10,
+        method="sobol",
+        seed=3,
+    )
+    metrics = ("seat_aw", "head_aw", "tyre_load_ratio", "frequencies")
+    # chunk 4 over 4 devices: one design per device, 3 chunks, the last one padded.
+    sharded = rj.evaluate(designs, metrics=metrics, chunk=4, progress=False)
+    single = rj.evaluate(designs, metrics=metrics, chunk=4, devices=devices[:1], progress=False)
+    ids = tuple(d.id for d in devices)
+    program = _batch._program("metrics", metrics, (), None, ids)
+    leaves, n = _batch._host_leaves(designs)
+    mesh_rows = _batch.NamedSharding(_batch._mesh(ids), _batch.P("designs"))
+    batch = _batch._put(_batch._chunk(leaves, 0, 4, n), mesh_rows, jax.tree.structure(designs))
+    out = program(batch, rj.iso8608_road("C"), np.float64(80 / 3.6))
+    n_out_devices = len(out["seat_aw"].sharding.device_set)
+    n_in_devices = len(batch.k_susp.sharding.device_set)
+    diff = max(
+        float(np.max(np.abs(sharded[c] - single[c]) / np.abs(single[c]))) for c in single
+    )
+    result = dict(diff=diff, n_in=n_in_devices, n_out=n_out_devices)
+    print(json.dumps(dict(result, columns=len(single))))
+    """
+)
+
+
+def test_sharded_over_four_cpu_devices_equals_single_device():
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    env["JAX_PLATFORMS"] = "cpu"
+    run = subprocess.run(
+        [sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["n_in"] == 4 and result["n_out"] == 4  # really laid out over 4 devices
+    assert result["columns"] == 2 + 4 + 10
+    assert result["diff"] <= 1e-12
