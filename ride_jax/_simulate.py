@@ -409,10 +409,9 @@ def _modal_one(vehicle: Vehicle, dt, channels, u0):
     T_inv = jnp.linalg.inv(T)
     P_full = T_inv @ d.Phi @ T
     nb = N_STATE // 2
-    blocks = P_full.reshape(nb, 2, nb, 2)[jnp.arange(nb), :, jnp.arange(nb), :]  # (10, 2, 2)
-    P_blk = jax.scipy.linalg.block_diag(*[blocks[i] for i in range(nb)])
+    blocks = jnp.stack([P_full[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(nb)])
     H0, H1 = T_inv @ d.G0, T_inv @ d.G1
-    H = P_blk @ H1 + H0
+    H = jnp.einsum("bij,bjk->bik", blocks, H1.reshape(nb, 2, -1)).reshape(H1.shape) + H0
     CT = d.C @ T
     E = CT @ H1 + d.D_u
     s0 = T_inv @ _static_state(vehicle, u0) - H1 @ u0

@@ -1,0 +1,277 @@
+"""Time-domain simulator against scipy.signal.lsim, |H(j w)|, quadrature and finite differences."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.signal
+
+import ride_jax as rj
+from ride_jax import _simulate
+
+CAR = rj.paper_vehicle()
+SPEED = 80 / 3.6  # m/s, the paper's 80 km/h
+WHEELBASE = float(CAR.wheelbase)
+ACC = ("seat_acc", "head_acc")
+# One run shape shared by most tests, so each compiled program is reused (compiles dominate).
+RUN = dict(speed=SPEED, duration=2.0, dt=2e-3)
+
+
+def lsim_reference(vehicle, t, U, channels):
+    """scipy.signal.lsim with linear interpolation of [u, u'] (u' the FOH slope of u)."""
+    A, B, C, D = (np.asarray(m) for m in rj.state_space(vehicle))
+    idx = [rj.CHANNELS.index(c) for c in channels]
+    # u' of a piecewise-linear u is the slope of each step; lsim interpolates it, so this is
+    # exact only without tyre damping (B_v = 0), which is the case here.
+    Ud = np.gradient(U, t, axis=0)
+    mats = rj.matrices(vehicle)
+    q0 = np.linalg.solve(np.asarray(mats.K), np.asarray(mats.K_road) @ U[0])
+    x0 = np.concatenate([q0, np.zeros(10)])
+    _, y, _ = scipy.signal.lsim(
+        scipy.signal.StateSpace(A, B, C[idx], D[idx]), np.hstack([U, Ud]), t, X0=x0
+    )
+    return y.reshape(len(t), len(idx))
+
+
+def batch_of(*vehicles):
+    return jax.tree.map(lambda *x: jnp.stack(x), *vehicles)
+
+
+# Designs for the fast path: the paper's car, a softer one with a shorter wheelbase (so each
+# design gets its own wheel inputs), an overdamped one (real eigenvalues: the modal basis pairs
+# them into 2 x 2 blocks) and one with tyre damping (road velocity enters; lsim's hold of u'
+# differs from the exact slope, so it is checked against the dense stepper only).
+DESIGNS = [
+    CAR,
+    CAR.replace(k_susp=[12000.0, 12500.0, 16000.0, 17000.0], l_front=1.1, c_seat=120.0),
+    CAR.replace(c_susp=8000.0, c_seat=5000.0),
+    CAR.replace(c_tyre=300.0),
+]
+
+
+@pytest.mark.parametrize(
+    "road",
+    [rj.SineRoad(), rj.EventRoad(height=0.05, length=0.5, position=1.0)],
+    ids=["paper-sine", "half-sine-bump"],
+)
+def test_simulate_matches_lsim(road):
+    resp = rj.simulate(CAR, road, **RUN)
+    t, U = np.asarray(resp.t), np.asarray(resp.road)
+    names = ACC + ("bounce", "pitch", "roll", "z_wheel_1", "susp_defl_3")
+    ref = lsim_reference(CAR, t, U, names)
+    for i, c in enumerate(names):
+        peak = np.max(np.abs(ref[:, i]))
+        assert np.max(np.abs(np.asarray(resp[c]) - ref[:, i])) <= 1e-6 * peak, c
+
+
+@pytest.mark.parametrize(
+    "road",
+    [rj.SineRoad(), rj.EventRoad(height=0.03, length=0.4, position=2.0)],
+    ids=["sine", "bump"],
+)
+def test_metrics_match_lsim_and_dense(road):
+    t_start = 0.5
+    batch = batch_of(*DESIGNS)
+    modal = rj.simulate_metrics(batch, road, method="modal", t_start=t_start, **RUN)
+    if isinstance(road, rj.SineRoad):  # the dense stepper once (it is checked by lsim below too)
+        dense = rj.simulate_metrics(batch, road, method="dense", t_start=t_start, **RUN)
+        for c in ACC:
+            np.testing.assert_allclose(modal.rms[c], dense.rms[c], rtol=1e-9)
+            np.testing.assert_allclose(modal.peak[c], dense.peak[c], rtol=1e-9)
+    t = np.arange(1001) * RUN["dt"]
+    for b, car in enumerate(DESIGNS):
+        if float(car.c_tyre[0]) > 0:
+            continue
+        U = np.asarray(rj.wheel_inputs(road, car, speed=SPEED, t=t))
+        y = lsim_reference(car, t, U, ACC)[t >= t_start]
+        for i, c in enumerate(ACC):
+            peak = np.max(np.abs(y[:, i]))
+            assert abs(float(modal.peak[c][b]) - peak) <= 1e-6 * peak
+            assert abs(float(modal.rms[c][b]) - np.sqrt(np.mean(y[:, i] ** 2))) <= 1e-6 * peak
+
+
+def frequency_response(vehicle, freq_hz, channels, speed):
+    """Numpy reference: y / (road height) for identical tracks, rear delayed by L / v."""
+    A, B, C, D = (np.asarray(m) for m in rj.state_space(vehicle))
+    idx = [rj.CHANNELS.index(c) for c in channels]
+    out = []
+    delay = float(vehicle.wheelbase) / speed
+    for f in np.atleast_1d(freq_hz):
+        s = 2j * np.pi * f
+        G = C[idx] @ np.linalg.solve(s * np.eye(20) - A, B) + D[idx]  # (n_ch, 8)
+        G_u = G[:, :4] + s * G[:, 4:]  # road velocity is s times the height
+        weights = np.array([1, 1, np.exp(-s * delay), np.exp(-s * delay)])
+        out.append(G_u @ weights)
+    return np.array(out)  # (n_f, n_ch)
+
+
+def test_steady_state_amplitude_matches_transfer_function():
+    channels = ("seat_acc", "head_acc", "bounce", "pitch", "roll", "z_wheel_1", "z_wheel_3")
+    road = rj.SineRoad(amplitude=0.001, frequency_hz=0.8)
+    dt, duration = 2e-3, 110.0
+    resp = rj.simulate(CAR, road, speed=SPEED, duration=duration, dt=dt, channels=channels)
+    t = np.asarray(resp.t)
+    last = t >= duration - 10.0  # 8 whole periods, transient decayed (slowest mode e^-0.13 t)
+    omega = 2 * np.pi * 0.8
+    basis = np.stack([np.sin(omega * t[last]), np.cos(omega * t[last]), np.ones(last.sum())], 1)
+    H = frequency_response(CAR, 0.8, channels, SPEED)[0]
+    for i, c in enumerate(channels):
+        coef, *_ = np.linalg.lstsq(basis, np.asarray(resp[c])[last], rcond=None)
+        amplitude = np.hypot(coef[0], coef[1])
+        expected = 0.001 * abs(H[i])
+        assert amplitude == pytest.approx(expected, rel=1e-4), c
+
+
+def test_seat_rms_on_class_c_matches_frequency_domain_quadrature():
+    road = rj.iso8608_road("C")
+    m = rj.simulate_metrics(
+        CAR,
+        road,
+        speed=SPEED,
+        duration=220.0,
+        dt=2e-3,
+        key=jax.random.key(3),
+        t_start=20.0,
+        channels=("seat_acc", "bounce"),
+    )
+    # Temporal PSD G(f) = G_d(f / v) / v on the road's band; quadrature on a fine log grid.
+    f = np.geomspace(0.01 * SPEED, 10 * SPEED, 20000)
+    G = 256e-6 * (f / SPEED / 0.1) ** -2.0 / SPEED
+    H = frequency_response(CAR, f, ("seat_acc", "bounce"), SPEED)
+    for i, c in enumerate(("seat_acc", "bounce")):
+        ref = np.sqrt(np.trapezoid(np.abs(H[:, i]) ** 2 * G, f))
+        assert float(m.rms[c]) == pytest.approx(ref, rel=0.05), c
+
+
+def rms_seat(vehicle, method="dense", via="metrics"):
+    if via == "metrics":
+        return rj.simulate_metrics(vehicle, rj.SineRoad(), method=method, **RUN).rms["seat_acc"]
+    y = rj.simulate(vehicle, rj.SineRoad(), channels=ACC, **RUN)["seat_acc"]
+    return jnp.sqrt(jnp.mean(y**2))
+
+
+@pytest.mark.parametrize("method, via", [("dense", "simulate"), ("modal", "metrics")])
+def test_gradients_match_central_differences(method, via):
+    f = lambda v: rms_seat(v, method, via)  # noqa: E731  (reuses the compiled program)
+    grad = jax.grad(lambda v: rms_seat(v, method, via))(CAR)
+    for name in rj.FIELD_NAMES:  # every field differentiates to a finite value
+        assert np.all(np.isfinite(np.asarray(getattr(grad, name)))), name
+    for name in ("c_susp", "k_susp", "k_seat", "c_seat"):
+        value = np.asarray(getattr(CAR, name))
+        # Directional derivative along a relative change of the whole field.
+        analytic = float(np.sum(np.asarray(getattr(grad, name)) * value))
+        # The scan's round-off (~1e-12 relative over 1000 steps) rules out sqrt(machine eps):
+        # a relative step of 1e-3 keeps both round-off and the O(eps^2) truncation below 1e-7.
+        eps = 1e-3
+        up = f(CAR.replace(**{name: value * (1 + eps)}))
+        down = f(CAR.replace(**{name: value * (1 - eps)}))
+        fd = float(up - down) / (2 * eps)
+        assert analytic == pytest.approx(fd, rel=1e-5), name
+
+
+def test_vmap_equals_loop_over_vehicles_and_roads():
+    dampers = jnp.array([50.0, 400.0, 900.0, 2000.0])
+    f = lambda c: rj.simulate_metrics(CAR.replace(c_seat=c), rj.SineRoad(), **RUN).rms["seat_acc"]  # noqa: E731
+    looped = np.array([float(f(c)) for c in dampers])
+    np.testing.assert_allclose(jax.vmap(f)(dampers), looped, rtol=1e-10)
+    batched = rj.simulate_metrics(CAR.replace(c_seat=dampers), rj.SineRoad(), **RUN)
+    np.testing.assert_allclose(batched.rms["seat_acc"], looped, rtol=1e-10)
+    # Over roads: random ISO 8608 realisations (keys).
+    keys = jax.random.split(jax.random.key(0), 3)
+    g = lambda k: rj.simulate(CAR, rj.iso8608_road("B"), key=k, channels=ACC, **RUN)["seat_acc"]  # noqa: E731
+    looped = np.stack([g(k) for k in keys])
+    np.testing.assert_allclose(jax.vmap(g)(keys), looped, rtol=0, atol=1e-12 * np.abs(looped).max())
+
+
+def test_second_call_does_not_recompile():
+    kw = RUN
+    rj.simulate(CAR, rj.SineRoad(), **kw)
+    rj.simulate_metrics(CAR, rj.SineRoad(), **kw)
+    n_sim = _simulate._simulate_jit._cache_size()
+    n_met = _simulate._metrics_jit._cache_size()
+    rj.simulate(CAR.replace(k_susp=20000.0), rj.SineRoad(amplitude=0.002), **kw)
+    rj.simulate_metrics(CAR.replace(c_seat=99.0), rj.SineRoad(frequency_hz=1.3), **kw)
+    rj.simulate_metrics(CAR, rj.SineRoad(), **{**kw, "speed": 10.0})  # speed is traced
+    rj.simulate_metrics(CAR, rj.SineRoad(), **{**kw, "dt": 1.9e-3, "duration": 1.9})  # so is dt
+    assert _simulate._simulate_jit._cache_size() == n_sim
+    assert _simulate._metrics_jit._cache_size() == n_met
+
+
+def test_response_shapes_and_channel_access():
+    batch = CAR.replace(c_seat=jnp.array([[50.0, 60.0], [80.0, 90.0]]))
+    resp = rj.simulate(batch, rj.SineRoad(), channels=ACC, **RUN)
+    assert resp.t.shape == (1001,)
+    assert resp["seat_acc"].shape == (2, 2, 1001)
+    assert resp.road.shape == (2, 2, 1001, 4)
+    assert resp.names == ACC
+    np.testing.assert_allclose(resp.t[-1], 2.0)
+    np.testing.assert_allclose(
+        resp["seat_acc"][1, 0],
+        rj.simulate(CAR.replace(c_seat=80.0), rj.SineRoad(), channels=ACC, **RUN)["seat_acc"],
+        rtol=0,
+        atol=1e-12,
+    )
+    with pytest.raises(KeyError, match="not in this response"):
+        resp["pitch"]
+
+
+def test_starts_in_static_equilibrium_on_the_road():
+    # A flat profile raised by 5 cm: the car sits on it at rest, nothing moves.
+    x = np.linspace(0.0, 50.0, 11)
+    road = rj.profile_road(x, np.full(11, 0.05))
+    resp = rj.simulate(CAR, road, **{**RUN, "speed": 10.0})
+    np.testing.assert_allclose(resp["bounce"], 0.05, atol=1e-12)
+    np.testing.assert_allclose(resp["seat_acc"], 0.0, atol=1e-9)
+
+
+KW = RUN
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (dict(dt=0.0), "dt must be > 0"),
+        (dict(dt=-1e-3), "dt must be > 0"),
+        (dict(duration=0.0), "duration must be > 0"),
+        (dict(duration=-2.0), "duration must be > 0"),
+        (dict(speed=0.0), "speed must be > 0"),
+        (dict(speed=-5.0), "speed must be > 0"),
+        (dict(duration=1e-3), "duration must be >= dt"),
+        (dict(channels=("seat_accel",)), "unknown channel 'seat_accel'"),
+    ],
+)
+def test_bad_run_arguments(change, match):
+    for fn in (rj.simulate, rj.simulate_metrics):
+        with pytest.raises(ValueError, match=match):
+            fn(CAR, rj.SineRoad(), **{**KW, **change})
+
+
+def test_bad_roads():
+    with pytest.raises(ValueError, match="unknown ISO 8608 road class 'Z'"):
+        rj.iso8608_road("Z")
+    with pytest.raises(ValueError, match="amplitude must be >= 0"):
+        rj.SineRoad(amplitude=-0.001)
+    with pytest.raises(ValueError, match="key is required"):
+        rj.simulate(CAR, rj.iso8608_road("C"), **KW)
+    with pytest.raises(ValueError, match="NaN"):
+        rj.profile_road([0.0, 1.0, 2.0], [0.0, np.nan, 0.0])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        rj.profile_road([0.0, 2.0, 1.0], [0.0, 0.0, 0.0])
+    short = rj.profile_road(np.linspace(0, 40, 21), np.zeros(21))  # run needs 44.4 + 2.5 m
+    for fn in (rj.simulate, rj.simulate_metrics):
+        with pytest.raises(ValueError, match="speed \\* duration \\+ wheelbase"):
+            fn(CAR, short, **KW)
+
+
+def test_memory_guard_points_to_streaming_metrics():
+    with pytest.raises(ValueError, match="simulate_metrics"):
+        rj.simulate(CAR, rj.SineRoad(), speed=SPEED, duration=30.0, dt=1e-3, max_bytes=1e6)
+    # 10 000 designs x 30 s x 1 ms would be ~70 GB of history: refused before any work.
+    many = CAR.replace(c_seat=jnp.linspace(20.0, 500.0, 10_000))
+    with pytest.raises(ValueError, match="simulate_metrics"):
+        rj.simulate(many, rj.SineRoad(), speed=SPEED, duration=30.0, dt=1e-3)
+
+
+def test_t_start_outside_the_run():
+    with pytest.raises(ValueError, match="t_start must be in"):
+        rj.simulate_metrics(CAR, rj.SineRoad(), t_start=3.0, **KW)
