@@ -165,7 +165,9 @@ class ProfileRoad:
     """A measured profile: heights ``z`` (m) of the left and right tracks at distances ``x`` (m).
 
     Attributes:
-        x: (N,) strictly increasing distances, m, starting at the front wheels' position at t = 0.
+        x: (N,) strictly increasing distances, m; the rear wheels stand at ``x[0]`` at t = 0
+            (the front wheels one wheelbase ahead), so a run needs ``speed * duration +
+            wheelbase`` metres.
         z: (N, 2) heights of the left and right tracks, m.
     """
 
