@@ -86,6 +86,110 @@ def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
 
 # --- time-domain figures (Time-domain issue) ---------------------------------------------------
 
+
+def plot_displacement_spectra(t, displacements, natural_hz, path, *, f_max: float = 12.0):
+    """Amplitude spectrum (FFT) of each DOF's displacement with its natural frequency marked.
+
+    Arguments:
+        t: (n,) uniformly spaced times, s.
+        displacements: dict DOF label -> ((n,) signal, unit); one panel each.
+        natural_hz: dict DOF label -> natural frequency of that DOF's mode, Hz (all are drawn
+            faintly in every panel, the panel's own one bold).
+        path: PNG file.
+    """
+    import numpy as np
+
+    t = np.asarray(t)
+    n_panels = len(displacements)
+    ncols = 2
+    nrows = (n_panels + 1) // ncols
+    fig, axes = new_figure(nrows, ncols, width=10.0, height=1.9 * nrows + 0.8, sharex=True)
+    freq = np.fft.rfftfreq(t.size, t[1] - t[0])
+    keep = freq <= f_max
+    for ax, (label, (y, unit)) in zip(axes.flat, displacements.items(), strict=False):
+        amp = 2 * np.abs(np.fft.rfft(np.asarray(y) - np.mean(y))) / t.size
+        ax.semilogy(freq[keep], np.maximum(amp[keep], 1e-14), lw=0.9, color="C0")
+        for other, f in natural_hz.items():
+            own = other == label
+            style = dict(color="C3", lw=1.4, ls="-") if own else dict(color="0.6", lw=0.6, ls=":")
+            ax.axvline(f, **style)
+        if label in natural_hz:
+            ax.annotate(
+                f"{natural_hz[label]:.3f} Hz",
+                (natural_hz[label], 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(3, -12),
+                textcoords="offset points",
+                color="C3",
+                fontsize=8,
+            )
+        top = amp[keep].max()
+        ax.set_ylim(max(top * 1e-7, 1e-14), top * 3)
+        ax.set_title(label, fontsize=9, loc="left")
+        ax.set_ylabel(unit, fontsize=8)
+    for ax in list(axes.flat)[n_panels:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("frequency (Hz)")
+    fig.suptitle("Amplitude spectrum of each displacement; red: the DOF's natural frequency")
+    return save_figure(fig, path)
+
+
+def plot_time_histories(t, panels, path, *, title: str | None = None):
+    """Stacked time histories, one panel each, with optional paper reference levels.
+
+    Arguments:
+        t: (n,) times, s.
+        panels: list of ``(label, y, unit, paper)``: ``y`` (n,) in ``unit``; ``paper`` is None,
+            a steady-state peak (drawn at ±peak) or a ``("pp", value)`` peak-to-peak band drawn
+            about the last 10 s mean.
+        path: PNG file.
+    """
+    import numpy as np
+
+    t = np.asarray(t)
+    fig, axes = new_figure(len(panels), 1, width=9.0, height=2.1 * len(panels) + 0.6, sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, (label, y, unit, paper) in zip(axes, panels, strict=True):
+        y = np.asarray(y)
+        ax.plot(t, y, lw=0.8, color="C0", label="ride_jax")
+        if paper is not None:
+            if isinstance(paper, tuple):
+                centre = float(np.mean(y[t >= t[-1] - 10.0]))
+                levels = (centre - paper[1] / 2, centre + paper[1] / 2)
+                text = f"paper {paper[1]:g} {unit} peak to peak"
+            else:
+                levels = (-paper, paper)
+                text = f"paper ±{paper:g} {unit}"
+            for level in levels:
+                ax.axhline(level, color="black", ls="--", lw=0.9)
+            ax.plot([], [], color="black", ls="--", lw=0.9, label=text)
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_ylabel(f"{label}\n({unit})", fontsize=9)
+    axes[-1].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    return save_figure(fig, path)
+
+
+def plot_response(response, path, *, title: str | None = None):
+    """The six headline channels of a :class:`ride_jax.Response` (single run) as a PNG."""
+    import numpy as np
+
+    panels = []
+    for name, label, unit, scale in (
+        ("head_acc", "head acc.", "m/s^2", 1.0),
+        ("body_acc", "body acc.", "m/s^2", 1.0),
+        ("seat_acc", "seat acc.", "m/s^2", 1.0),
+        ("bounce", "bounce", "mm", 1e3),
+        ("pitch", "pitch", "deg", 180 / np.pi),
+        ("roll", "roll", "deg", 180 / np.pi),
+    ):
+        if name in response.channels:
+            panels.append((label, np.asarray(response[name]) * scale, unit, None))
+    return plot_time_histories(response.t, panels, path, title=title)
+
+
 # --- comfort and frequency-domain figures (Comfort issue) --------------------------------------
 
 # --- optimisation figures (Optimiser issue) -----------------------------------------------------

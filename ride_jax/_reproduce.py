@@ -16,7 +16,7 @@ from ._io import write_text_atomic
 from ._modes import modes
 from ._vehicle import Vehicle, paper_vehicle
 
-__all__ = ["table3", "reproduce"]
+__all__ = ["table3", "steady_state", "reproduce"]
 
 
 def table3(vehicle: Vehicle | None = None) -> list[dict[str, Any]]:
@@ -98,5 +98,165 @@ def reproduce(
     write_text_atomic(out / "table3.csv", _csv_text(rows))
     results: dict[str, Any] = {"table3": rows}
     report = [format_table3(rows)]
+    say("steady state on the paper's road (80 km/h, 1 mm, 0.8 Hz sine, 30 s) and figures")
+    steady, response = steady_state(vehicle)
+    results["steady_state"] = steady
+    report.append(format_steady_state(steady))
+    _time_domain_figures(out, response, vehicle)
     write_text_atomic(out / "reproduce.json", json.dumps(results, indent=2) + "\n")
     return results, "\n\n".join(report)
+
+
+# --- steady state on the paper's road (Time-domain issue) ----------------------------------------
+
+STEADY_WINDOW_S = 10.0  # steady-state values over the last 10 s of the 30 s run
+_DOF_CHANNELS = (
+    ("head", "z_head", "m"),
+    ("body", "z_body", "m"),
+    ("seat", "z_seat", "m"),
+    ("bounce", "bounce", "m"),
+    ("pitch", "pitch", "rad"),
+    ("roll", "roll", "rad"),
+    ("wheel 1", "z_wheel_1", "m"),
+    ("wheel 2", "z_wheel_2", "m"),
+    ("wheel 3", "z_wheel_3", "m"),
+    ("wheel 4", "z_wheel_4", "m"),
+)
+
+
+def steady_state(vehicle: Vehicle | None = None, *, dt: float = 1e-3):
+    """The paper's road test (80 km/h, 1 mm, 0.8 Hz sine, 30 s) and its steady-state values.
+
+    Steady state is the last 10 s of the run (the paper: "after 10 seconds"; the slowest mode
+    here decays as exp(-0.13 t)). Peaks are max |y|, peak to peak is max - min.
+
+    Returns:
+        ``(values, response)``: values ``seat_acc_peak``, ``head_acc_peak`` (m/s^2),
+        ``bounce_peak_mm``, ``pitch_pp_deg``, ``roll_pp_deg``, ``wheel_peak_mm`` (4, corners
+        1-4), ``paper`` (the paper's values of the same keys) and ``rel_diff`` (ride_jax /
+        paper - 1); ``response`` is the :class:`ride_jax.Response` of the run.
+    """
+    from ._road import SineRoad
+    from ._simulate import simulate
+
+    sc = _paper.SCENARIO
+    vehicle = paper_vehicle() if vehicle is None else vehicle
+    response = simulate(
+        vehicle,
+        SineRoad(amplitude=sc["amplitude_m"], frequency_hz=sc["frequency_hz"]),
+        speed=sc["speed_kmh"] / 3.6,
+        duration=sc["duration_s"],
+        dt=dt,
+        channels=("head_acc", "body_acc", "seat_acc") + tuple(c for _, c, _ in _DOF_CHANNELS),
+    )
+    t = np.asarray(response.t)
+    last = t >= t[-1] - STEADY_WINDOW_S
+    y = {c: np.asarray(response[c])[last] for c in response.channels}
+    peak = lambda c: float(np.max(np.abs(y[c])))  # noqa: E731
+    pp = lambda c: float(np.max(y[c]) - np.min(y[c]))  # noqa: E731
+    values: dict[str, Any] = {
+        "seat_acc_peak": peak("seat_acc"),
+        "head_acc_peak": peak("head_acc"),
+        "bounce_peak_mm": 1e3 * peak("bounce"),
+        "pitch_pp_deg": float(np.degrees(pp("pitch"))),
+        "roll_pp_deg": float(np.degrees(pp("roll"))),
+        "wheel_peak_mm": [1e3 * peak(f"z_wheel_{i}") for i in range(1, 5)],
+    }
+    paper = {
+        "seat_acc_peak": _paper.STEADY_STATE["seat_acc_peak"],
+        "bounce_peak_mm": _paper.STEADY_STATE["bounce_peak_mm"],
+        "pitch_pp_deg": _paper.STEADY_STATE["pitch_pp_deg"],
+        "roll_pp_deg": _paper.STEADY_STATE["roll_pp_deg"],
+        "wheel_peak_mm": [_paper.STEADY_STATE["wheel_peak_mm"]] * 4,
+    }
+    rel = {}
+    for key, ref in paper.items():
+        ours = values[key]
+        rel[key] = (
+            [o / r - 1 for o, r in zip(ours, ref, strict=True)]
+            if isinstance(ref, list)
+            else ours / ref - 1
+        )
+    values["paper"] = paper
+    values["rel_diff"] = rel
+    return values, response
+
+
+def format_steady_state(values: dict[str, Any]) -> str:
+    """The steady-state table, with a flag on every difference over 10 %."""
+    lines = [
+        "Steady state on the paper's road (80 km/h, 1 mm, 0.8 Hz sine; last 10 s of 30 s)",
+        f"{'quantity':<22}{'ride_jax':>10}{'paper':>10}{'diff':>9}",
+    ]
+    names = {
+        "seat_acc_peak": "seat acc. peak m/s^2",
+        "head_acc_peak": "head acc. peak m/s^2",
+        "bounce_peak_mm": "bounce peak mm",
+        "pitch_pp_deg": "pitch p-p deg",
+        "roll_pp_deg": "roll p-p deg",
+    }
+    flagged = []
+
+    def row(label, ours, ref, rel):
+        if ref is None:
+            lines.append(f"{label:<22}{ours:>10.4g}{'-':>10}{'':>9}")
+            return
+        flag = "  <-- differs by more than 10 %" if abs(rel) > 0.10 else ""
+        if flag:
+            flagged.append(label)
+        lines.append(f"{label:<22}{ours:>10.4g}{ref:>10.4g}{100 * rel:>8.1f}%{flag}")
+
+    for key, label in names.items():
+        row(label, values[key], values["paper"].get(key), values["rel_diff"].get(key))
+    for i in range(4):
+        row(
+            f"wheel {i + 1} peak mm",
+            values["wheel_peak_mm"][i],
+            values["paper"]["wheel_peak_mm"][i],
+            values["rel_diff"]["wheel_peak_mm"][i],
+        )
+    if flagged:
+        lines.append(
+            "Over 10 % from the paper: "
+            + ", ".join(flagged)
+            + ". The paper read these off plots of a transient run; see README "
+            "'Time-domain' for why they differ."
+        )
+    return "\n".join(lines)
+
+
+def _time_domain_figures(out: Path, response, vehicle: Vehicle | None) -> None:
+    """Figures like the paper's Figs. 3-13 from the 30 s run."""
+    from ._plot import plot_displacement_spectra, plot_time_histories
+
+    m = modes(paper_vehicle() if vehicle is None else vehicle)
+    natural = dict(zip(m.labels, np.asarray(m.frequency_hz, dtype=float), strict=True))
+    t = np.asarray(response.t)
+    displacements = {}
+    for label, channel, unit in _DOF_CHANNELS:
+        y = np.asarray(response[channel])
+        displacements[label] = (y, unit)
+    plot_displacement_spectra(t, displacements, natural, out / "fig03_displacement_fft.png")
+    plot_time_histories(
+        t,
+        [
+            ("head acc.", response["head_acc"], "m/s^2", None),
+            ("seat acc.", response["seat_acc"], "m/s^2", _paper.STEADY_STATE["seat_acc_peak"]),
+        ],
+        out / "fig04_07_head_seat_acceleration.png",
+        title="Driver head and seat vertical acceleration (paper Figs. 4-7)",
+    )
+    deg = 180 / np.pi
+    plot_time_histories(
+        t,
+        [
+            ("roll", np.asarray(response["roll"]) * deg, "deg",
+             ("pp", _paper.STEADY_STATE["roll_pp_deg"])),
+            ("pitch", np.asarray(response["pitch"]) * deg, "deg",
+             ("pp", _paper.STEADY_STATE["pitch_pp_deg"])),
+            ("bounce", np.asarray(response["bounce"]) * 1e3, "mm",
+             _paper.STEADY_STATE["bounce_peak_mm"]),
+        ],
+        out / "fig08_13_roll_pitch_bounce.png",
+        title="Sprung-mass roll, pitch and bounce (paper Figs. 8-13)",
+    )
