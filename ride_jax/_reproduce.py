@@ -247,15 +247,13 @@ def _time_domain_figures(out: Path, response, vehicle: Vehicle | None) -> None:
         title="Driver head and seat vertical acceleration (paper Figs. 4-7)",
     )
     deg = 180 / np.pi
+    ss = _paper.STEADY_STATE
     plot_time_histories(
         t,
         [
-            ("roll", np.asarray(response["roll"]) * deg, "deg",
-             ("pp", _paper.STEADY_STATE["roll_pp_deg"])),
-            ("pitch", np.asarray(response["pitch"]) * deg, "deg",
-             ("pp", _paper.STEADY_STATE["pitch_pp_deg"])),
-            ("bounce", np.asarray(response["bounce"]) * 1e3, "mm",
-             _paper.STEADY_STATE["bounce_peak_mm"]),
+            ("roll", np.asarray(response["roll"]) * deg, "deg", ("pp", ss["roll_pp_deg"])),
+            ("pitch", np.asarray(response["pitch"]) * deg, "deg", ("pp", ss["pitch_pp_deg"])),
+            ("bounce", np.asarray(response["bounce"]) * 1e3, "mm", ss["bounce_peak_mm"]),
         ],
         out / "fig08_13_roll_pitch_bounce.png",
         title="Sprung-mass roll, pitch and bounce (paper Figs. 8-13)",
