@@ -91,6 +91,70 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import io
+    from pathlib import Path
+
+    import numpy as np
+
+    from ._io import check_writable_dir, write_bytes_atomic, write_text_atomic
+    from ._model import CHANNELS
+    from ._road import parse_road_spec
+    from ._simulate import simulate
+
+    out = Path(args.out)
+    suffix = out.suffix.lower()
+    if suffix not in (".csv", ".npz"):
+        raise ValueError(f"--out {args.out!r} must end in .csv or .npz")
+    check_writable_dir(out, what="--out")
+    if not args.speed_kmh > 0:
+        raise ValueError(f"--speed-kmh must be > 0 km/h, got {args.speed_kmh!r}")
+    road, seed = parse_road_spec(args.road, tracks=args.tracks)
+    vehicle = _vehicle_from_args(args)
+    import jax
+
+    n = int(args.duration / args.dt) + 1 if args.dt > 0 and args.duration > 0 else 0
+    if n > 200_000:
+        print(f"[simulate] {n} time steps ...", file=sys.stderr)
+    resp = simulate(
+        vehicle,
+        road,
+        speed=args.speed_kmh / 3.6,
+        duration=args.duration,
+        dt=args.dt,
+        key=jax.random.key(seed),
+    )
+    first = ("head_acc", "body_acc", "seat_acc", "bounce", "pitch", "roll")
+    names = first + tuple(c for c in CHANNELS if c not in first)
+    columns = {"t": np.asarray(resp.t)}
+    columns.update({c: np.asarray(resp[c]) for c in names})
+    road_u = np.asarray(resp.road)
+    columns.update({f"road_{i + 1}": road_u[:, i] for i in range(4)})
+    if suffix == ".csv":
+        table = np.column_stack(list(columns.values()))
+        buf = io.StringIO()
+        np.savetxt(buf, table, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
+        write_text_atomic(out, buf.getvalue())
+    else:
+        buf = io.BytesIO()
+        np.savez(buf, **columns)
+        write_bytes_atomic(out, buf.getvalue())
+    written = [str(out)]
+    if args.plot:
+        from ._plot import plot_response
+
+        png = out.with_suffix(".png")
+        plot_response(resp, png, title=f"{args.road} at {args.speed_kmh:g} km/h")
+        written.append(str(png))
+    seat = columns["seat_acc"]
+    print(
+        f"{len(columns['t'])} samples, dt = {args.dt:g} s; seat acc. r.m.s. "
+        f"{np.sqrt(np.mean(seat**2)):.4g} m/s^2, peak {np.max(np.abs(seat)):.4g} m/s^2; "
+        f"wrote {', '.join(written)}"
+    )
+    return 0
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
@@ -214,6 +278,31 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("simulate", help="time histories on a road (CSV or NPZ, optional PNG)")
+    _add_vehicle_options(p)
+    p.add_argument(
+        "--road",
+        default="sine",
+        metavar="SPEC",
+        help="sine[:AMPLITUDE_M:FREQ_HZ], iso8608:CLASS[:SEED], bump:HEIGHT_M:LENGTH_M, "
+        "pothole:DEPTH_M:LENGTH_M, step:HEIGHT_M or profile:FILE (default: the paper's sine)",
+    )
+    p.add_argument(
+        "--tracks", choices=["identical", "independent", "coherent"], default="identical"
+    )
+    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time, s (default 30)")
+    p.add_argument("--dt", type=float, default=0.001, help="time step, s (default 0.001)")
+    p.add_argument(
+        "--out",
+        default="response.csv",
+        metavar="FILE",
+        help=".csv (columns t,head_acc,body_acc,seat_acc,bounce,pitch,roll, then the other "
+        "channels and road_1..4; SI units) or .npz",
+    )
+    p.add_argument("--plot", action="store_true", help="also write FILE.png")
+    p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("sweep", help="evaluate a sampled design space (one CSV row per design)")
     _add_vehicle_options(p)

@@ -275,3 +275,48 @@ def test_memory_guard_points_to_streaming_metrics():
 def test_t_start_outside_the_run():
     with pytest.raises(ValueError, match="t_start must be in"):
         rj.simulate_metrics(CAR, rj.SineRoad(), t_start=3.0, **KW)
+
+
+def test_cli_simulate_writes_csv_npz_and_png(tmp_path):
+    from ride_jax._cli import main
+
+    csv = tmp_path / "bump.csv"
+    args = ["--road", "bump:0.05:0.5", "--speed-kmh", "72", "--duration", "2", "--dt", "0.002"]
+    assert main(["simulate", *args, "--out", str(csv), "--plot", "--set", "c_seat=80"]) == 0
+    header = csv.read_text().splitlines()[0].split(",")
+    assert header[:7] == ["t", "head_acc", "body_acc", "seat_acc", "bounce", "pitch", "roll"]
+    assert set(rj.CHANNELS) <= set(header)
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    ref = rj.simulate(
+        CAR.replace(c_seat=80.0),
+        rj.EventRoad(height=0.05, length=0.5),
+        channels=ACC,
+        **{**RUN, "speed": 20.0},  # 72 km/h
+    )
+    col = header.index("seat_acc")
+    peak = np.max(np.abs(ref["seat_acc"]))
+    np.testing.assert_allclose(table[:, col], ref["seat_acc"], rtol=0, atol=1e-8 * peak)
+    assert (tmp_path / "bump.png").stat().st_size > 10_000
+    npz = tmp_path / "road.npz"
+    assert main(["simulate", "--road", "iso8608:B:4", "--duration", "1", "--out", str(npz)]) == 0
+    with np.load(npz) as data:
+        assert data["seat_acc"].shape == (1001,) and data["road_1"].shape == (1001,)
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--dt", "0"], "dt must be > 0"),
+        (["--duration", "-1"], "duration must be > 0"),
+        (["--speed-kmh", "0"], "speed-kmh must be > 0"),
+        (["--road", "iso8608:Q"], "unknown ISO 8608 road class"),
+        (["--road", "sine:-0.001:0.8"], "amplitude must be >= 0"),
+        (["--out", "x.txt"], "must end in .csv or .npz"),
+    ],
+)
+def test_cli_simulate_bad_input_exits_2(argv, match, tmp_path, capsys):
+    from ride_jax._cli import main
+
+    argv = ["--out", str(tmp_path / "r.csv"), *argv]
+    assert main(["simulate", *argv]) == 2
+    assert match in capsys.readouterr().err
