@@ -47,7 +47,7 @@ import numpy as np
 from ._model import CHANNELS, N_DOF, N_ROAD, _output_rows, matrices, static_equilibrium
 from ._road import ISO8608Road, iso8608_psd, track_coherence
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
-from ._weighting import WEIGHTINGS, weighting
+from ._weighting import WEIGHTINGS, weighting_squared
 
 __all__ = [
     "GRID",
@@ -123,6 +123,22 @@ def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]
     full = np.concatenate([c_out, d_out], axis=1)
     cols = tuple(tuple(int(j) for j in np.flatnonzero(row != 0)) for row in full)
     return pairs, road, cols
+
+
+@functools.cache
+def _matrix_patterns() -> tuple[frozenset, frozenset]:
+    """Structural nonzero pairs (i <= j) of M and of C."""
+    with jax.ensure_compile_time_eval():
+        rng = np.random.default_rng(0)
+        generic = Vehicle(
+            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
+        )
+        mats = matrices(generic)
+        m, c = np.asarray(mats.M), np.asarray(mats.C)
+    pick = lambda a: frozenset(  # noqa: E731
+        (i, j) for i in range(N_DOF) for j in range(i, N_DOF) if a[i, j] != 0
+    )
+    return pick(m), pick(c)
 
 
 def _key(i: int, j: int) -> tuple[int, int]:
@@ -224,29 +240,53 @@ def _channel_index(channels: tuple[str, ...]) -> tuple[int, ...]:
     return tuple(CHANNELS.index(c) for c in channels)
 
 
-def _response(vehicle: Vehicle, omega: jax.Array, road_in: jax.Array, idx: tuple[int, ...]):
-    """Outputs ``idx`` for road inputs ``road_in`` (n_f, 4, n_rhs) at ``omega`` (n_f,) rad/s.
+def _gather(matrix: jax.Array, index: list[tuple[int, int]]) -> list[jax.Array]:
+    """Entries of a small matrix as a list of (1,) arrays: one gather, one split.
+
+    Slicing entries one by one would cost a full-matrix pad per entry in reverse mode.
+    """
+    if not index:
+        return []
+    rows, cols = (np.array(a) for a in zip(*index, strict=True))
+    return jnp.split(matrix[rows, cols], len(index))
+
+
+def _response(vehicle: Vehicle, omega: jax.Array, road_in: tuple, idx: tuple[int, ...]):
+    """Outputs ``idx`` at ``omega`` (n_f,) rad/s for road inputs ``road_in``: a tuple of 4 arrays
+    (n_f, n_rhs), the displacement under each wheel.
 
     Returns complex (n_f, len(idx), n_rhs).
     """
     pairs, road, cols = _patterns()
+    m_pairs, c_pairs = _matrix_patterns()
     mats = matrices(vehicle)
     M, C, K, K_road, C_road = mats
     jw = 1j * omega
-    z = {(i, j): K[i, j] - omega**2 * M[i, j] + jw * C[i, j] for i, j in pairs}
+    w2 = omega**2
+    pairs = sorted(pairs)
+    # M is diagonal; skip the structural zeros of M and C (c_tyre etc. count as nonzero).
+    k_ij = dict(zip(pairs, _gather(K, pairs), strict=True))
+    c_ij = dict(zip(sorted(c_pairs), _gather(C, sorted(c_pairs)), strict=True))
+    m_ij = dict(zip(sorted(m_pairs), _gather(M, sorted(m_pairs)), strict=True))
+    z = {}
+    for p in pairs:
+        zij = k_ij[p] + jw * c_ij[p] if p in c_pairs else k_ij[p] + 0j * jw
+        z[p] = zij - w2 * m_ij[p] if p in m_pairs else zij
+    kr, cr = _gather(K_road, list(road)), _gather(C_road, list(road))
     force: dict = {}
-    for i, j in road:
-        term = (K_road[i, j] + jw * C_road[i, j])[:, None] * road_in[:, j, :]
+    for (i, j), k_, c_ in zip(road, kr, cr, strict=True):
+        term = (k_ + jw * c_)[:, None] * road_in[j]
         force[i] = force[i] + term if i in force else term
     q = _ldl_solve(z, force)
     c_out, d_out = _output_rows(vehicle, mats)
-    full = jnp.concatenate([c_out, d_out], axis=1)  # columns: q, q', u, u'
+    full = jnp.concatenate([c_out, d_out], axis=1)
     # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
     terms = [*(q[i] for i in range(N_DOF)), *(jw[:, None] * q[i] for i in range(N_DOF))]
-    terms += [road_in[:, i, :] for i in range(N_ROAD)]
-    terms += [jw[:, None] * road_in[:, i, :] for i in range(N_ROAD)]
-    zero = jnp.zeros((omega.shape[0], road_in.shape[-1]), dtype=complex)
-    outs = [sum((full[ch, col] * terms[col] for col in cols[ch]), zero) for ch in idx]
+    terms += [*road_in, *(jw[:, None] * u for u in road_in)]
+    entries = [(ch, col) for ch in idx for col in cols[ch]]
+    coef = dict(zip(entries, _gather(full, entries), strict=True))
+    zero = jnp.zeros((omega.shape[0], road_in[0].shape[-1]), dtype=complex)
+    outs = [sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero) for ch in idx]
     return jnp.stack(outs, axis=1)
 
 
@@ -270,8 +310,9 @@ def _check_speed(speed) -> None:
 @functools.partial(jax.jit, static_argnames=("idx",))
 def _frequency_response_jit(vehicle, freq_hz, idx):
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
-    eye = jnp.broadcast_to(jnp.eye(N_ROAD, dtype=complex), (f.shape[0], N_ROAD, N_ROAD))
-    h = _response(vehicle, 2 * jnp.pi * f, eye, idx)
+    eye = np.eye(N_ROAD, dtype=complex)
+    unit = tuple(jnp.broadcast_to(jnp.asarray(eye[i]), (f.shape[0], N_ROAD)) for i in range(N_ROAD))
+    h = _response(vehicle, 2 * jnp.pi * f, unit, idx)
     return h.reshape((*jnp.shape(freq_hz), len(idx), N_ROAD))
 
 
@@ -297,16 +338,16 @@ def frequency_response(
     return _frequency_response_jit(vehicle, freq_hz, idx)
 
 
-def _track_inputs(omega, delay, n_tracks: int) -> jax.Array:
-    """Wheel inputs (n_f, 4, n_tracks) of the left and right tracks (rear delayed)."""
-    e = jnp.exp(-1j * omega * delay)
+def _track_inputs(omega, delay, n_tracks: int) -> tuple:
+    """Displacement under each wheel, 4 arrays (n_f, n_tracks): the left and right tracks (one
+    column for identical tracks), the rear wheels delayed by ``delay`` s."""
+    e = jnp.exp(-1j * omega * delay)[:, None]
     one = jnp.ones_like(e)
-    zero = jnp.zeros_like(e)
-    left = jnp.stack([one, zero, zero, e], axis=-1)
-    right = jnp.stack([zero, one, e, zero], axis=-1)
     if n_tracks == 1:
-        return (left + right)[..., None]
-    return jnp.stack([left, right], axis=-1)
+        return one, one, e, e
+    zero = jnp.zeros_like(e)
+    left, right = jnp.concatenate([one, zero], 1), jnp.concatenate([zero, one], 1)
+    return left, right, jnp.concatenate([zero, e], 1), jnp.concatenate([e, zero], 1)
 
 
 @functools.partial(jax.jit, static_argnames=("idx", "n_tracks"))
@@ -406,7 +447,8 @@ def quadrature_grid(vehicle: Vehicle, road: ISO8608Road, speed, grid: Grid = GRI
 
 def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
     """|W|^2 per channel, (n_f, n_channels)."""
-    cols = [jnp.ones_like(f) if w is None else weighting(w, f) ** 2 for w in weightings]
+    sq = {w: weighting_squared(w, f) for w in set(weightings) if w is not None}
+    cols = [jnp.ones_like(f) if w is None else sq[w] for w in weightings]
     return jnp.stack(cols, axis=-1)
 
 

@@ -37,6 +37,7 @@ __all__ = [
     "WeightingParameters",
     "weighting",
     "weighting_response",
+    "weighting_squared",
     "weight_signal",
     "weighting_state_space",
 ]
@@ -122,8 +123,23 @@ def weighting_response(name: str, freq_hz) -> jax.Array:
     s = 2j * jnp.pi * jnp.asarray(freq_hz)
     h = jnp.ones_like(s)
     for num, den in zip(nums, dens, strict=True):
-        h = h * jnp.polyval(jnp.asarray(num), s) / jnp.polyval(jnp.asarray(den), s)
+        h = h * _horner(num, s) / _horner(den, s)
     return h
+
+
+def _horner(coeffs: np.ndarray, x):
+    out = float(coeffs[0]) * jnp.ones_like(x)
+    for c in coeffs[1:]:
+        out = out * x + float(c)
+    return out
+
+
+def _abs_sq_on_axis(coeffs: np.ndarray, omega2):
+    """``|p(j w)|^2`` of a real polynomial (highest power first) as a polynomial in ``w^2``."""
+    c = coeffs[::-1]  # lowest power first
+    re = sum(float(c[k]) * (-1) ** (k // 2) * omega2 ** (k // 2) for k in range(0, len(c), 2))
+    im = sum(float(c[k]) * (-1) ** (k // 2) * omega2 ** (k // 2) for k in range(1, len(c), 2))
+    return re**2 + im**2 * omega2
 
 
 def weighting(name: str, freq_hz) -> jax.Array:
@@ -131,7 +147,18 @@ def weighting(name: str, freq_hz) -> jax.Array:
 
     See :func:`weighting_response` for the arguments and errors; differentiable in ``freq_hz``.
     """
-    return jnp.abs(weighting_response(name, freq_hz))
+    return jnp.sqrt(weighting_squared(name, freq_hz))
+
+
+def weighting_squared(name: str, freq_hz) -> jax.Array:
+    """``|W(f)|^2``, computed in real arithmetic (cheap inside the stationary response)."""
+    nums, dens = _polynomials(name)
+    _check_frequencies(freq_hz)
+    omega2 = (2 * jnp.pi * jnp.asarray(freq_hz)) ** 2
+    out = jnp.ones_like(omega2)
+    for num, den in zip(nums, dens, strict=True):
+        out = out * _abs_sq_on_axis(num, omega2) / _abs_sq_on_axis(den, omega2)
+    return out
 
 
 def _min_decay_rate(name: str) -> float:

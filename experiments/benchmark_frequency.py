@@ -1,0 +1,236 @@
+"""Benchmark: seat and head Wk-weighted a_w on an ISO 8608 road for many designs.
+
+ride_jax (``jax.jit(jax.vmap(ride_jax.stationary_rms))``: sparse complex-symmetric solve on a
+design-adapted 172-node grid) against a straightforward per-design numpy implementation of the
+same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j w C`` vectorised over frequencies on a
+plain log grid, Simpson's rule in ln f. "Same accuracy": the numpy grid is the smallest of a list
+of sizes whose worst error on a validation sample (lightly damped designs included) is no larger
+than ride_jax's worst error on that sample, both against a 20 000-node numpy reference. numpy gets
+its M, C, K for free (assembled beforehand by ride_jax), which favours numpy.
+
+Also reports the cost of the gradient of (seat a_w + head a_w) with respect to every vehicle field
+relative to the forward value, both vmapped over the same designs.
+
+Usage::
+
+    python experiments/benchmark_frequency.py [--designs 10000] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import ride_jax as rj  # noqa: E402
+
+CHANNELS = ("seat_acc", "head_acc")
+
+
+def random_designs(n: int, seed: int, spread: float = 0.5) -> rj.Vehicle:
+    """A batch of ``n`` designs: stiffness, damping and mass fields scaled by log-uniform factors
+    in ``[1 / (1 + spread), 1 + spread]`` around the paper's vehicle."""
+    rng = np.random.default_rng(seed)
+    base = rj.paper_vehicle()
+    names = (
+        "k_susp c_susp k_tyre k_seat c_seat k_body c_body k_head c_head m_sprung I_roll I_pitch "
+        "m_unsprung"
+    ).split()
+    fields = {}
+    for name in rj.FIELD_NAMES:
+        value = np.asarray(getattr(base, name), dtype=float)
+        if name in names:
+            lo, hi = np.log(1 / (1 + spread)), np.log(1 + spread)
+            value = value * np.exp(rng.uniform(lo, hi, (n, *value.shape)))
+        else:
+            value = np.broadcast_to(value, (n, *value.shape)).copy()
+        fields[name] = jnp.asarray(value)
+    return jax.tree.unflatten(jax.tree.structure(base), [fields[n] for n in rj.FIELD_NAMES])
+
+
+def _wk_squared_numpy(f: np.ndarray) -> np.ndarray:
+    """|Wk|^2 from ISO 2631-1 Table A.2, written independently with numpy polynomials."""
+    s = 2j * np.pi * f
+    w = {
+        k: 2 * np.pi * v
+        for k, v in dict(f1=0.4, f2=100.0, f4=12.5, f3=12.5, f5=2.37, f6=3.35).items()
+    }
+    q = 1 / np.sqrt(2)
+    h = s**2 / (s**2 + w["f1"] / q * s + w["f1"] ** 2)
+    h = h / (1 + s / (q * w["f2"]) + (s / w["f2"]) ** 2)
+    h = h * (1 + s / w["f3"]) / (1 + s / (0.63 * w["f4"]) + (s / w["f4"]) ** 2)
+    h = h * (s**2 + w["f5"] / 0.91 * s + w["f5"] ** 2) / (s**2 + w["f6"] / 0.91 * s + w["f6"] ** 2)
+    return np.abs(h) ** 2
+
+
+def numpy_aw(mats, rows, wheelbase, speed, gd_n0, n_nodes):
+    """Straightforward per-design numpy: complex solve vectorised over a plain log grid."""
+    M, C, K, Kr, Cr = mats
+    c_out, d_out = rows
+    x = np.linspace(np.log(0.01 * speed), np.log(10.0 * speed), n_nodes + 1)
+    f = np.exp(x)
+    w = 2 * np.pi * f
+    jw = 1j * w[:, None, None]
+    Z = K[None] - w[:, None, None] ** 2 * M[None] + jw * C[None]
+    e = np.exp(-1j * w * wheelbase / speed)
+    u = np.stack([np.ones_like(e), np.ones_like(e), e, e], axis=-1)[:, :, None]  # identical
+    q = np.linalg.solve(Z, (Kr[None] + jw * Cr[None]) @ u)
+    y = c_out[None, :, :10] @ q + c_out[None, :, 10:] @ (jw * q)
+    y = y + d_out[None, :, :4] @ u + d_out[None, :, 4:] @ (jw * u)
+    n = f / speed
+    g = gd_n0 * (n / 0.1) ** -2.0 / speed
+    psd = np.abs(y[:, :, 0]) ** 2 * (g * _wk_squared_numpy(f))[:, None]
+    h = x[1] - x[0]
+    integrand = psd * f[:, None]
+    # Composite Simpson in ln f (n_nodes even).
+    total = (
+        integrand[0] + integrand[-1] + 4 * integrand[1:-1:2].sum(0) + 2 * integrand[2:-1:2].sum(0)
+    )
+    return np.sqrt(total * h / 3)
+
+
+def _numpy_inputs(batch: rj.Vehicle):
+    from ride_jax._model import _output_rows
+
+    idx = [rj.CHANNELS.index(c) for c in CHANNELS]
+
+    def one(v):
+        mats = rj.matrices(v)
+        c_out, d_out = _output_rows(v, mats)
+        return mats, (c_out[jnp.array(idx)], d_out[jnp.array(idx)])
+
+    mats, rows = jax.jit(jax.vmap(one))(batch)
+    return (
+        jax.tree.map(np.asarray, mats),
+        jax.tree.map(np.asarray, rows),
+        np.asarray(batch.wheelbase),
+    )
+
+
+def _take(tree, i):
+    return jax.tree.map(lambda a: a[i], tree)
+
+
+def _best_time(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--designs", type=int, default=10000, help="ride_jax designs (>= 10000)")
+    parser.add_argument("--numpy-designs", type=int, default=200, help="designs timed with numpy")
+    parser.add_argument("--speed-kmh", type=float, default=80.0)
+    parser.add_argument("--road", default="C", help="ISO 8608 class A-H")
+    parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best is kept)")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
+    speed = args.speed_kmh / 3.6
+    road = rj.iso8608_road(args.road)
+    gd = float(road.gd_n0)
+
+    def aw(v):
+        return rj.stationary_rms(v, road, speed=speed, channels=CHANNELS, weightings="Wk")
+
+    # --- accuracy: a validation sample, lightly damped designs included -------------------------
+    val = random_designs(40, seed=1, spread=1.0)
+    light = jax.tree.map(lambda a: a, val)
+    for name in ("c_susp", "c_seat", "c_body", "c_head"):
+        light = light.replace(**{name: getattr(val, name) * 0.35})
+    val = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), val, light)
+    zeta = np.asarray(jax.vmap(lambda v: jnp.min(rj.modes(v).damping_ratio))(val))
+    keep = np.flatnonzero(zeta >= 0.02)
+    val = _take(val, keep)
+    say(f"validation: {len(keep)} designs, lightest damping ratio {zeta[keep].min():.4f}")
+    mats, rows, wb = _numpy_inputs(val)
+    ref = np.array(
+        [
+            numpy_aw(_take(mats, i), _take(rows, i), wb[i], speed, gd, 20000)
+            for i in range(len(keep))
+        ]
+    )
+    ours = np.asarray(jax.jit(jax.vmap(aw))(val))
+    err_jax = float(np.max(np.abs(ours / ref - 1)))
+    n_np, err_np = None, None
+    for n in (128, 192, 256, 384, 512, 768, 1024, 1536, 2048, 3072, 4096):
+        got = np.array(
+            [
+                numpy_aw(_take(mats, i), _take(rows, i), wb[i], speed, gd, n)
+                for i in range(len(keep))
+            ]
+        )
+        err = float(np.max(np.abs(got / ref - 1)))
+        if err <= max(err_jax, 1e-4):
+            n_np, err_np = n, err
+            break
+    if n_np is None:
+        n_np, err_np = n, err
+    say(
+        f"worst error: ride_jax {err_jax:.2e} ({rj.GRID.n_nodes} nodes), "
+        f"numpy {err_np:.2e} ({n_np} nodes)"
+    )
+
+    # --- ride_jax throughput --------------------------------------------------------------------
+    batch = random_designs(args.designs, seed=0)
+    fwd = jax.jit(jax.vmap(aw))
+    total_aw = lambda v: jnp.sum(aw(v))  # noqa: E731
+    grad = jax.jit(jax.vmap(jax.grad(total_aw)))
+    jax.block_until_ready(fwd(batch))
+    jax.block_until_ready(grad(batch))
+    t_fwd = _best_time(lambda: fwd(batch), args.repeats)
+    t_grad = _best_time(lambda: grad(batch), args.repeats)
+
+    # --- numpy loop -------------------------------------------------------------------------------
+    sub = _take(batch, np.arange(args.numpy_designs))
+    mats, rows, wb = _numpy_inputs(sub)
+
+    def loop():
+        return [
+            numpy_aw(_take(mats, i), _take(rows, i), wb[i], speed, gd, n_np)
+            for i in range(args.numpy_designs)
+        ]
+
+    t_np = _best_time(loop, args.repeats)
+    check = np.array(loop())
+    agree = float(np.max(np.abs(check / np.asarray(fwd(batch))[: args.numpy_designs] - 1)))
+
+    result = {
+        "designs": args.designs,
+        "ride_jax_designs_per_s": args.designs / t_fwd,
+        "numpy_designs_per_s": args.numpy_designs / t_np,
+        "ratio_vs_numpy": (args.designs / t_fwd) / (args.numpy_designs / t_np),
+        "grad_over_forward": t_grad / t_fwd,
+        "ride_jax_nodes": rj.GRID.n_nodes,
+        "numpy_nodes": n_np,
+        "worst_error_ride_jax": err_jax,
+        "worst_error_numpy": err_np,
+        "max_rel_diff_ride_jax_vs_numpy": agree,
+        "speed_m_s": speed,
+        "road_class": args.road,
+        "cpu_count": os.cpu_count(),
+        "jax_version": jax.__version__,
+    }
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for key, value in result.items():
+            print(f"{key:>32}: {value:.4g}" if isinstance(value, float) else f"{key:>32}: {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
