@@ -46,6 +46,10 @@ from ._mujoco import mujoco_model as mujoco_model
 from ._mujoco import mujoco_modes as mujoco_modes
 from ._mujoco import mujoco_simulate as mujoco_simulate
 from ._mujoco import mujoco_xml as mujoco_xml
+from ._plot import plot_comfort as plot_comfort
+from ._plot import plot_modes as plot_modes
+from ._plot import plot_seat_psd as plot_seat_psd
+from ._plot import plot_transmissibility as plot_transmissibility
 from ._problem import DesignProblem as DesignProblem
 from ._problem import DesignVariable as DesignVariable
 from ._problem import Scenario as Scenario

@@ -19,6 +19,10 @@ __all__ = [
     "COMFORT_BANDS",
     "PAPER_STYLE",
     "plot_sweep",
+    "plot_modes",
+    "plot_transmissibility",
+    "plot_seat_psd",
+    "plot_comfort",
 ]
 
 # ISO 2631-1 Annex C comfort reactions, m/s^2 (the bands overlap on purpose).
@@ -194,6 +198,76 @@ def plot_response(response, path, *, title: str | None = None):
 
 # --- optimisation figures (Optimiser issue) -----------------------------------------------------
 
+
+def plot_optimisation_history(result, path: str | os.PathLike) -> Path:
+    """Objective, largest normalised constraint and design (relative to its bounds) per inner
+    step of an :class:`ride_jax.OptimiseResult`, outer iterations marked; saved as PNG."""
+    import numpy as np
+
+    h = result.history
+    steps = np.arange(1, len(h.objective) + 1)
+    fig, axes = new_figure(3, 1, width=7.0, height=7.5, sharex=True)
+    axes[0].plot(steps, h.objective, color="C0")
+    axes[0].set_ylabel("objective")
+    if result.problem.objective_kind == "comfort":
+        axes[0].set_ylabel("J (m/s$^2$)")
+        shade_comfort_bands(axes[0], upper=float(np.nanmax(h.objective, initial=1.0)) * 1.05)
+        axes[0].legend(fontsize=7, loc="upper right")
+    if h.constraints.shape[1]:
+        axes[1].plot(steps, np.max(h.constraints, axis=1), color="C3")
+    axes[1].axhline(0.0, color="black", lw=0.8)
+    axes[1].set_ylabel("max g (feasible <= 0)")
+    lo, hi = result.problem.lower, result.problem.upper
+    log = result.problem.log_scale
+    rel = np.where(
+        log, np.log(h.x / lo) / np.log(hi / lo), (h.x - lo) / (hi - lo)
+    ) if len(h.x) else np.zeros((0, len(lo)))
+    for i, name in enumerate(result.problem.variable_names):
+        axes[2].plot(steps, rel[:, i], label=name)
+    axes[2].set_ylim(-0.05, 1.05)
+    axes[2].set_ylabel("design (0 lower, 1 upper bound)")
+    axes[2].set_xlabel("inner step")
+    axes[2].legend(fontsize=7, ncol=2)
+    for ax in axes:
+        for k in np.flatnonzero(np.diff(h.outer)) + 1.5:
+            ax.axvline(k, color="0.6", lw=0.6, ls=":")
+    axes[0].set_title(
+        f"{result.method}: {result.status}, J {result.objective_initial:.3f} -> "
+        f"{result.objective:.3f}", fontsize=10
+    )
+    return save_figure(fig, path)
+
+
+def plot_pareto(fronts, path: str | os.PathLike, *, marks=None) -> Path:
+    """Comfort J against each :class:`ride_jax.ParetoFront` in ``fronts`` (one panel each), the
+    ISO 2631-1 comfort bands shaded; ``marks`` is ``{label: {"tyre_load": x, "susp_travel": x,
+    "comfort": J}}`` of designs to mark (e.g. the initial design). Saved as PNG."""
+    import numpy as np
+
+    fronts = list(fronts)
+    fig, axes = new_figure(1, len(fronts), width=5.0 * len(fronts), height=4.2, squeeze=False)
+    for ax, front in zip(axes[0], fronts, strict=True):
+        ok = front.feasible
+        scale = 1e3 if front.against == "susp_travel" else 1.0
+        ax.plot(front.measure[ok] * scale, front.comfort[ok], "o-", color="C0", label="front")
+        for name, mark in (marks or {}).items():
+            if front.against in mark:
+                ax.plot(mark[front.against] * scale, mark["comfort"], "s", label=name)
+        top = float(np.max(front.comfort[ok], initial=1.0)) * 1.15
+        for mark in (marks or {}).values():
+            top = max(top, mark["comfort"] * 1.1)
+        ax.set_ylim(0.0, top)
+        shade_comfort_bands(ax, upper=top, labels=ax is axes[0][0])
+        ax.set_ylabel("J = sqrt((a_w,seat$^2$ + a_w,head$^2$)/2) (m/s$^2$)")
+        ax.set_xlabel(
+            "max r.m.s. dynamic tyre load / static load"
+            if front.against == "tyre_load"
+            else "max r.m.s. suspension deflection (mm)"
+        )
+        ax.legend(fontsize=7)
+    return save_figure(fig, path)
+
+
 # --- sweep figures (Batch issue) ----------------------------------------------------------------
 
 
@@ -302,3 +376,292 @@ def plot_sweep(
         title_fontsize=8,
     )
     return save_figure(fig, path)
+
+
+# --- notebook and gallery figures (Notebooks issue) --------------------------------------------
+
+_DISPLACEMENT_LABELS = {
+    "bounce": "sprung-mass bounce",
+    "z_seat": "seat",
+    "z_body": "driver body",
+    "z_head": "driver head",
+    "z_wheel_1": "wheel 1 (front left)",
+    "z_wheel_2": "wheel 2 (front right)",
+    "z_wheel_3": "wheel 3 (rear right)",
+    "z_wheel_4": "wheel 4 (rear left)",
+}
+
+
+def _finish(fig, path):
+    """Save and close ``fig`` when ``path`` is given (returning the path), else return ``fig``."""
+    return fig if path is None else save_figure(fig, path)
+
+
+def plot_modes(vehicle, *, paper: bool = False, path: str | os.PathLike | None = None):
+    """Natural frequencies and damping ratios of a vehicle's ten modes.
+
+    The left panel places each mode on a frequency axis with Griffin's 0.5-4 Hz band (where a
+    seat amplifies the body's motion) shaded; with ``paper=True`` the paper's Table 3 (MATLAB and
+    ADAMS/View) is marked and a right panel shows ride_jax's relative difference from each.
+
+    Arguments:
+        vehicle: a single :class:`ride_jax.Vehicle`.
+        paper: mark the paper's Table 3 (only meaningful for the paper's vehicle).
+        path: PNG file; ``None`` returns the figure instead.
+
+    Returns:
+        the matplotlib Figure, or ``path`` once saved.
+    """
+    import numpy as np
+
+    from ._modes import modes
+
+    m = modes(vehicle)
+    freq = np.asarray(m.frequency_hz, dtype=float)
+    zeta = np.asarray(m.damping_ratio, dtype=float)
+    labels = list(m.labels)
+    order = np.argsort(freq)
+    ncols = 2 if paper else 1
+    fig, axes = new_figure(
+        1, ncols, width=10.0 if paper else 7.0, height=4.2, squeeze=False,
+        gridspec_kw={"width_ratios": [3, 2]} if paper else None,
+    )
+    ax = axes[0, 0]
+    y = np.arange(len(order))
+    ax.axvspan(0.5, 4.0, color="#fee08b", alpha=0.45, lw=0,
+               label="0.5-4 Hz: a seat mode here amplifies (Griffin)")
+    ax.scatter(freq[order], y, color="C0", s=36, zorder=3, label="ride_jax")
+    for yi, i in zip(y, order, strict=True):
+        ax.annotate(f"{freq[i]:.4f} Hz, ζ={zeta[i]:.3f}", (freq[i], yi), xytext=(7, -3),
+                    textcoords="offset points", fontsize=7.5)
+    if paper:
+        from . import _reproduce
+
+        rows = {r["label"]: r for r in _reproduce.table3(vehicle)}
+        mat = [rows[labels[i]]["paper_matlab_hz"] for i in order]
+        adams = [rows[labels[i]]["paper_adams_hz"] for i in order]
+        ax.scatter(mat, y, marker="x", color="black", s=60, zorder=4, label="paper, MATLAB")
+        ax.scatter(adams, y, marker="+", color="C3", s=80, zorder=4, label="paper, ADAMS/View")
+    ax.set_xscale("log")
+    ax.set_xlim(0.3, 40.0)
+    ticks = [0.5, 1, 2, 4, 10, 20]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.set_yticks(y, [labels[i] for i in order])
+    ax.set_xlabel("undamped natural frequency (Hz)")
+    ax.set_title("Natural frequencies and damping ratios", fontsize=10)
+    ax.legend(fontsize=7.5, loc="upper left", framealpha=0.9)
+    if paper:
+        ax2 = axes[0, 1]
+        d_mat = [100 * rows[labels[i]]["rel_diff_matlab"] for i in order]
+        d_adams = [100 * rows[labels[i]]["rel_diff_adams"] for i in order]
+        ax2.barh(y + 0.2, d_mat, height=0.38, color="0.25", label="vs paper MATLAB")
+        ax2.barh(y - 0.2, d_adams, height=0.38, color="C3", label="vs paper ADAMS/View")
+        for yi, dm, da in zip(y, d_mat, d_adams, strict=True):
+            for off, d in ((0.2, dm), (-0.2, da)):
+                if abs(d) < 0.01:  # the MATLAB column agrees to its printed decimals
+                    continue
+                ax2.annotate(f"{d:+.3f}", (d, yi + off), xytext=(3 if d >= 0 else -3, 0),
+                             textcoords="offset points", fontsize=6.5, va="center",
+                             ha="left" if d >= 0 else "right")
+        ax2.axvline(0.0, color="black", lw=0.8)
+        lim = 1.35 * max(map(abs, d_mat + d_adams))
+        ax2.set_xlim(-lim, lim)
+        ax2.set_yticks(y, [labels[i] for i in order])
+        ax2.set_xlabel("ride_jax / paper - 1 (%)")
+        ax2.set_title("Difference from the paper's Table 3", fontsize=10)
+        ax2.text(0.02, 0.5, "bars under 0.01 % are not labelled", transform=ax2.transAxes,
+                 fontsize=7, color="0.35")
+        ax2.legend(fontsize=7.5, loc="upper left", framealpha=0.9)
+    return _finish(fig, path)
+
+
+def plot_transmissibility(
+    vehicles,
+    *,
+    speed: float,
+    channels: tuple[str, ...] = ("bounce", "z_seat", "z_head", "z_wheel_1", "z_wheel_3"),
+    f_range: tuple[float, float] = (0.1, 30.0),
+    paper: bool = False,
+    path: str | os.PathLike | None = None,
+):
+    """Displacement transmissibility from the road (identical tracks, rear delay), like Fig. 14.
+
+    Arguments:
+        vehicles: a :class:`ride_jax.Vehicle`, or a dict ``{legend label: Vehicle}`` to compare
+            designs (drawn solid, dashed, dotted, ...).
+        speed: forward speed, m/s (sets the rear-wheel delay).
+        channels: displacement channels (``bounce``, ``z_seat``, ``z_body``, ``z_head``,
+            ``z_wheel_1`` .. ``z_wheel_4``).
+        f_range: frequency range, Hz.
+        paper: mark the paper's Table 5 amplitudes (1 mm road at 0.8 Hz) as gains.
+        path: PNG file; ``None`` returns the figure.
+
+    Returns:
+        the matplotlib Figure, or ``path`` once saved.
+
+    Raises:
+        ValueError: for a channel that is not a displacement.
+    """
+    import numpy as np
+
+    from ._frequency import transmissibility
+
+    bad = [c for c in channels if c not in _DISPLACEMENT_LABELS]
+    if bad:
+        raise ValueError(
+            f"channels must be displacements ({', '.join(_DISPLACEMENT_LABELS)}), got {bad[0]!r}"
+        )
+    designs = vehicles if isinstance(vehicles, dict) else {"": vehicles}
+    f = np.geomspace(f_range[0], f_range[1], 800)
+    fig, ax = new_figure(width=7.5, height=4.4)
+    styles = ("-", "--", ":", "-.")
+    for k, (_, vehicle) in enumerate(designs.items()):
+        gain = np.asarray(transmissibility(vehicle, f, speed=speed, channels=tuple(channels)))
+        for j, c in enumerate(channels):
+            label = _DISPLACEMENT_LABELS[c] if k == 0 else None
+            ax.loglog(f, gain[:, j], color=f"C{j}", ls=styles[k % 4], lw=1.3, label=label)
+    if len(designs) > 1:
+        for k, name in enumerate(designs):
+            ax.plot([], [], color="0.2", ls=styles[k % 4], lw=1.3, label=name)
+    ax.axhline(1.0, color="0.4", lw=0.8)
+    if paper:
+        from . import _paper
+
+        sc = _paper.SCENARIO
+        amp_mm = 1e3 * sc["amplitude_m"]
+        marks = [(r[0], r[3] / amp_mm) for r in _paper.TABLE5]
+        ax.axvline(sc["frequency_hz"], color="black", ls=":", lw=0.9)
+        ax.plot(
+            [sc["frequency_hz"]] * len(marks), [g for _, g in marks], **{
+                **PAPER_STYLE, "label": "paper Table 5 (amplitude / 1 mm road at 0.8 Hz)"
+            }
+        )
+    ax.set_xlim(*f_range)
+    ax.set_ylim(1e-4, None)
+    ticks = [t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50) if f_range[0] <= t <= f_range[1]]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.set_xlabel("road frequency (Hz)")
+    ax.set_ylabel("|displacement| / |road displacement| (m/m)")
+    ax.set_title(f"Transmissibility from the road at {3.6 * speed:g} km/h (rear delay L/v)",
+                 fontsize=10)
+    ax.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
+    return _finish(fig, path)
+
+
+def plot_seat_psd(
+    vehicles,
+    road,
+    *,
+    speed: float,
+    channel: str = "seat_acc",
+    f_range: tuple[float, float] = (0.3, 80.0),
+    path: str | os.PathLike | None = None,
+):
+    """Seat (or head) acceleration PSD on an ISO 8608 road, unweighted and ISO 2631-1 Wk weighted.
+
+    The Wk weighting ``|W_k(f)|`` is drawn on the right axis; the legend gives each design's
+    weighted r.m.s. a_w (the area under its weighted PSD over the road band).
+
+    Arguments:
+        vehicles: a :class:`ride_jax.Vehicle` or a dict ``{legend label: Vehicle}``.
+        road: :class:`ride_jax.ISO8608Road`.
+        speed: forward speed, m/s.
+        channel: ``"seat_acc"`` or ``"head_acc"``.
+        f_range: frequency range, Hz.
+        path: PNG file; ``None`` returns the figure.
+
+    Returns:
+        the matplotlib Figure, or ``path`` once saved.
+    """
+    import numpy as np
+
+    from ._frequency import stationary_psd, stationary_rms
+    from ._weighting import weighting
+
+    if channel not in ("seat_acc", "head_acc"):
+        raise ValueError(f"channel must be 'seat_acc' or 'head_acc', got {channel!r}")
+    designs = vehicles if isinstance(vehicles, dict) else {"": vehicles}
+    f = np.geomspace(f_range[0], f_range[1], 900)
+    fig, ax = new_figure(width=7.5, height=4.4)
+    what = "seat" if channel == "seat_acc" else "head"
+    for k, (name, vehicle) in enumerate(designs.items()):
+        raw, wk = np.asarray(
+            stationary_psd(vehicle, road, f, speed=speed, channels=(channel, channel),
+                           weightings=(None, "Wk"))
+        ).T
+        a_w = float(stationary_rms(vehicle, road, speed=speed, channels=(channel,),
+                                   weightings="Wk")[0])
+        tag = f"{name}: " if name else ""
+        ax.loglog(f, raw, color=f"C{k}", lw=0.9, ls="--", alpha=0.8, label=f"{tag}unweighted")
+        ax.loglog(f, wk, color=f"C{k}", lw=1.6,
+                  label=f"{tag}Wk weighted, a_w = {a_w:.3f} m/s$^2$")
+    top = ax.get_ylim()[1]
+    ax.set_ylim(top * 1e-8, top)
+    ax.set_xlim(*f_range)
+    ticks = [t for t in (0.5, 1, 2, 5, 10, 20, 50, 80) if f_range[0] <= t <= f_range[1]]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(f"{what} acceleration PSD ((m/s$^2$)$^2$/Hz)")
+    twin = ax.twinx()
+    twin.semilogx(f, np.asarray(weighting("Wk", f)), color="0.45", lw=1.0, ls=":")
+    twin.set_ylim(0.0, 1.25)
+    twin.set_ylabel("ISO 2631-1 weighting |W$_k$| (dotted)", color="0.35")
+    ax.set_title(f"{what.capitalize()} acceleration on ISO 8608 G$_d$(n$_0$) = "
+                 f"{float(road.gd_n0) * 1e6:g}e-6 m$^3$ at {3.6 * speed:g} km/h", fontsize=10)
+    ax.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
+    return _finish(fig, path)
+
+
+def plot_comfort(
+    values,
+    *,
+    title: str | None = None,
+    reference: tuple[str, float, float] | None = None,
+    path: str | os.PathLike | None = None,
+):
+    """Where designs fall among the ISO 2631-1 Annex C comfort bands.
+
+    Arguments:
+        values: dict ``{row label: a_w in m/s^2}`` or ``{row label: {marker label: a_w}}`` (several
+            markers per row, e.g. seat and head).
+        title: figure title.
+        reference: optional ``(label, low, high)`` range to mark on every row (m/s^2), e.g.
+            Griffin's 0.1-0.45 m/s^2 for 24 h exposure.
+        path: PNG file; ``None`` returns the figure.
+
+    Returns:
+        the matplotlib Figure, or ``path`` once saved.
+    """
+    rows = {k: (v if isinstance(v, dict) else {"a_w": v}) for k, v in values.items()}
+    every = [float(a) for v in rows.values() for a in v.values()]
+    top = max(2.5, 1.3 * max(every))
+    low = min(0.1, 0.7 * min(every))
+    fig, ax = new_figure(width=7.5, height=1.2 + 0.5 * len(rows))
+    ax.set_xscale("log")
+    ax.set_xlim(low, top)
+    shade_comfort_bands(ax, axis="x", upper=top, alpha=0.35)
+    ticks = [t for t in (0.05, 0.1, 0.2, 0.315, 0.5, 0.8, 1.25, 2, 3, 5, 10, 20) if low <= t <= top]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.minorticks_off()
+    markers = ("o", "s", "^", "D")
+    seen = {}
+    for y, (_, marks) in enumerate(rows.items()):
+        n = len(marks)
+        for k, (name, a) in enumerate(marks.items()):
+            yk = y + 0.32 * (k - (n - 1) / 2) / max(n - 1, 1) if n > 1 else y
+            ax.plot([float(a)], [yk], marker=markers[k % 4], color=f"C{k}", ls="none", ms=6.5,
+                    markeredgecolor="black", label=None if name in seen else name, zorder=3)
+            seen[name] = True
+            ax.annotate(f"{float(a):.3g}", (float(a), yk), xytext=(6, -3),
+                        textcoords="offset points", fontsize=7.5)
+    if reference is not None:
+        label, lo, hi = reference
+        ax.axvline(lo, color="black", ls="--", lw=0.8)
+        ax.axvline(hi, color="black", ls="--", lw=0.8, label=label)
+    ax.set_yticks(range(len(rows)), list(rows))
+    ax.set_ylim(-0.7, len(rows) - 0.3)
+    ax.invert_yaxis()
+    ax.set_xlabel("ISO 2631-1 Wk-weighted r.m.s. acceleration a_w (m/s$^2$)")
+    ax.set_title(title or "Comfort (ISO 2631-1 Annex C bands)", fontsize=10)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), framealpha=0.9)
+    return _finish(fig, path)
