@@ -256,6 +256,65 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_optimise(args: argparse.Namespace) -> int:
+    import json as _json
+    from pathlib import Path
+
+    from ._io import write_text_atomic
+    from ._optimise import OptimisationNaNError, optimise
+    from ._plot import plot_optimisation_history, plot_seat_psd
+    from ._problem import load_problem, problem_with, standard_problem
+    from ._vehicle import save_vehicle
+
+    problem = load_problem(args.problem) if args.problem else standard_problem()
+    if args.vehicle or args.set:
+        problem = problem.replace(vehicle=_vehicle_from_args(args))
+    road_class = None
+    if args.road is not None:
+        kind, _, rest = args.road.partition(":")
+        if kind != "iso8608" or not rest or ":" in rest:
+            raise ValueError(f"--road {args.road!r}: optimise takes iso8608:CLASS (A-H)")
+        road_class = rest
+    vary = [v for v in args.vary.split(",") if v.strip()] if args.vary else None
+    problem = problem_with(problem, vary=vary, road_class=road_class, speed_kmh=args.speed_kmh)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    progress = None if args.quiet else (lambda msg: print(f"[optimise] {msg}", file=sys.stderr))
+    try:
+        result = optimise(problem, starts=args.starts, method=args.method, progress=progress)
+    except OptimisationNaNError as err:
+        raise ValueError(str(err)) from None
+    data = result.to_dict()
+    write_text_atomic(out / "result.json", _json.dumps(data, indent=2) + "\n")
+    save_vehicle(result.vehicle, out / "optimised_vehicle.toml")
+    plot_optimisation_history(result, out / "history.png")
+    scen = problem.scenarios[0]
+    plot_seat_psd(
+        {"initial": result.vehicle_initial, "optimised": result.vehicle},
+        scen.road(),
+        speed=scen.speed,
+        path=out / "seat_psd.png",
+    )
+    if args.json:
+        summary = {k: v for k, v in data.items() if k not in ("history", "problem")}
+        _print_json(summary)
+        return 0
+    print(f"{result.status}: objective {result.objective_initial:.4g} -> {result.objective:.4g}")
+    for name, value in result.design.items():
+        print(f"  {name:<16}{result.design_initial[name]:>12.6g} -> {value:.6g}")
+    print(f"comfort: {', '.join(result.initial['comfort_band'])} -> "
+          f"{', '.join(result.final['comfort_band'])}")
+    print(f"active constraints: {', '.join(result.active) or 'none'}")
+    for msg in result.messages:
+        print(f"note: {msg}")
+    print(
+        f"{result.iterations} outer iterations, {result.n_feasible_starts}/{result.n_starts} "
+        f"starts feasible, {result.wall_time_s:.1f} s; wrote {out}/result.json, "
+        "optimised_vehicle.toml, history.png, seat_psd.png"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ride-jax",
@@ -338,6 +397,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("optimise", help="tune suspension and seat against the comfort bands")
+    _add_vehicle_options(p)
+    p.add_argument("--problem", metavar="FILE", help="design problem (.toml or .json)")
+    p.add_argument("--road", metavar="SPEC", help="iso8608:CLASS (default: the problem's road)")
+    p.add_argument("--speed-kmh", type=float, metavar="V", help="speed (default: the problem's)")
+    p.add_argument(
+        "--vary", metavar="NAMES", help="comma-separated fields (NAME, NAME_front, NAME_rear)"
+    )
+    p.add_argument("--starts", type=int, default=8, metavar="N", help="starts (default 8)")
+    p.add_argument("--method", choices=("lbfgs", "adam"), default="lbfgs")
+    p.add_argument("--out", metavar="DIR", default="ride_jax_optimise", help="output folder")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=_cmd_optimise)
     return parser
 
 

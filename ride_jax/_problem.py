@@ -466,7 +466,10 @@ class DesignProblem:
             ``(objective (), constraints (n_constraints,))``, as :meth:`objective` and
             :meth:`constraint_values`.
         """
-        metrics = self.scenario_metrics(vehicle)
+        return self.evaluate_metrics(vehicle, self.scenario_metrics(vehicle))
+
+    def evaluate_metrics(self, vehicle: Vehicle, metrics: Sequence[Any]) -> tuple:
+        """:meth:`evaluate` from already computed :meth:`scenario_metrics` of ``vehicle``."""
         w = self._weights()
         comfort = jnp.stack([comfort_value(m) for m in metrics])
         if self.objective_kind == "comfort":
