@@ -315,6 +315,138 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_comfort(args: argparse.Namespace) -> int:
+    import math
+
+    import numpy as np
+
+    from ._comfort import comfort_band, comfort_metrics, griffin_assessment
+    from ._modes import modes
+    from ._road import ISO8608Road, parse_road_spec
+
+    if not (math.isfinite(args.speed_kmh) and args.speed_kmh > 0):
+        raise ValueError(f"--speed-kmh must be > 0 km/h, got {args.speed_kmh!r}")
+    road, seed = parse_road_spec(args.road, tracks=args.tracks)
+    vehicle = _vehicle_from_args(args)
+    speed = args.speed_kmh / 3.6
+    out: dict[str, Any] = {
+        "road": args.road,
+        "speed_kmh": args.speed_kmh,
+        "tracks": args.tracks,
+        "method": args.method,
+    }
+    if args.method == "frequency":
+        from ._frequency import ride_metrics
+
+        if not isinstance(road, ISO8608Road):
+            raise ValueError(
+                f"--method frequency needs an ISO 8608 road (--road iso8608:CLASS), got "
+                f"{args.road!r}; use --method time for this road"
+            )
+        m = ride_metrics(vehicle, road, speed=speed)
+        seat = {"aw": float(m.seat_aw)}
+        head = {"aw": float(m.head_aw)}
+        defl = np.asarray(m.susp_defl_rms, dtype=float)
+        force = np.asarray(m.tyre_force_rms, dtype=float)
+        static = np.asarray(m.static_tyre_load, dtype=float)
+    else:
+        import jax
+
+        from ._model import static_equilibrium
+        from ._simulate import simulate
+
+        for name in ("duration", "dt", "t_start"):
+            value = getattr(args, name)
+            if not (math.isfinite(value) and value >= 0 and (value > 0 or name == "t_start")):
+                raise ValueError(f"--{name.replace('_', '-')} must be > 0 s, got {value!r}")
+        if args.t_start + 1.0 > args.duration:
+            raise ValueError(
+                f"--duration {args.duration} s must exceed --t-start {args.t_start} s by at least "
+                "the 1 s running r.m.s. window"
+            )
+        chans = (
+            "seat_acc",
+            "head_acc",
+            *(f"susp_defl_{i}" for i in range(1, 5)),
+            *(f"tyre_force_{i}" for i in range(1, 5)),
+        )
+        resp = simulate(
+            vehicle,
+            road,
+            speed=speed,
+            duration=args.duration,
+            dt=args.dt,
+            key=jax.random.key(seed),
+            channels=chans,
+        )
+        t = np.asarray(resp.t)
+        keep = t >= args.t_start
+        # Weight the whole history (the filter starts from rest), evaluate after t_start.
+        from ._weighting import weight_signal
+
+        seat, head = {}, {}
+        for name, target in (("seat_acc", seat), ("head_acc", head)):
+            a = weight_signal(np.asarray(resp[name]), args.dt, "Wk")[keep]
+            target.update(comfort_metrics(a, args.dt, weighting=None).to_dict())
+            target.pop("duration")
+        defl = np.array(
+            [np.sqrt(np.mean(np.asarray(resp[f"susp_defl_{i}"])[keep] ** 2)) for i in range(1, 5)]
+        )
+        force = np.array(
+            [np.sqrt(np.mean(np.asarray(resp[f"tyre_force_{i}"])[keep] ** 2)) for i in range(1, 5)]
+        )
+        static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
+    for part in (seat, head):
+        band = comfort_band(part["aw"])
+        part["band"] = band.main
+        part["bands"] = list(band.all)
+    m_ = modes(vehicle)
+    f_seat = float(np.asarray(m_.frequency_hz)[m_.labels.index("seat")])
+    out.update(
+        seat=seat,
+        head=head,
+        suspension_deflection_rms_m=defl.tolist(),
+        tyre_force_rms_n=force.tolist(),
+        static_tyre_load_n=static.tolist(),
+        tyre_load_ratio=(force / static).tolist(),
+        seat_frequency_hz=f_seat,
+        griffin=griffin_assessment(seat["aw"], f_seat),
+    )
+    if args.json:
+        _print_json(out)
+        return 0
+    print(
+        f"Comfort on {args.road} at {args.speed_kmh:g} km/h ({args.tracks} tracks, "
+        f"{args.method} method); ISO 2631-1 Wk-weighted"
+    )
+    for name, part in (("seat", seat), ("head", head)):
+        also = [b for b in part["bands"] if b != part["band"]]
+        line = f"  {name:<5} a_w {part['aw']:.4g} m/s^2: {part['band']}"
+        line += f" (overlaps: {', '.join(also)})" if also else ""
+        if "vdv" in part:
+            line += (
+                f"; VDV {part['vdv']:.4g} m/s^1.75, MTVV {part['mtvv']:.4g} m/s^2, crest factor "
+                f"{part['crest_factor']:.3g}"
+                + ("" if part["basic_method_adequate"] else " (a_w alone underestimates: 6.3)")
+            )
+        print(line)
+    print(
+        "  suspension deflection r.m.s. (mm, corners 1-4): "
+        + " ".join(f"{1e3 * d:.2f}" for d in defl)
+    )
+    print(
+        "  dynamic tyre load / static (corners 1-4): "
+        + " ".join(f"{r:.3f}" for r in force / static)
+    )
+    g = out["griffin"]
+    print(
+        f"  Griffin: seat a_w {'within' if g['within_24h_band'] else 'above'} the 0.1-0.45 m/s^2 "
+        f"24 h band; seat natural frequency {f_seat:.3g} Hz "
+        f"{'inside' if g['seat_frequency_amplifies'] else 'outside'} the amplifying 0.5-4 Hz"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ride-jax",
@@ -397,6 +529,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("comfort", help="ISO 2631-1 comfort of seat and head on a road")
+    _add_vehicle_options(p)
+    p.add_argument(
+        "--road",
+        default="iso8608:C",
+        metavar="SPEC",
+        help="iso8608:CLASS[:SEED] (default iso8608:C, geometric mean); other road specs "
+        "(sine, bump, pothole, step, profile) with --method time",
+    )
+    p.add_argument(
+        "--tracks", choices=["identical", "independent", "coherent"], default="identical"
+    )
+    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
+    p.add_argument(
+        "--method",
+        choices=["frequency", "time"],
+        default="frequency",
+        help="frequency: exact stationary response (default); time: simulate and add VDV, "
+        "MTVV and crest factor",
+    )
+    p.add_argument("--duration", type=float, default=60.0, help="time method: run, s (default 60)")
+    p.add_argument("--dt", type=float, default=0.002, help="time method: step, s (default 0.002)")
+    p.add_argument(
+        "--t-start", type=float, default=5.0, help="time method: evaluate from, s (default 5)"
+    )
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=_cmd_comfort)
 
     p = sub.add_parser("optimise", help="tune suspension and seat against the comfort bands")
     _add_vehicle_options(p)
