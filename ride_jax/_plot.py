@@ -1,8 +1,9 @@
 """Figures: one consistent style (labelled axes with units, comfort bands shaded, paper values
 marked), saved atomically as PNG.
 
-matplotlib is imported lazily, with the non-interactive Agg backend unless one is already chosen,
-so importing ride_jax never opens a window.
+matplotlib is imported lazily, with the non-interactive Agg backend unless one is already chosen
+(``MPLBACKEND``, pyplot imported, or a Jupyter kernel, where figures show inline), so importing
+ride_jax never opens a window.
 """
 
 from __future__ import annotations
@@ -42,7 +43,9 @@ PAPER_STYLE = dict(color="black", marker="x", linestyle="none", markersize=8, la
 def _pyplot():
     import matplotlib
 
-    if "matplotlib.pyplot" not in __import__("sys").modules:
+    # Agg unless the user chose a backend (MPLBACKEND, pyplot already imported, a Jupyter kernel).
+    chosen = os.environ.get("MPLBACKEND") or "ipykernel" in __import__("sys").modules
+    if not chosen and "matplotlib.pyplot" not in __import__("sys").modules:
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -598,13 +601,14 @@ def plot_seat_psd(
     top = ax.get_ylim()[1]
     ax.set_ylim(top * 1e-8, top)
     ax.set_xlim(*f_range)
-    ticks = [t for t in (0.5, 1, 2, 5, 10, 20, 50, 80) if f_range[0] <= t <= f_range[1]]
-    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel(f"{what} acceleration PSD ((m/s$^2$)$^2$/Hz)")
     twin = ax.twinx()
     twin.semilogx(f, np.asarray(weighting("Wk", f)), color="0.45", lw=1.0, ls=":")
     twin.set_ylim(0.0, 1.25)
+    ticks = [t for t in (0.5, 1, 2, 5, 10, 20, 50, 80) if f_range[0] <= t <= f_range[1]]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.set_xlim(*f_range)
     twin.set_ylabel("ISO 2631-1 weighting |W$_k$| (dotted)", color="0.35")
     ax.set_title(f"{what.capitalize()} acceleration on ISO 8608 G$_d$(n$_0$) = "
                  f"{float(road.gd_n0) * 1e6:g}e-6 m$^3$ at {3.6 * speed:g} km/h", fontsize=10)
