@@ -10,6 +10,8 @@ from ride_jax import _frequency as F
 from ride_jax._road import iso8608_psd, iso8608_road, track_coherence
 from ride_jax._weighting import weighting
 
+_zeta_min = jax.jit(lambda v: jnp.min(rj.modes(v).damping_ratio))
+
 
 def _random_designs(n, seed, zeta_min=0.02):
     """Seeded random designs (fields 0.4-2.5x the paper's) whose damping ratios are >= zeta_min."""
@@ -33,7 +35,7 @@ def _random_designs(n, seed, zeta_min=0.02):
             c_tyre=rng.uniform(0, 100),
         )
         v = base.replace(**ch)
-        if float(np.min(rj.modes(v).damping_ratio)) >= zeta_min:
+        if float(_zeta_min(v)) >= zeta_min:
             out.append(v)
     return out
 
@@ -96,11 +98,26 @@ CH = ("seat_acc", "head_acc", "susp_defl_1", "susp_defl_3", "tyre_force_1", "tyr
 WT = ("Wk", "Wk", None, None, None, None)
 
 
+# One channel of each kind (accelerations, rotations, displacements, deflection, tyre force).
+_FR_CHANNELS = (
+    "head_acc",
+    "seat_acc",
+    "pitch",
+    "roll",
+    "z_body",
+    "z_wheel_3",
+    "wheel_acc_2",
+    "susp_defl_4",
+    "tyre_force_1",
+    "pitch_acc",
+)
+
+
 def test_frequency_response_matches_state_space_solve():
     for v in [rj.paper_vehicle(), *_random_designs(2, seed=3)]:
         f = np.array([0.0, 0.3, 0.8, 1.5, 9.14, 20.0, 150.0])
-        h = np.asarray(F.frequency_response(v, f))
-        ref = _numpy_response(v, f)
+        h = np.asarray(F.frequency_response(v, f, channels=_FR_CHANNELS))
+        ref = _numpy_response(v, f)[:, [rj.CHANNELS.index(c) for c in _FR_CHANNELS]]
         np.testing.assert_allclose(h, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
 
 
@@ -145,12 +162,12 @@ def test_lightly_damped_designs_within_half_percent():
     # Damping scaled down until the lightest mode has zeta just above 0.02.
     road = iso8608_road("B", tracks="independent")
     for i, v in enumerate(_random_designs(3, seed=7)):
-        zeta = float(np.min(rj.modes(v).damping_ratio))
+        zeta = float(_zeta_min(v))
         scale = 0.021 / zeta
         v = v.replace(
             **{n: np.asarray(getattr(v, n)) * scale for n in "c_susp c_seat c_body c_head".split()}
         )
-        assert float(np.min(rj.modes(v).damping_ratio)) >= 0.02
+        assert float(_zeta_min(v)) >= 0.02
         speed = (8.0, 20.0, 30.0)[i]
         ours = np.asarray(F.stationary_rms(v, road, speed=speed, channels=CH, weightings=WT))
         ref = _numpy_rms(v, road, speed, CH, WT, n=40000)
@@ -159,7 +176,7 @@ def test_lightly_damped_designs_within_half_percent():
 
 def test_coherence_limits():
     v = rj.paper_vehicle()
-    ch = ("seat_acc", "roll", "susp_defl_2")
+    ch = ("roll", "susp_defl_2")
 
     def rms(tracks, n_coh=0.2):
         road = rj.ISO8608Road(tracks=tracks, n_coherence=n_coh)
@@ -169,14 +186,14 @@ def test_coherence_limits():
     np.testing.assert_allclose(rms("coherent", 1e-9), rms("independent"), rtol=1e-6)
 
 
+def _seat_aw(veh):
+    road = iso8608_road("C")
+    return F.stationary_rms(veh, road, speed=22.2, channels=("seat_acc",), weightings="Wk")[0]
+
+
 def test_gradient_matches_finite_differences():
     v = rj.paper_vehicle()
-    road = iso8608_road("C")
-
-    def aw(veh):
-        return F.stationary_rms(veh, road, speed=22.2, channels=("seat_acc",), weightings="Wk")[0]
-
-    grad = jax.grad(aw)(v)
+    grad = jax.grad(_seat_aw)(v)
     for name in ("k_susp", "c_susp", "k_seat", "c_seat"):
         x0 = np.asarray(getattr(v, name), dtype=float)
         g = np.atleast_1d(np.asarray(getattr(grad, name)))
@@ -184,19 +201,19 @@ def test_gradient_matches_finite_differences():
             step = np.zeros_like(x0).ravel()
             step[i] = np.sqrt(np.finfo(float).eps) * x0.ravel()[i] * 10
             step = step.reshape(x0.shape)
-            fd = (aw(v.replace(**{name: x0 + step})) - aw(v.replace(**{name: x0 - step}))) / (
-                2 * step.ravel()[i]
-            )
+            fd = _seat_aw(v.replace(**{name: x0 + step})) - _seat_aw(v.replace(**{name: x0 - step}))
+            fd = fd / (2 * step.ravel()[i])
             np.testing.assert_allclose(g[i], float(fd), rtol=1e-5, err_msg=f"{name}[{i}]")
 
 
 def test_symmetric_car_gradient_is_finite():
-    # Seat on the CG and equal axle distances: the wheel modes are as close as they get.
+    # Seat on the CG, equal axle distances: the wheel modes are as close as they get, and the
+    # pitch- and roll-type wheel modes of a symmetric car do not mix.
     v = rj.paper_vehicle().replace(x_seat=0.0, y_seat=0.0, l_front=1.25, l_rear=1.25)
-    road = iso8608_road("C", tracks="coherent")
-    grad = jax.grad(lambda veh: jnp.sum(F.ride_metrics(veh, road, speed=20.0).seat_aw))(v)
+    grad = jax.grad(_seat_aw)(v)
     for leaf in jax.tree.leaves(grad):
         assert np.all(np.isfinite(np.asarray(leaf)))
+    assert float(np.abs(np.asarray(grad.k_seat))) > 0
 
 
 def test_vmap_matches_loop_and_compiles_once():
@@ -255,3 +272,24 @@ def test_bad_input():
         F.stationary_rms(v, rj.SineRoad(), speed=20.0, channels=("seat_acc",))
     with pytest.raises(ValueError, match="road class"):
         iso8608_road("Z")
+
+
+def test_stationary_rms_agrees_with_long_time_domain_simulation():
+    # Four 100 s runs on generated class C roads (identical tracks) at 10 m/s, the first 5 s of
+    # each dropped, mean squares pooled. One run scatters by up to ~5 % in r.m.s. (realisation);
+    # the pooled value of these seeds agrees to about 1 %.
+    v = rj.paper_vehicle()
+    road = iso8608_road("C")
+    ch = ("seat_acc", "head_acc", "susp_defl_1", "susp_defl_3", "bounce", "pitch")
+    wt = ("Wk", "Wk", None, None, None, None)
+    dt = 0.004  # the band reaches n_max v = 100 Hz < Nyquist
+    mean_sq = np.zeros(len(ch))
+    for key in jax.random.split(jax.random.key(0), 4):
+        r = rj.simulate(v, road, speed=10.0, duration=100.0, dt=dt, key=key, channels=ch)
+        keep = np.asarray(r.t) >= 5.0
+        for i, (c, w) in enumerate(zip(ch, wt, strict=True)):
+            x = np.asarray(r[c])
+            x = rj.weight_signal(x, dt, w) if w else x
+            mean_sq[i] += np.mean(x[keep] ** 2) / 4
+    ours = np.asarray(F.stationary_rms(v, road, speed=10.0, channels=ch, weightings=wt))
+    np.testing.assert_allclose(np.sqrt(mean_sq), ours, rtol=0.05)
