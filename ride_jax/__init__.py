@@ -60,6 +60,8 @@ from ._mujoco import mujoco_model as mujoco_model
 from ._mujoco import mujoco_modes as mujoco_modes
 from ._mujoco import mujoco_simulate as mujoco_simulate
 from ._mujoco import mujoco_xml as mujoco_xml
+from ._optimise import OptimiseResult as OptimiseResult
+from ._optimise import optimise as optimise
 from ._plot import plot_comfort as plot_comfort
 from ._plot import plot_modes as plot_modes
 from ._plot import plot_seat_psd as plot_seat_psd
