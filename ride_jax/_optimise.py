@@ -21,6 +21,7 @@ no start is feasible, the least-violating one labelled ``"infeasible"``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -80,6 +81,112 @@ def from_design(x: jax.Array, lower, upper, log_scale, *, margin: float = 0.01) 
     return jnp.log(s) - jnp.log1p(-s)
 
 
+# -- the compiled model --------------------------------------------------------------------------
+
+
+class Evaluator:
+    """A model function ``evaluate(x, aux) -> (f, g[, extras])`` with an identity ``key``.
+
+    Equal keys share one compiled model (``jax.jit`` caches on the key), so repeated runs of the
+    same problem, the experiment's sweeps and the tests compile the model once per batch size.
+    """
+
+    def __init__(self, evaluate: Callable, key: Any):
+        self.evaluate = evaluate
+        self.key = key
+        self.output_shapes: dict[Any, Any] = {}  # (x shape, aux avals) -> output avals
+
+    def __call__(self, x, aux):
+        return self.evaluate(x, aux)
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Evaluator) and self.key == other.key
+
+
+def problem_evaluator(problem: DesignProblem) -> Evaluator:
+    """Objective, constraints and per-scenario metrics of ``problem`` at a design vector."""
+
+    def evaluate(x, _aux):
+        vehicle = problem.vehicle_from_design(x)
+        metrics = problem.scenario_metrics(vehicle)
+        return (*problem.evaluate_metrics(vehicle, metrics), metrics)
+
+    return Evaluator(evaluate, ("problem", problem))
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _parts_jit(evaluator: Evaluator, x: jax.Array, aux: Any):
+    def parts(xi, ai):
+        def values(xx):
+            out = evaluator(xx, ai)
+            f, g = out[0], out[1]
+            return (f, g), (f, g, out[2] if len(out) > 2 else None)
+
+        (jf, jg), (f, g, extras) = jax.jacfwd(values, has_aux=True)(xi)
+        return f, g, jf, jg, extras
+
+    return jax.vmap(parts)(x, aux)
+
+
+def _model_parts(evaluator: Evaluator, x: np.ndarray, aux: Any, size: int):
+    """Values and forward-mode Jacobians (in x) of a batch; called only from callbacks."""
+    aux = jax.tree.map(
+        lambda leaf: jnp.asarray(np.broadcast_to(leaf, (size, *np.shape(leaf)[1:]))), aux
+    )
+    # As jax arrays: the jit cache tells numpy inputs from jax ones (a second compile).
+    return jax.tree.map(np.asarray, _parts_jit(evaluator, jnp.asarray(x), aux))
+
+
+def evaluate_batch(evaluator: Evaluator, x: Any, aux: Any = None):
+    """``(f (B,), g (B, m), df/dx (B, n), dg/dx (B, m, n), extras)`` of designs ``x`` (B, n).
+
+    The model runs through a host callback, as inside :func:`solve`: jit's cache is per thread
+    context, and calling the compiled model from both places would compile it twice.
+    """
+    x = jnp.asarray(np.atleast_2d(np.asarray(x, dtype=float)))
+    signature = (x.shape, str(jax.tree.map(lambda leaf: jnp.shape(leaf), aux)))
+    if signature not in evaluator.output_shapes:  # tracing the model is not free: once per shape
+        evaluator.output_shapes[signature] = jax.eval_shape(
+            lambda xx, aa: _parts_jit.__wrapped__(evaluator, xx, aa), x, aux
+        )
+    shapes = evaluator.output_shapes[signature]
+
+    def host(xx, aa):
+        return _model_parts(evaluator, np.asarray(xx), aa, xx.shape[0])
+
+    return jax.tree.map(np.asarray, jax.pure_callback(host, shapes, x, aux))
+
+
+def augmented_lagrangian(f, g, df, dg, lam, rho, scale):
+    """Powell-Hestenes-Rockafellar augmented Lagrangian and its gradient, batched (numpy).
+
+    ``L = f / scale + rho / 2 sum_i (max(0, g_i + lam_i / rho)^2 - (lam_i / rho)^2)`` for
+    ``f`` (B,), ``g`` (B, m), ``df`` (B, n), ``dg`` (B, m, n), ``lam`` (B, m), ``rho`` (B,).
+
+    Returns:
+        ``(L (B,), dL (B, n))``.
+    """
+    rho = np.asarray(rho, dtype=float)[:, None]
+    shifted = np.maximum(g + lam / rho, 0.0)
+    value = f / scale + 0.5 * rho[:, 0] * np.sum(shifted**2 - (lam / rho) ** 2, axis=-1)
+    grad = df / scale + np.einsum("sm,smn->sn", rho * shifted, dg)
+    return value, grad
+
+
+def _design_and_slope(z, lower, upper, log_scale):
+    """``x = to_design(z)`` and ``dx/dz`` elementwise, in numpy."""
+    s = 1.0 / (1.0 + np.exp(-z))
+    a = np.where(log_scale, np.log(np.where(log_scale, lower, 1.0)), lower)
+    b = np.where(log_scale, np.log(np.where(log_scale, upper, 1.0)), upper)
+    t = a + (b - a) * s
+    x = np.where(log_scale, np.exp(t), t)
+    dt = (b - a) * s * (1.0 - s)
+    return x, np.where(log_scale, x * dt, dt)
+
+
 # -- the constrained solver ----------------------------------------------------------------------
 
 
@@ -113,7 +220,8 @@ class SolveResult:
         objective: (S,) objective values; constraints: (S, m).
         multipliers: (S, m) final Lagrange multipliers (of the normalised constraints, in units
             of the scaled objective).
-        feasible: (S,) bool, every constraint <= ``FEASIBILITY_TOL``.
+        feasible: (S,) bool, every constraint <= 0 (the solver aims at
+            ``g <= -feasibility_tol`` so that converged designs meet the limits exactly).
         nan: (S,) bool, the start produced NaN (its x is the last finite iterate).
         converged: (S,) bool, outer convergence test met.
         outer_iterations: outer iterations run; inner_iterations: (S,) total inner steps.
@@ -183,7 +291,9 @@ def solve(
         learning_rate: Adam step size in the transformed space.
         grad_tol: inner convergence, infinity norm of the gradient in ``z``.
         max_linesearch_steps: L-BFGS zoom line-search limit per step.
-        feasibility_tol: a constraint value <= this counts as satisfied.
+        feasibility_tol: the solver aims at ``g <= -feasibility_tol`` and counts a start as
+            converged when it is within ``feasibility_tol`` of that, so a converged design has
+            every ``g <= 0``.
         objective_tol: outer convergence, relative change of ``f`` between outer iterations.
         rho0: initial penalty parameter (the objective is scaled to about 1 at the starts).
         progress: called with one line per outer iteration.
@@ -223,60 +333,26 @@ def solve(
 
     lo, hi, ls = jnp.asarray(lower), jnp.asarray(upper), jnp.asarray(log_scale)
 
-    def fg(z, a):
-        out = evaluate(to_design(z, lo, hi, ls), a)
-        return out[0], out[1], (out[2] if len(out) > 2 else None)
-
-    def parts(z, a):
-        def values(zz):
-            f, g, extras = fg(zz, a)
-            return (f, g), (f, g, extras)
-
-        (jf, jg), (f, g, extras) = jax.jacfwd(values, has_aux=True)(z)
-        return f, g, jf, jg, extras
-
-    # The model is compiled once, on its own, for the whole batch of starts: values and the
-    # forward-mode Jacobian in z (design vectors are short, and forward mode compiles about
-    # twice as fast as reverse mode on this model). The optimiser's loops (L-BFGS, its line
-    # search, the convergence logic) are compiled separately and reach it through a callback,
-    # so the large model graph is not copied into every place the line search evaluates it.
-    batched_parts = jax.jit(jax.vmap(parts))
+    evaluator = evaluate if isinstance(evaluate, Evaluator) else Evaluator(evaluate, evaluate)
     scale = [1.0]  # objective scale, set from the starts below
-
-    def broadcast_leaves(*trees):
-        leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(trees)]
-        size = max(leaf.shape[0] for leaf in leaves)
-        # As jax arrays: the jit cache tells numpy inputs from jax ones (a second compile).
-        leaves = [jnp.asarray(np.broadcast_to(leaf, (size, *leaf.shape[1:]))) for leaf in leaves]
-        return jax.tree.unflatten(jax.tree.structure(trees), leaves)
 
     def host(z, lam, rho, a):
         single = np.ndim(z) == 1
         if single:
             z, lam, rho, a = jax.tree.map(lambda leaf: np.asarray(leaf)[None], (z, lam, rho, a))
-        z, lam, rho, a = broadcast_leaves(z, lam, rho, a)
-        f, g, jf, jg = (np.asarray(v, dtype=float) for v in batched_parts(z, a)[:4])
-        rho = rho[:, None]
-        shifted = np.maximum(g + lam / rho, 0.0)
-        value = f / scale[0] + 0.5 * rho[:, 0] * np.sum(shifted**2 - (lam / rho) ** 2, axis=-1)
-        grad = jf / scale[0] + np.einsum("sm,smn->sn", rho * shifted, jg)
-        out = (value, grad, f, g)
+        z, lam, rho, a = (np.asarray(v) if v is not None else None for v in (z, lam, rho, a))
+        size = max(leaf.shape[0] for leaf in jax.tree.leaves((z, lam, rho, a)))
+        z, lam, rho = (np.broadcast_to(v, (size, *v.shape[1:])) for v in (z, lam, rho))
+        x, dx_dz = _design_and_slope(z, lower, upper, log_scale)
+        f, g, jf, jg = (np.asarray(v, dtype=float) for v in _model_parts(evaluator, x, a, size)[:4])
+        g = g + feasibility_tol  # aim inside: the returned design meets g <= 0 exactly
+        value, grad = augmented_lagrangian(f, g, jf, jg, lam, rho, scale[0])
+        out = (value, grad * dx_dz, f, g)
         return tuple(v[0] for v in out) if single else out
 
     z0 = jax.vmap(lambda x: from_design(x, lo, hi, ls))(jnp.asarray(x0))
-    # Every call of the model goes through a callback: jit's cache is per thread context, and a
-    # call from here would compile the model a second time.
-    part_shapes = jax.eval_shape(batched_parts, z0, aux)
-    evaluate_starts = jax.jit(
-        lambda zz, a: jax.pure_callback(
-            lambda z_, a_: jax.tree.map(np.asarray, batched_parts(*broadcast_leaves(z_, a_))),
-            part_shapes,
-            zz,
-            a,
-        )
-    )
-    f0, g0, _, _, extras0 = evaluate_starts(z0, aux)
-    f0, g0 = np.asarray(f0, dtype=float), np.asarray(g0, dtype=float)
+    f0, g0, _, _, extras0 = evaluate_batch(evaluator, x0, aux)
+    f0, g0 = np.asarray(f0, dtype=float), np.asarray(g0, dtype=float) + feasibility_tol
     m = g0.shape[-1]
     n = lower.shape[0]
     finite0 = np.isfinite(f0) & np.all(np.isfinite(g0), axis=-1)
@@ -441,9 +517,11 @@ def solve(
             break
 
     x = np.asarray(jax.vmap(lambda zz: to_design(zz, lo, hi, ls))(z))
-    extras = evaluate_starts(z, aux)[4]
+    extras = evaluate_batch(evaluator, x, aux)[4]
+    g = g - feasibility_tol  # back to the true constraint values
+    g0 = g0 - feasibility_tol
     viol = np.max(np.maximum(g, 0.0), axis=1, initial=0.0)
-    feasible = (viol <= feasibility_tol) & ~nan
+    feasible = (viol <= 0.0) & ~nan
     if np.any(feasible):
         best = int(np.flatnonzero(feasible)[np.argmin(f[feasible])])
     elif np.any(~nan):
@@ -639,15 +717,6 @@ def start_designs(problem: DesignProblem, starts: int, *, x0=None, seed: int = 0
     return np.concatenate([first[None, :], rand])
 
 
-def _problem_evaluate(problem: DesignProblem):
-    def evaluate(x, _aux):
-        vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle)
-        return (*problem.evaluate_metrics(vehicle, metrics), metrics)
-
-    return evaluate
-
-
 def optimise(
     problem: DesignProblem,
     *,
@@ -684,7 +753,7 @@ def optimise(
     t0 = time.perf_counter()
     xs = start_designs(problem, starts, x0=x0, seed=seed)
     sol = solve(
-        _problem_evaluate(problem),
+        problem_evaluator(problem),
         problem.lower,
         problem.upper,
         xs,
@@ -842,9 +911,9 @@ def pareto_front(
         smooth = jnp.sqrt(jnp.mean(measure**2))
         return jnp.where(lane == 0, smooth, f), g
 
-    lanes = np.repeat([0, 1], starts)
+    lanes = np.repeat([0.0, 1.0], starts)
     sol = solve(
-        ends,
+        Evaluator(ends, ("pareto ends", problem, against)),
         problem.lower,
         problem.upper,
         np.tile(xs, (2, 1)),
@@ -882,7 +951,7 @@ def pareto_front(
 
     lane_limits = np.repeat(limits, starts)
     sweep = solve(
-        with_limit,
+        Evaluator(with_limit, ("pareto sweep", problem, against)),
         problem.lower,
         problem.upper,
         np.tile(xs, (points, 1)),

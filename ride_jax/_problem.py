@@ -339,10 +339,10 @@ class DesignProblem:
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, DesignProblem):
             return NotImplemented
-        return self.to_dict() == other.to_dict()
+        return type(self) is type(other) and self.to_dict() == other.to_dict()
 
     def __hash__(self) -> int:
-        return hash(json.dumps(self.to_dict(), sort_keys=True))
+        return hash((type(self).__name__, json.dumps(self.to_dict(), sort_keys=True)))
 
     def replace(self, **changes: Any) -> DesignProblem:
         """A copy with some attributes changed (validated like the constructor)."""

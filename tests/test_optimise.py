@@ -1,0 +1,253 @@
+"""The optimiser: constrained solver on closed forms, the reduced standard problem against a dense
+sweep and scipy SLSQP, gradients against central differences, NaN and infeasible problems, CLI."""
+
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.optimize
+
+import ride_jax as rj
+from ride_jax._cli import main
+from ride_jax._optimise import (
+    OptimisationNaNError,
+    augmented_lagrangian,
+    evaluate_batch,
+    optimise,
+    problem_evaluator,
+    solve,
+)
+from ride_jax._problem import DesignProblem, DesignVariable, save_problem, standard_problem
+
+STARTS = 3  # every batched model call in this file uses this batch size: one compile
+
+
+def quadratic(x, _aux):
+    # min (x0 - 3)^2 + (x1 - 2)^2  s.t.  x0 + x1 <= 3,  x0 >= 2.5: optimum (2.5, 0.5), f = 2.5,
+    # both constraints active (closed form from the KKT conditions).
+    return (x[0] - 3) ** 2 + (x[1] - 2) ** 2, jnp.array([(x[0] + x[1]) / 3 - 1, 1 - x[0] / 2.5])
+
+
+@pytest.mark.parametrize("method", ["lbfgs", "adam"])
+def test_solver_matches_closed_form(method):
+    starts = np.array([[1.0, 1.0], [5.0, 5.0], [0.2, 9.0]])
+    r = solve(quadratic, [0.1, 0.1], [10, 10], starts, method=method)
+    assert r.feasible.all() and not r.nan.any()
+    np.testing.assert_allclose(r.x, [[2.5, 0.5]] * 3, atol=1e-4)
+    np.testing.assert_allclose(r.objective, 2.5, rtol=1e-4)
+    assert np.all(r.constraints <= 0)
+    # KKT multipliers (normalised constraints, objective scaled by its median at the starts).
+    assert np.all(r.multipliers > 0)
+
+
+def test_solver_reports_nan_and_never_returns_it():
+    def bad(x, _aux):  # NaN for x0 < 2: the second start begins in it
+        return (x[0] - 2.5) ** 2 + jnp.sqrt(x[0] - 2.0), jnp.zeros((0,))
+
+    r = solve(bad, [1.0, 1.0], [3.0, 3.0], np.array([[2.8, 1.5], [1.5, 1.5]]))
+    assert list(r.nan) == [False, True]
+    assert r.best == 0 and np.isfinite(r.objective[0])
+    r = solve(bad, [1.0, 1.0], [3.0, 3.0], np.array([[1.2, 1.5], [1.5, 1.5]]))
+    assert r.nan.all() and r.best == -1
+
+
+def test_augmented_lagrangian_gradient_matches_central_differences():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0.5, 2.0, size=(1, 3))
+    lam, rho = np.array([[0.3, 0.0]]), np.array([7.0])
+
+    def parts(x):
+        f = np.sum(np.sin(x) * x, axis=-1)
+        g = np.stack([x[:, 0] * x[:, 1] - 1.0, x[:, 2] ** 2 - 0.5], axis=-1)
+        df = np.sin(x) + x * np.cos(x)
+        dg = np.stack(
+            [
+                np.stack([x[:, 1], x[:, 0], 0 * x[:, 0]], -1),
+                np.stack([0 * x[:, 0], 0 * x[:, 0], 2 * x[:, 2]], -1),
+            ],
+            1,
+        )
+        return f, g, df, dg
+
+    _, grad = augmented_lagrangian(*parts(x), lam, rho, 2.0)
+    h = np.finfo(float).eps ** (1 / 3) * np.abs(x)  # central differences: eps^(1/3) x scale
+    for i in range(3):
+        e = np.zeros_like(x)
+        e[0, i] = h[0, i]
+        up = augmented_lagrangian(*parts(x + e), lam, rho, 2.0)[0]
+        down = augmented_lagrangian(*parts(x - e), lam, rho, 2.0)[0]
+        assert grad[0, i] == pytest.approx(float((up - down)[0] / (2 * h[0, i])), rel=1e-7)
+
+
+# -- the reduced standard problem ---------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def reduced():
+    """The standard problem with the seat at the paper's values: k_susp, c_susp vary."""
+    problem = standard_problem().replace(variables=standard_problem().variables[:2])
+    return problem, problem_evaluator(problem)
+
+
+def _values(evaluator, xs):
+    """(f, g, df, dg) of designs in batches of STARTS (padding the last one)."""
+    out = []
+    for i in range(0, len(xs), STARTS):
+        chunk = xs[i : i + STARTS]
+        pad = np.concatenate([chunk, np.repeat(chunk[-1:], STARTS - len(chunk), axis=0)])
+        f, g, df, dg, _ = evaluate_batch(evaluator, pad)
+        out.append((f[: len(chunk)], g[: len(chunk)], df[: len(chunk)], dg[: len(chunk)]))
+    return tuple(np.concatenate(parts) for parts in zip(*out, strict=True))
+
+
+def test_reduced_problem_beats_sweep_and_slsqp(reduced):
+    problem, evaluator = reduced
+    r = optimise(problem, starts=STARTS)
+    assert r.feasible and np.all(r.constraint_values <= 0)
+    assert np.all(np.isfinite(r.x)) and r.n_nan_starts == 0
+    # Dense sweep: a 24 x 24 log-spaced grid over the same bounds.
+    k, c = np.meshgrid(np.geomspace(1e4, 6e4, 24), np.geomspace(200, 6000, 24))
+    grid = np.stack([k.ravel(), c.ravel()], axis=1)
+    f, g, _, _ = _values(evaluator, grid)
+    ok = np.all(g <= 0, axis=1)
+    assert ok.any() and not ok.all()
+    best_sweep = float(np.min(f[ok]))
+    # SLSQP with ride_jax gradients, in log coordinates, from the same starts.
+    lo, hi = np.log(problem.lower), np.log(problem.upper)
+
+    last = {}
+
+    def at(u):  # one model call per point for objective, constraints and their gradients
+        if last.get("u") is None or not np.array_equal(last["u"], u):
+            last["u"], last["v"] = np.array(u), _values(evaluator, np.exp(u)[None])
+        return last["v"]
+
+    def fun(u):
+        f, _, df, _ = at(u)
+        return float(f[0]), df[0] * np.exp(u)
+
+    def cons(u):
+        return -at(u)[1][0]
+
+    def cons_jac(u):
+        return -at(u)[3][0] * np.exp(u)[None, :]
+
+    best_slsqp = np.inf
+    for x0 in [problem.initial_design(), [3e4, 1000.0]]:
+        res = scipy.optimize.minimize(
+            fun,
+            np.log(x0),
+            jac=True,
+            method="SLSQP",
+            bounds=list(zip(lo, hi, strict=True)),
+            constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+            options={"maxiter": 100, "ftol": 1e-10},
+        )
+        if np.all(cons(res.x) >= -1e-9):
+            best_slsqp = min(best_slsqp, res.fun)
+    assert np.isfinite(best_slsqp)
+    assert r.objective <= 1.01 * best_sweep
+    assert r.objective <= 1.01 * best_slsqp
+    # The paper's design violates the standard constraints; the start from it ends feasible.
+    assert np.max(r.constraint_values_initial) > 0.1
+    assert r.initial["susp_defl_rms"][0] > 0.020
+    assert r.final["comfort_J"] == pytest.approx(r.objective, rel=1e-12)
+
+
+def test_model_gradient_matches_central_differences(reduced):
+    problem, evaluator = reduced
+    x = np.array([[22_000.0, 900.0]])
+    f, g, df, dg = _values(evaluator, x)
+    for i in range(2):
+        h = np.finfo(float).eps ** (1 / 3) * x[0, i]
+        e = np.zeros_like(x)
+        e[0, i] = h
+        fu, gu, _, _ = _values(evaluator, np.concatenate([x + e, x - e]))
+        np.testing.assert_allclose(df[0, i], (fu[0] - fu[1]) / (2 * h), rtol=2e-5)
+        np.testing.assert_allclose(dg[0, :, i], (gu[0] - gu[1]) / (2 * h), rtol=2e-4, atol=1e-9)
+
+
+def test_cli_optimise_then_comfort_round_trip(reduced, tmp_path, capsys):
+    problem, _ = reduced
+    path = tmp_path / "reduced.toml"
+    save_problem(problem, path)
+    out = tmp_path / "out"
+    assert (
+        main(
+            [
+                "optimise",
+                "--problem",
+                str(path),
+                "--starts",
+                str(STARTS),
+                "--out",
+                str(out),
+                "--json",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    data = json.loads(capsys.readouterr().out)
+    assert data["feasible"] is True and set(data["design"]) == {"k_susp", "c_susp"}
+    assert data["final"]["comfort_J"] < data["initial"]["comfort_J"]
+    for name in ("result.json", "optimised_vehicle.toml", "history.png", "seat_psd.png"):
+        assert (out / name).is_file()
+    vehicle = rj.load_vehicle(out / "optimised_vehicle.toml")
+    np.testing.assert_allclose(vehicle.k_susp, data["design"]["k_susp"], rtol=1e-12)
+    assert main(["comfort", "--vehicle", str(out / "optimised_vehicle.toml"), "--json"]) == 0
+    comfort = json.loads(capsys.readouterr().out)
+    j = np.sqrt((comfort["seat"]["aw"] ** 2 + comfort["head"]["aw"] ** 2) / 2)
+    assert j == pytest.approx(data["objective"], rel=1e-6)
+
+
+class _AnalyticProblem(DesignProblem):
+    """Closed-form metrics of k_susp (cheap to compile): deflection falls, comfort worsens with
+    stiffness; ``nan`` poisons the seat a_w."""
+
+    nan = False
+
+    def scenario_metrics(self, vehicle):
+        from ride_jax._frequency import RideMetrics
+
+        k = vehicle.k_susp
+        seat = 0.3 * (k[0] / 1e4) ** 0.5 * (jnp.nan if self.nan else 1.0)
+        defl = 0.030 * (k / 1e4) ** -0.2  # 21.1 mm at the stiffest (6e4 N/m): infeasible
+        load = jnp.full(4, 4000.0)
+        return tuple(
+            RideMetrics(seat, seat, defl, 0.1 * load, load, jnp.full(4, 0.1))
+            for _ in self.scenarios
+        )
+
+
+def test_infeasible_problem_is_reported():
+    problem = _AnalyticProblem(variables=(DesignVariable("k_susp", 1e4, 6e4),))
+    r = optimise(problem, starts=STARTS, max_outer=8)
+    assert r.status == "infeasible" and not r.feasible
+    assert any("infeasible" in m for m in r.messages)
+    # Least violating: the stiffest spring, 0.030 (6)^-0.2 / 0.020 - 1 = +5.5 % at every corner.
+    assert r.x[0] == pytest.approx(6e4, rel=1e-3)
+    assert np.max(r.constraint_values) == pytest.approx(1.5 * 6**-0.2 - 1, rel=1e-3)
+
+
+class _NaNProblem(_AnalyticProblem):
+    nan = True
+
+
+def test_nan_everywhere_raises():
+    problem = _NaNProblem(variables=(DesignVariable("k_susp", 1e4, 6e4),))
+    with pytest.raises(OptimisationNaNError, match="NaN"):
+        optimise(problem, starts=STARTS)
+
+
+def test_bad_arguments():
+    problem = standard_problem()
+    with pytest.raises(ValueError, match="method must be one of"):
+        optimise(problem, method="newton")
+    with pytest.raises(ValueError, match="starts must be an integer >= 1"):
+        optimise(problem, starts=0)
+    with pytest.raises(ValueError, match=r"k_susp must be in \[10000, 60000\]"):
+        optimise(problem, x0=[1e5, 500, 2e4, 100])
+    with pytest.raises(ValueError, match="lower < upper"):
+        solve(quadratic, [1.0, 2.0], [1.0, 3.0], np.array([[1.0, 2.5]]))
