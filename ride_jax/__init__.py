@@ -73,6 +73,7 @@ from ._problem import load_problem as load_problem
 from ._problem import save_problem as save_problem
 from ._problem import standard_problem as standard_problem
 from ._reproduce import table3 as table3
+from ._reproduce import table5 as table5
 from ._road import ISO8608_CLASSES as ISO8608_CLASSES
 from ._road import EventRoad as EventRoad
 from ._road import ISO8608Road as ISO8608Road

@@ -199,6 +199,77 @@ def plot_response(response, path, *, title: str | None = None):
 
 # --- comfort and frequency-domain figures (Comfort issue) --------------------------------------
 
+
+def plot_figure14(vehicle, path: str | os.PathLike) -> Path:
+    """The paper's Figure 14 and Table 5: wheel and bounce transmissibility on its road.
+
+    Left: |displacement| / |road| against frequency for identical tracks with the rear wheels
+    delayed by wheelbase / (80 km/h); the paper's Table 5 amplitudes (per 1 mm of road) marked
+    at 0.8 Hz. Right: the 0.8 Hz amplitudes side by side (ride_jax, MATLAB, ADAMS/View).
+
+    Arguments:
+        vehicle: a single :class:`ride_jax.Vehicle`.
+        path: PNG file.
+
+    Returns:
+        ``path``.
+    """
+    import numpy as np
+
+    from . import _paper
+    from ._frequency import transmissibility
+    from ._reproduce import table5
+
+    sc = _paper.SCENARIO
+    speed = sc["speed_kmh"] / 3.6
+    rows = table5(vehicle)
+    chans = tuple(r["channel"] for r in rows)
+    f = np.geomspace(0.1, 30.0, 900)
+    gain = np.asarray(transmissibility(vehicle, f, speed=speed, channels=chans))
+    fig, (ax, bx) = new_figure(
+        1, 2, width=11.0, height=4.6, gridspec_kw={"width_ratios": [3, 2]}
+    )
+    colours = ("C0", "C1", "C2", "C3", "black")
+    for j, r in enumerate(rows):
+        lw, ls = (2.0, "-") if r["channel"] == "bounce" else (1.2, ("-", "--", ":", "-.")[j % 4])
+        ax.loglog(f, gain[:, j], color=colours[j], lw=lw, ls=ls,
+                  label=f"{r['name']} ({r['channel']})")
+    f0 = sc["frequency_hz"]
+    ax.axvline(f0, color="0.3", ls=":", lw=0.9)
+    ax.plot([f0] * len(rows), [r["paper_matlab_mm"] for r in rows], **{
+        **PAPER_STYLE, "label": "paper MATLAB (amplitude per 1 mm)"})
+    ax.plot([f0] * len(rows), [r["paper_adams_mm"] for r in rows], color="C3", marker="+",
+            ls="none", markersize=10, label="paper ADAMS/View")
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.set_xlim(0.1, 30.0)
+    ax.set_ylim(1e-2, 40.0)
+    ticks = (0.1, 0.2, 0.5, 0.8, 2, 5, 10, 20)
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.set_xlabel("road frequency (Hz)")
+    ax.set_ylabel("|displacement| / |road displacement| (m/m)")
+    ax.set_title(f"Figure 14: transmissibility at {sc['speed_kmh']:g} km/h "
+                 "(identical tracks, rear delay L/v)", fontsize=10)
+    ax.legend(fontsize=7.5, loc="lower left", framealpha=0.9)
+    y = np.arange(len(rows))
+    for k, (key, colour, lab) in enumerate((
+        ("amplitude_mm", "C0", "ride_jax (exact steady state)"),
+        ("paper_matlab_mm", "0.25", "paper MATLAB"),
+        ("paper_adams_mm", "C3", "paper ADAMS/View"),
+    )):
+        vals = [r[key] for r in rows]
+        bx.barh(y + (1 - k) * 0.27, vals, height=0.25, color=colour, label=lab)
+        for yi, val in zip(y, vals, strict=True):
+            bx.annotate(f"{val:.3f}", (val, yi + (1 - k) * 0.27), xytext=(3, 0),
+                        textcoords="offset points", fontsize=7, va="center")
+    bx.set_yticks(y, [r["name"] for r in rows])
+    bx.invert_yaxis()
+    bx.set_xlim(0, 1.25 * max(max(r["amplitude_mm"], r["paper_matlab_mm"]) for r in rows))
+    bx.set_xlabel(f"amplitude at {f0:g} Hz on the 1 mm road (mm)")
+    bx.set_title("Table 5: steady-state amplitudes", fontsize=10)
+    bx.legend(fontsize=7.5, loc="upper right", framealpha=0.9)
+    return save_figure(fig, path)
+
+
 # --- optimisation figures (Optimiser issue) -----------------------------------------------------
 
 

@@ -16,7 +16,7 @@ from ._io import write_text_atomic
 from ._modes import modes
 from ._vehicle import Vehicle, paper_vehicle
 
-__all__ = ["table3", "steady_state", "reproduce"]
+__all__ = ["table3", "table5", "steady_state", "reproduce"]
 
 
 def table3(vehicle: Vehicle | None = None) -> list[dict[str, Any]]:
@@ -103,6 +103,12 @@ def reproduce(
     results["steady_state"] = steady
     report.append(format_steady_state(steady))
     _time_domain_figures(out, response, vehicle)
+    say("Table 5 and Figure 14: transmissibility (frequency domain, exact steady state)")
+    rows5 = table5(vehicle)
+    write_text_atomic(out / "table5.csv", _csv_text(rows5))
+    results["table5"] = rows5
+    report.append(format_table5(rows5))
+    _figure14(out, vehicle)
     write_text_atomic(out / "reproduce.json", json.dumps(results, indent=2) + "\n")
     return results, "\n\n".join(report)
 
@@ -258,3 +264,88 @@ def _time_domain_figures(out: Path, response, vehicle: Vehicle | None) -> None:
         out / "fig08_13_roll_pitch_bounce.png",
         title="Sprung-mass roll, pitch and bounce (paper Figs. 8-13)",
     )
+
+
+# --- Table 5 and Figure 14: transmissibility (Comfort issue) -------------------------------------
+
+# Table 5 rows -> model channel (corners: 1 front left, 2 front right, 3 rear right, 4 rear left).
+_TABLE5_CHANNELS = {
+    "left front wheel": ("z_wheel_1", "wheel 1"),
+    "right front wheel": ("z_wheel_2", "wheel 2"),
+    "left rear wheel": ("z_wheel_4", "wheel 4"),
+    "right rear wheel": ("z_wheel_3", "wheel 3"),
+    "bounce": ("bounce", "bounce"),
+}
+
+
+def table5(vehicle: Vehicle | None = None) -> list[dict[str, Any]]:
+    """Steady-state amplitudes on the paper's road beside its Table 5.
+
+    The exact frequency response at 0.8 Hz with identical tracks and the rear wheels delayed by
+    wheelbase / (80 km/h) (:func:`ride_jax.transmissibility`), times the 1 mm road amplitude.
+
+    Returns:
+        one dict per row of Table 5: ``name``, ``channel``, ``natural_frequency_hz`` (ride_jax's
+        mode of that DOF), ``paper_natural_frequency_hz``, ``frequency_ratio``, ``gain``,
+        ``paper_gain`` (as printed), ``amplitude_mm``, ``paper_matlab_mm``, ``paper_adams_mm``,
+        ``rel_diff_matlab``, ``rel_diff_adams``.
+    """
+    from ._frequency import transmissibility
+
+    v = paper_vehicle() if vehicle is None else vehicle
+    sc = _paper.SCENARIO
+    f0 = sc["frequency_hz"]
+    chans = tuple(_TABLE5_CHANNELS[r[0]][0] for r in _paper.TABLE5)
+    gain = np.asarray(
+        transmissibility(v, np.array([f0]), speed=sc["speed_kmh"] / 3.6, channels=chans)
+    )[0]
+    m = modes(v)
+    freq = dict(zip(m.labels, np.asarray(m.frequency_hz, dtype=float), strict=True))
+    rows = []
+    for (name, f_paper, g_paper, mat, adams), g in zip(_paper.TABLE5, gain, strict=True):
+        channel, label = _TABLE5_CHANNELS[name]
+        amp = float(g) * sc["amplitude_m"] * 1e3
+        rows.append(
+            {
+                "name": name,
+                "channel": channel,
+                "natural_frequency_hz": float(freq[label]),
+                "paper_natural_frequency_hz": f_paper,
+                "frequency_ratio": f0 / float(freq[label]),
+                "gain": float(g),
+                "paper_gain": g_paper,
+                "amplitude_mm": amp,
+                "paper_matlab_mm": mat,
+                "paper_adams_mm": adams,
+                "rel_diff_matlab": amp / mat - 1,
+                "rel_diff_adams": amp / adams - 1,
+            }
+        )
+    return rows
+
+
+def format_table5(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "Table 5: steady-state amplitude on the 1 mm, 0.8 Hz road at 80 km/h (mm)",
+        f"{'':<18}{'f_n (Hz)':>9}{'ratio':>7}{'gain':>7}{'ride_jax':>10}{'MATLAB':>8}{'diff':>8}"
+        f"{'ADAMS':>8}{'diff':>8}",
+    ]
+    for r in rows:
+        lines.append(
+            f"{r['name']:<18}{r['natural_frequency_hz']:>9.4f}{r['frequency_ratio']:>7.3f}"
+            f"{r['gain']:>7.3f}{r['amplitude_mm']:>10.3f}{r['paper_matlab_mm']:>8.3f}"
+            f"{100 * r['rel_diff_matlab']:>7.1f}%{r['paper_adams_mm']:>8.4g}"
+            f"{100 * r['rel_diff_adams']:>7.1f}%"
+        )
+    lines.append(
+        "(the paper's amplitudes are read from transient plots; its printed 'gain' column, "
+        "1.1 and 4.18, is not amplitude / 1 mm)"
+    )
+    return "\n".join(lines)
+
+
+def _figure14(out: Path, vehicle: Vehicle | None) -> None:
+    from ._plot import plot_figure14
+
+    v = paper_vehicle() if vehicle is None else vehicle
+    plot_figure14(v, out / "figure14_transmissibility.png")

@@ -293,3 +293,16 @@ def test_stationary_rms_agrees_with_long_time_domain_simulation():
             mean_sq[i] += np.mean(x[keep] ** 2) / 4
     ours = np.asarray(F.stationary_rms(v, road, speed=10.0, channels=ch, weightings=wt))
     np.testing.assert_allclose(np.sqrt(mean_sq), ours, rtol=0.05)
+
+
+def test_table5_against_numpy_and_the_paper():
+    rows = rj.table5()
+    v = rj.paper_vehicle()
+    h = _numpy_response(v, np.array([0.8]))[0]  # (channels, 4)
+    e = np.exp(-2j * np.pi * 0.8 * float(v.wheelbase) / (80 / 3.6))
+    for r in rows:
+        c = rj.CHANNELS.index(r["channel"])
+        ref = abs(h[c, 0] + h[c, 1] + e * (h[c, 2] + h[c, 3])) * 1.0  # mm per 1 mm of road
+        np.testing.assert_allclose(r["amplitude_mm"], ref, rtol=1e-10)
+        # The paper reads its amplitudes off transient plots (NOTES.md): ~10 % at best.
+        assert abs(r["rel_diff_matlab"]) < 0.07, r
