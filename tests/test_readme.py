@@ -1,0 +1,130 @@
+"""The README works as written: its Python quickstart runs, and so does every command it shows.
+
+The quickstart is extracted from the README itself and run in a fresh interpreter. Every fenced
+``bash`` block except the set-up block (its ``pip install`` lines are what ``.ci/run`` runs) is run
+through bash, line by line, in an empty folder, with the sizes the README uses for real work made
+small (``--n``, ``--starts``, ``--duration``) so the test stays cheap.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+# Large sizes in the README -> small ones for the test (the commands are otherwise unchanged).
+SMALL = (
+    (r"--n \d+", "--n 48"),
+    (r"--starts \d+", "--starts 1"),
+    (r"--duration \d+", "--duration 8"),
+)
+# Commands another test already runs in full with the same options: here only parsed (time).
+RUN_ELSEWHERE = {"reproduce": "tests/test_cli.py::test_reproduce_json_and_files"}
+_PARSE = (
+    "python -c 'import shlex, sys; from ride_jax._cli import build_parser; "
+    "build_parser().parse_args(shlex.split(sys.argv[1])[1:])' "
+)
+
+
+def _blocks(language: str) -> list[str]:
+    return re.findall(rf"^```{language}\n(.*?)^```", README.read_text(), flags=re.S | re.M)
+
+
+def _section_block(heading: str, language: str) -> str:
+    text = README.read_text()
+    start = text.index(heading)
+    return re.search(rf"^```{language}\n(.*?)^```", text[start:], flags=re.S | re.M).group(1)
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
+    env["MPLBACKEND"] = "Agg"
+    env.setdefault("JAX_PLATFORMS", "cpu")
+    return env
+
+
+def _command_blocks() -> list[str]:
+    return [b for b in _blocks("bash") if "pip install" not in b]
+
+
+def test_readme_has_the_set_up_commands_ci_runs():
+    ci = (README.parent / ".ci" / "run").read_text()
+    setup = [b for b in _blocks("bash") if "pip install" in b]
+    assert len(setup) == 1
+    lines = [ln for ln in setup[0].splitlines() if ln and not ln.startswith("#")]
+    assert len(lines) == 2
+    assert lines[1] in ci  # the test command is .ci/run's, verbatim
+
+
+def test_quickstart_runs(tmp_path):
+    code = _section_block("## Quickstart", "python")
+    assert 8 <= len([ln for ln in code.splitlines() if ln.strip()]) <= 14
+    run = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=_env(), capture_output=True, text=True
+    )
+    assert run.returncode == 0, run.stderr
+    # Table 3 of the paper (MATLAB column) in the printed modes: head 8.0433 Hz, seat 9.4309 Hz.
+    assert "8.0433" in run.stdout and "9.4309" in run.stdout, run.stdout
+
+
+def test_every_readme_command_is_exercised():
+    commands = {
+        line.split()[1]
+        for block in _command_blocks()
+        for line in block.splitlines()
+        if line.startswith("ride-jax ")
+    }
+    from ride_jax._cli import build_parser
+
+    parser = build_parser()
+    subcommands = set(parser._subparsers._group_actions[0].choices)
+    assert subcommands <= commands, f"README shows no example of {sorted(subcommands - commands)}"
+
+
+def test_several_hosts_example_runs_as_one_host(tmp_path):
+    code = _section_block("## Scaling", "python")
+    code = re.sub(r"100_000", "256", code)  # the README's size -> a small one
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        port = s.getsockname()[1]
+    env = _env()
+    env.update(COORDINATOR=f"localhost:{port}", NUM_HOSTS="1", HOST_ID="0")
+    run = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "0 256 designs" in run.stdout, run.stdout
+    assert (tmp_path / "sweep.npz").exists()
+
+
+@pytest.mark.parametrize("index", range(len(_command_blocks())))
+def test_readme_command_block_runs(index, tmp_path):
+    block = _command_blocks()[index]
+    for pattern, small in SMALL:
+        block = re.sub(pattern, small, block)
+    lines = []
+    for line in block.replace("\\\n", " ").splitlines():
+        if line.startswith("ride-jax ") and line.split()[1] in RUN_ELSEWHERE:
+            line = _PARSE + shlex.quote(line.split("  #")[0])
+        lines.append(line)
+    env = _env()
+    script = "set -euo pipefail\n" + "\n".join(lines)
+    run = subprocess.run(
+        ["bash", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert run.returncode == 0, (
+        f"{block}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
+    )
