@@ -60,10 +60,15 @@ from ._mujoco import mujoco_model as mujoco_model
 from ._mujoco import mujoco_modes as mujoco_modes
 from ._mujoco import mujoco_simulate as mujoco_simulate
 from ._mujoco import mujoco_xml as mujoco_xml
+from ._optimise import OptimisationNaNError as OptimisationNaNError
 from ._optimise import OptimiseResult as OptimiseResult
+from ._optimise import ParetoFront as ParetoFront
 from ._optimise import optimise as optimise
+from ._optimise import optimise_pareto_front as optimise_pareto_front
 from ._plot import plot_comfort as plot_comfort
 from ._plot import plot_modes as plot_modes
+from ._plot import plot_optimisation_history as plot_optimisation_history
+from ._plot import plot_pareto as plot_pareto
 from ._plot import plot_seat_psd as plot_seat_psd
 from ._plot import plot_transmissibility as plot_transmissibility
 from ._problem import DesignProblem as DesignProblem

@@ -41,7 +41,7 @@ __all__ = [
     "ParetoFront",
     "solve",
     "optimise",
-    "pareto_front",
+    "optimise_pareto_front",
     "comfort_bands",
 ]
 
@@ -866,7 +866,7 @@ def _measure(problem: DesignProblem, metrics, against: str) -> jax.Array:
     return jnp.concatenate([m.susp_defl_rms for m in metrics])
 
 
-def pareto_front(
+def optimise_pareto_front(
     problem: DesignProblem,
     *,
     against: str = "tyre_load",
@@ -898,7 +898,7 @@ def pareto_front(
     if isinstance(points, bool) or not isinstance(points, int) or points < 2:
         raise ValueError(f"points must be an integer >= 2, got {points!r}")
     if problem.objective_kind != "comfort":
-        raise ValueError("pareto_front needs a problem with objective 'comfort'")
+        raise ValueError("optimise_pareto_front needs a problem with objective 'comfort'")
     t0 = time.perf_counter()
     xs = start_designs(problem, starts, seed=seed)
 
@@ -936,7 +936,7 @@ def pareto_front(
 
     i_min, i_comfort = best_of(0), best_of(1)
     if i_min is None or i_comfort is None:
-        raise ValueError("pareto_front: the problem has no feasible design, so there is no front")
+        raise ValueError("optimise_pareto_front: the problem has no feasible design, no front")
     lo, hi = measure_of(sol.x[i_min]), measure_of(sol.x[i_comfort])
     if progress is not None:
         progress(f"front ends: measure {lo:.4g} (best road holding) .. {hi:.4g} (best comfort)")
