@@ -23,8 +23,9 @@ the results are gathered back onto every host.
   (ISO 2631-1 Wk-weighted r.m.s., m/s^2), ``comfort`` (``sqrt((seat_aw^2 + head_aw^2) / 2)``,
   m/s^2), ``susp_defl_rms`` (``susp_defl_rms_1..4``, m), ``tyre_load_ratio``
   (``tyre_load_ratio_1..4``: r.m.s. dynamic tyre force / static load), ``comfort_band``
-  (``comfort_band``: index into :data:`COMFORT_BAND_NAMES` of the seat a_w, the ISO 2631-1
-  Annex C bands made disjoint at their lower edges);
+  (``comfort_band``: index into :data:`COMFORT_BAND_NAMES` of the main ISO 2631-1 Annex C
+  reaction to the seat a_w; the overlapping bands split at the geometric means of their overlaps,
+  0.315, 0.561, 0.894, 1.414 and 2.236 m/s^2);
 - ``frequencies``: undamped natural frequency of each labelled mode (``f_head_hz`` ...
   ``f_wheel_4_hz``, labels of :data:`ride_jax.MODE_LABELS`), Hz;
 - ``feasible`` (needs ``problem=``, a :class:`~ride_jax.DesignProblem`): ``constraint_max`` (the
@@ -102,8 +103,9 @@ DEFAULT_METRICS = (
     "frequencies",
     "comfort_band",
 )
-# ISO 2631-1 Annex C reactions, disjoint at their lower edges (m/s^2): band i is
-# [_BAND_EDGES[i], _BAND_EDGES[i + 1]).
+# ISO 2631-1 Annex C main reactions: band i is [_BAND_EDGES[i], _BAND_EDGES[i + 1]) m/s^2, the
+# boundaries at the geometric means of the overlapping Annex C ranges (the nearest band centre on
+# a log scale), as ride_jax.comfort_band's main reaction.
 COMFORT_BAND_NAMES = (
     "not uncomfortable",
     "a little uncomfortable",
@@ -112,7 +114,7 @@ COMFORT_BAND_NAMES = (
     "very uncomfortable",
     "extremely uncomfortable",
 )
-_BAND_EDGES = (0.0, 0.315, 0.5, 0.8, 1.25, 2.0)
+_BAND_EDGES = (0.0, 0.315, math.sqrt(0.5 * 0.63), math.sqrt(0.8), math.sqrt(2.0), math.sqrt(5.0))
 _MODE_COLUMNS = tuple(f"f_{label.replace(' ', '_')}_hz" for label in MODE_LABELS)
 _TD_SUFFIXES = ("_rms", "_peak")
 
@@ -563,6 +565,9 @@ def _shift(vehicle: Vehicle, parameters: tuple[str, ...], delta: jax.Array) -> V
 # --- devices and compiled programs ----------------------------------------------------------------
 
 
+_CPU_BATCH = 16  # designs per vectorised step on CPU (see _program)
+
+
 @functools.cache
 def _mesh(device_ids: tuple[int, ...]) -> Mesh:
     by_id = {d.id: d for d in jax.devices()}
@@ -593,11 +598,18 @@ def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], p
             zero = jnp.zeros(len(parameters))
             return f(zero), jax.jacfwd(f)(zero)
 
-    return jax.jit(
-        jax.vmap(one, in_axes=(0, None, None)),
-        in_shardings=(rows, replicated, replicated),
-        out_shardings=rows,
-    )
+    if mesh.devices.flat[0].platform == "cpu":
+        # jaxlib 0.10's CPU LAPACK kernels (eigh, used for the natural frequencies and the
+        # quadrature grid) split a large batch over XLA's intra-op pool and block on it; when as
+        # many of them run at once as the pool has threads (several CPU devices, or independent
+        # eigh calls in one program) they deadlock. Sub-batches of _CPU_BATCH designs stay below
+        # that split and run as fast as one wide vmap (better cache use).
+        def per_chunk(batch, road, speed):
+            return jax.lax.map(lambda v: one(v, road, speed), batch, batch_size=_CPU_BATCH)
+
+    else:
+        per_chunk = jax.vmap(one, in_axes=(0, None, None))
+    return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
 
 
 def _check_devices(devices) -> tuple:

@@ -129,9 +129,9 @@ def test_rows_match_single_design_evaluations(designs, table):
         g = np.asarray(constraints(v))
         np.testing.assert_allclose(table["constraint_max"][i], g.max(), rtol=1e-10, atol=1e-14)
         assert bool(table["feasible"][i]) == bool(np.all(g <= 0))
-        # Annex C band of the seat a_w, bands made disjoint at their lower edges.
+        # Main Annex C reaction of the seat a_w: overlaps split at their geometric means.
         a = float(m.seat_aw)
-        band = sum(a >= edge for edge in (0.315, 0.5, 0.8, 1.25, 2.0))
+        band = sum(a >= edge for edge in (0.315, 0.5612, 0.8944, 1.4142, 2.2361))
         assert table["comfort_band"][i] == band
         assert table["k_susp_front"][i] == designs.k_susp[i, 0]
 
