@@ -60,6 +60,9 @@ N_STATE = 20
 N_WHEEL = 4
 DEFAULT_MAX_BYTES = 2 * 1024**3  # 2 GiB of stored history before simulate() refuses
 METHODS = ("dense", "modal")
+# Per-design set-up (eig, expm, solves) runs in sub-batches of this many designs: jaxlib 0.10's
+# batched LAPACK on CPU (ParallelBatchMap) can deadlock on large vmapped batches.
+SETUP_BATCH = 16
 
 
 class Discrete(NamedTuple):
@@ -282,7 +285,9 @@ def _simulate_one(vehicle, road, speed, dt, n, channels, unroll):
 @partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll"))
 def _simulate_jit(flat_vehicle, road, key, speed, dt, *, n, channels, grid, unroll):
     road = prepare_road(road, key, grid)
-    Y, U = jax.vmap(lambda v: _simulate_one(v, road, speed, dt, n, channels, unroll))(flat_vehicle)
+    Y, U = _per_design(
+        lambda v: _simulate_one(v, road, speed, dt, n, channels, unroll), flat_vehicle
+    )
     return jnp.arange(n) * dt, Y, U
 
 
@@ -448,9 +453,14 @@ def _modal_scan(m: _Modal, inputs, mask, unroll: int):
     return ss.T, pk.T  # (B, n_ch)
 
 
+def _per_design(f, xs):
+    """``f`` over the leading axis of ``xs``, vmapped in sub-batches of SETUP_BATCH designs."""
+    return jax.lax.map(f, xs, batch_size=SETUP_BATCH)
+
+
 def _metrics_dense(flat, road, speed, dt, t_start, n, channels, unroll):
-    return jax.vmap(lambda v: _dense_metrics_one(v, road, speed, dt, t_start, n, channels, unroll))(
-        flat
+    return _per_design(
+        lambda v: _dense_metrics_one(v, road, speed, dt, t_start, n, channels, unroll), flat
     )
 
 
@@ -460,13 +470,13 @@ def _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll,
     if shared:  # one road for every design: sample it once
         U, Ud = _road_samples(road, flat.wheelbase[0], speed, dt, n)
         u0 = U[0]
-        modal = jax.vmap(lambda v: _modal_one(v, dt, channels, u0))(flat)
+        modal = _per_design(lambda v: _modal_one(v, dt, channels, u0), flat)
         inputs = (U[:, :, None], Ud[:, :, None])
     else:  # the wheelbase differs: sample each design's road, shape (n, 4, B)
         U, Ud = jax.vmap(lambda wb: _road_samples(road, wb, speed, dt, n), out_axes=-1)(
             flat.wheelbase
         )
-        modal = jax.vmap(lambda v, u0: _modal_one(v, dt, channels, u0))(flat, U[0].T)
+        modal = _per_design(lambda a: _modal_one(a[0], dt, channels, a[1]), (flat, U[0].T))
         inputs = (U, Ud)
     modal = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), modal)
     return _modal_scan(modal, inputs, mask, unroll)
