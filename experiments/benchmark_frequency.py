@@ -136,6 +136,12 @@ def main(argv=None) -> int:
     parser.add_argument("--speed-kmh", type=float, default=80.0)
     parser.add_argument("--road", default="C", help="ISO 8608 class A-H")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best is kept)")
+    parser.add_argument(
+        "--chunk",
+        type=int,
+        default=64,
+        help="designs per vectorised chunk (jax.lax.map batch_size; 0: one vmap over all)",
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
@@ -186,9 +192,13 @@ def main(argv=None) -> int:
 
     # --- ride_jax throughput --------------------------------------------------------------------
     batch = random_designs(args.designs, seed=0)
-    fwd = jax.jit(jax.vmap(aw))
     total_aw = lambda v: jnp.sum(aw(v))  # noqa: E731
-    grad = jax.jit(jax.vmap(jax.grad(total_aw)))
+    if args.chunk:
+        fwd = jax.jit(lambda b: jax.lax.map(aw, b, batch_size=args.chunk))
+        grad = jax.jit(lambda b: jax.lax.map(jax.grad(total_aw), b, batch_size=args.chunk))
+    else:
+        fwd = jax.jit(jax.vmap(aw))
+        grad = jax.jit(jax.vmap(jax.grad(total_aw)))
     jax.block_until_ready(fwd(batch))
     jax.block_until_ready(grad(batch))
     t_fwd = _best_time(lambda: fwd(batch), args.repeats)
@@ -221,6 +231,7 @@ def main(argv=None) -> int:
         "max_rel_diff_ride_jax_vs_numpy": agree,
         "speed_m_s": speed,
         "road_class": args.road,
+        "chunk": args.chunk,
         "cpu_count": os.cpu_count(),
         "jax_version": jax.__version__,
     }

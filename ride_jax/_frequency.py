@@ -165,7 +165,7 @@ def _schedule() -> dict[int, tuple[int, ...]]:
     return sched
 
 
-def _factor(z: dict) -> tuple[dict, dict, dict]:
+def _factor(z: dict, divide: bool = False) -> tuple[dict, dict, dict]:
     """Numeric ``L D L^T`` factors: updated entries, inverse pivots, multipliers ``L[i, k]``."""
     sched = _schedule()
     a = dict(z)
@@ -174,30 +174,36 @@ def _factor(z: dict) -> tuple[dict, dict, dict]:
         nb = sched[k]
         inv = 1.0 / a[(k, k)]
         pivots[k] = inv
-        mult[k] = {i: a[_key(i, k)] * inv for i in nb}
+        mult[k] = {i: a[_key(i, k)] / a[(k, k)] if divide else a[_key(i, k)] * inv for i in nb}
+        touched = {}
         for p, i in enumerate(nb):
             for j in nb[p:]:
-                a[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[k][i] * a[_key(j, k)]
+                touched[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[k][i] * a[_key(j, k)]
+        a.update(touched)
     return a, pivots, mult
 
 
-def _substitute(factors: tuple[dict, dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
+def _substitute(
+    factors: tuple[dict, dict, dict], rhs: dict, shape: tuple[int, ...], divide: bool = False
+) -> dict:
     """Forward and back substitution with the factors; ``rhs`` rows (..., n_rhs), others 0."""
     a, pivots, mult = factors
     sched = _schedule()
     r = dict(rhs)
     for k in _ORDER:
         if k in r:
+            step = {}
             for i in sched[k]:
-                r[i] = (
+                step[i] = (
                     r[i] - mult[k][i][..., None] * r[k] if i in r else -mult[k][i][..., None] * r[k]
                 )
+            r.update(step)
     x: dict = {}
     for k in reversed(_ORDER):
         acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
         for j in sched[k]:
             acc = acc - a[_key(k, j)][..., None] * x[j]
-        x[k] = acc * pivots[k][..., None]
+        x[k] = acc / a[(k, k)][..., None] if divide else acc * pivots[k][..., None]
     return x
 
 
@@ -219,14 +225,19 @@ def _ldl_solve_jvp(primals, tangents):
     z, rhs = primals
     dz, drhs = tangents
     shape = next(iter(rhs.values())).shape
-    factors = _factor(z)
+    # Under differentiation the multipliers and the tangent solution are formed by divisions:
+    # XLA treats a division as expensive and materialises it once, where a cheap product is
+    # re-fused (with its whole elimination chain) into every consumer. That duplication costs
+    # little in the plain forward pass but made the reverse pass 15x the forward; with the
+    # divisions it is about 4x.
+    factors = _factor(z, divide=True)
     x = _substitute(factors, rhs, shape)
     t = dict(drhs)
     for (i, j), d in dz.items():
         t[i] = t[i] - d[..., None] * x[j] if i in t else -d[..., None] * x[j]
         if i != j:
             t[j] = t[j] - d[..., None] * x[i] if j in t else -d[..., None] * x[i]
-    return x, _substitute(factors, t, shape)
+    return x, _substitute(factors, t, shape, divide=True)
 
 
 def _channel_index(channels: tuple[str, ...]) -> tuple[int, ...]:
