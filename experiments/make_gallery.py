@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
         # 6. A design sweep in the comfort / road-holding plane.
-        n = "400" if args.quick else "2000"
+        n = "400" if args.quick else "1000"
         cli(
             "sweep",
             "--n",

@@ -396,7 +396,7 @@ def plot_sweep(
             color=colour,
             edgecolors="0.35",
             linewidths=0.3,
-            label=f"{name} ({count})",
+            label=f"{name} ({count})" if ok.size else None,  # else the hollow ones carry it
             rasterized=True,
             zorder=2,
         )

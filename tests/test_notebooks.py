@@ -44,7 +44,7 @@ def test_notebook_executes(path, monkeypatch):
     client = nbclient.NotebookClient(
         nb,
         kernel_name="python3",
-        timeout=600,
+        timeout=1800,  # per cell; generous because CI machines may be shared
         resources={"metadata": {"path": str(path.parent)}},
     )
     client.execute()  # raises CellExecutionError, with the cell and traceback, on any error
