@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._model import CHANNELS, matrices, state_space
-from ._road import Road, _concrete
+from ._road import EventRoad, ISO8608Road, Road, SineRoad, _concrete
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
 from ._wheel_inputs import (
     _check_key,
@@ -464,7 +464,8 @@ def _metrics_dense(flat, road, speed, dt, t_start, n, channels, unroll):
     )
 
 
-def _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, shared):
+def _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, layout):
+    shared, paired = layout
     t = jnp.arange(n) * dt
     mask = (t >= t_start - 1e-9 * dt).astype(t.dtype)
     if shared:  # one road for every design: sample it once
@@ -479,20 +480,30 @@ def _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll,
         modal = _per_design(lambda a: _modal_one(a[0], dt, channels, a[1]), (flat, U[0].T))
         inputs = (U, Ud)
     modal = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), modal)
+    if paired:  # left and right wheels see the same road: two inputs instead of four
+        pair = lambda x, axis: jnp.stack(  # noqa: E731
+            [
+                jnp.take(x, 0, axis) + jnp.take(x, 1, axis),
+                jnp.take(x, 2, axis) + jnp.take(x, 3, axis),
+            ],
+            axis=axis,
+        )
+        modal = modal._replace(H=pair(modal.H, 2), E=pair(modal.E, 1), Dv=pair(modal.Dv, 1))
+        inputs = tuple(x[:, 0::2] for x in inputs)  # corners 1 and 3 (= 2 and 4)
     return _modal_scan(modal, inputs, mask, unroll)
 
 
 @partial(jax.custom_vjp, nondiff_argnums=(5, 6, 7, 8))
-def _metrics_modal(flat, road, speed, dt, t_start, n, channels, unroll, shared):
-    return _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, shared)
+def _metrics_modal(flat, road, speed, dt, t_start, n, channels, unroll, layout):
+    return _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, layout)
 
 
-def _metrics_modal_fwd(flat, road, speed, dt, t_start, n, channels, unroll, shared):
-    out = _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, shared)
+def _metrics_modal_fwd(flat, road, speed, dt, t_start, n, channels, unroll, layout):
+    out = _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll, layout)
     return out, (flat, road, speed, dt, t_start)
 
 
-def _metrics_modal_bwd(n, channels, unroll, shared, res, g):
+def _metrics_modal_bwd(n, channels, unroll, layout, res, g):
     # The gradient is the dense stepper's (same numbers to round-off), so eigenvectors are never
     # differentiated (they are not differentiable where modes are degenerate).
     _, vjp = jax.vjp(lambda *a: _metrics_dense(*a, n, channels, unroll), *res)
@@ -504,11 +515,15 @@ _metrics_modal.defvjp(_metrics_modal_fwd, _metrics_modal_bwd)
 
 @partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll", "method", "shared"))
 def _metrics_jit(flat, road, key, speed, dt, t_start, *, n, channels, grid, unroll, method, shared):
+    paired = isinstance(road, SineRoad | EventRoad) or (
+        isinstance(road, ISO8608Road) and road.tracks == "identical"
+    )
     road = prepare_road(road, key, grid)
     if method == "dense":
         ss, pk = _metrics_dense(flat, road, speed, dt, t_start, n, channels, unroll)
     else:
-        ss, pk = _metrics_modal(flat, road, speed, dt, t_start, n, channels, unroll, shared)
+        layout = (shared, paired)
+        ss, pk = _metrics_modal(flat, road, speed, dt, t_start, n, channels, unroll, layout)
     t = jnp.arange(n) * dt
     count = jnp.sum(t >= t_start - 1e-9 * dt)
     return jnp.sqrt(ss / count), pk
