@@ -7,14 +7,17 @@ How constraints are handled (so that a returned design is feasible, not a penalt
   linear variable), so every iterate lies inside the bounds.
 - **Inequality constraints** ``g(x) <= 0`` by the Powell-Hestenes-Rockafellar augmented Lagrangian
   ``L(z) = f(x) / f_0 + sum_i rho / 2 (max(0, g_i + lambda_i / rho)^2 - (lambda_i / rho)^2)``:
-  an inner optax minimisation of ``L`` (L-BFGS with its zoom line search, or Adam) for fixed
-  multipliers, then the outer update ``lambda_i <- max(0, lambda_i + rho g_i)``, with ``rho``
+  an inner minimisation of ``L`` for fixed multipliers (optax's L-BFGS direction,
+  ``optax.scale_by_lbfgs``, with a backtracking Armijo line search; or ``optax.adam``), then the outer update ``lambda_i <- max(0, lambda_i + rho g_i)``, with ``rho``
   multiplied by 10 whenever the violation did not fall by 4x. At convergence the multipliers are
   the KKT multipliers and the constraints hold to ``feasibility_tol``.
 
-Many starts run at once (``jax.vmap`` of the jit-compiled inner solve, one compile for the whole
-run). Each inner step is checked for NaN: a start that produces NaN is stopped at its last finite
-iterate, reported, and never chosen as the result. The result is the best feasible start, or, when
+Many starts run at once: the model (objective, constraints and their forward-mode Jacobian) is
+``jax.vmap``-ed over the starts and jit-compiled once per problem and batch size; the optax
+updates are jit-compiled too; the loops that join them run on the host (with the model inside
+traced optimiser loops, a line search copies the large model graph several times over, and
+compile time dominates). A start whose first point is NaN, or whose line search finds only NaN
+trial points, is stopped, reported, and never chosen as the result. The result is the best feasible start, or, when
 no start is feasible, the least-violating one labelled ``"infeasible"``.
 """
 
@@ -94,7 +97,6 @@ class Evaluator:
     def __init__(self, evaluate: Callable, key: Any):
         self.evaluate = evaluate
         self.key = key
-        self.output_shapes: dict[Any, Any] = {}  # (x shape, aux avals) -> output avals
 
     def __call__(self, x, aux):
         return self.evaluate(x, aux)
@@ -132,7 +134,7 @@ def _parts_jit(evaluator: Evaluator, x: jax.Array, aux: Any):
 
 
 def _model_parts(evaluator: Evaluator, x: np.ndarray, aux: Any, size: int):
-    """Values and forward-mode Jacobians (in x) of a batch; called only from callbacks."""
+    """Values and forward-mode Jacobians (in x) of a batch, as numpy arrays."""
     aux = jax.tree.map(
         lambda leaf: jnp.asarray(np.broadcast_to(leaf, (size, *np.shape(leaf)[1:]))), aux
     )
@@ -141,23 +143,10 @@ def _model_parts(evaluator: Evaluator, x: np.ndarray, aux: Any, size: int):
 
 
 def evaluate_batch(evaluator: Evaluator, x: Any, aux: Any = None):
-    """``(f (B,), g (B, m), df/dx (B, n), dg/dx (B, m, n), extras)`` of designs ``x`` (B, n).
-
-    The model runs through a host callback, as inside :func:`solve`: jit's cache is per thread
-    context, and calling the compiled model from both places would compile it twice.
-    """
-    x = jnp.asarray(np.atleast_2d(np.asarray(x, dtype=float)))
-    signature = (x.shape, str(jax.tree.map(lambda leaf: jnp.shape(leaf), aux)))
-    if signature not in evaluator.output_shapes:  # tracing the model is not free: once per shape
-        evaluator.output_shapes[signature] = jax.eval_shape(
-            lambda xx, aa: _parts_jit.__wrapped__(evaluator, xx, aa), x, aux
-        )
-    shapes = evaluator.output_shapes[signature]
-
-    def host(xx, aa):
-        return _model_parts(evaluator, np.asarray(xx), aa, xx.shape[0])
-
-    return jax.tree.map(np.asarray, jax.pure_callback(host, shapes, x, aux))
+    """``(f (B,), g (B, m), df/dx (B, n), dg/dx (B, m, n), extras)`` of designs ``x`` (B, n),
+    as numpy arrays, from the model compiled once per evaluator and batch size."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    return _model_parts(evaluator, x, aux, x.shape[0])
 
 
 def augmented_lagrangian(f, g, df, dg, lam, rho, scale):
@@ -268,7 +257,7 @@ def solve(
     max_inner: int | None = None,
     learning_rate: float = 0.05,
     grad_tol: float = 1e-7,
-    max_linesearch_steps: int = 10,
+    max_linesearch_steps: int = 12,
     feasibility_tol: float = FEASIBILITY_TOL,
     objective_tol: float = 1e-7,
     rho0: float = 10.0,
@@ -285,12 +274,12 @@ def solve(
         aux: per-start data passed to ``evaluate`` (a PyTree with leading axis S), or None.
         log_scale: (n,) bool, transform in log space (needs ``lower > 0``); default where
             ``lower > 0``.
-        method: ``"lbfgs"`` (optax L-BFGS, zoom line search) or ``"adam"``.
+        method: ``"lbfgs"`` (optax L-BFGS direction, Armijo backtracking) or ``"adam"``.
         max_outer: maximum augmented-Lagrangian (outer) iterations.
         max_inner: maximum inner optimiser steps per outer iteration (default 60 L-BFGS, 400 Adam).
         learning_rate: Adam step size in the transformed space.
         grad_tol: inner convergence, infinity norm of the gradient in ``z``.
-        max_linesearch_steps: L-BFGS zoom line-search limit per step.
+        max_linesearch_steps: L-BFGS backtracking (Armijo) trials per step.
         feasibility_tol: the solver aims at ``g <= -feasibility_tol`` and counts a start as
             converged when it is within ``feasibility_tol`` of that, so a converged design has
             every ``g <= 0``.
@@ -334,23 +323,7 @@ def solve(
     lo, hi, ls = jnp.asarray(lower), jnp.asarray(upper), jnp.asarray(log_scale)
 
     evaluator = evaluate if isinstance(evaluate, Evaluator) else Evaluator(evaluate, evaluate)
-    scale = [1.0]  # objective scale, set from the starts below
-
-    def host(z, lam, rho, a):
-        single = np.ndim(z) == 1
-        if single:
-            z, lam, rho, a = jax.tree.map(lambda leaf: np.asarray(leaf)[None], (z, lam, rho, a))
-        z, lam, rho, a = (np.asarray(v) if v is not None else None for v in (z, lam, rho, a))
-        size = max(leaf.shape[0] for leaf in jax.tree.leaves((z, lam, rho, a)))
-        z, lam, rho = (np.broadcast_to(v, (size, *v.shape[1:])) for v in (z, lam, rho))
-        x, dx_dz = _design_and_slope(z, lower, upper, log_scale)
-        f, g, jf, jg = (np.asarray(v, dtype=float) for v in _model_parts(evaluator, x, a, size)[:4])
-        g = g + feasibility_tol  # aim inside: the returned design meets g <= 0 exactly
-        value, grad = augmented_lagrangian(f, g, jf, jg, lam, rho, scale[0])
-        out = (value, grad * dx_dz, f, g)
-        return tuple(v[0] for v in out) if single else out
-
-    z0 = jax.vmap(lambda x: from_design(x, lo, hi, ls))(jnp.asarray(x0))
+    z0 = np.asarray(jax.vmap(lambda x: from_design(x, lo, hi, ls))(jnp.asarray(x0)))
     f0, g0, _, _, extras0 = evaluate_batch(evaluator, x0, aux)
     f0, g0 = np.asarray(f0, dtype=float), np.asarray(g0, dtype=float) + feasibility_tol
     m = g0.shape[-1]
@@ -358,109 +331,107 @@ def solve(
     finite0 = np.isfinite(f0) & np.all(np.isfinite(g0), axis=-1)
     # Objective scale: about 1 at the starts, so rho and the tolerances mean the same everywhere.
     f_typical = float(np.median(np.abs(f0[finite0]))) if np.any(finite0) else 1.0
-    scale[0] = f_typical if f_typical > 0 else 1.0
+    scale = f_typical if f_typical > 0 else 1.0
 
-    def call(z, lam, rho, a):
-        shapes = (
-            jax.ShapeDtypeStruct((), z.dtype),
-            jax.ShapeDtypeStruct(z.shape, z.dtype),
-            jax.ShapeDtypeStruct((), z.dtype),
-            jax.ShapeDtypeStruct((m,), z.dtype),
-        )
-        return jax.pure_callback(host, shapes, z, lam, rho, a, vmap_method="expand_dims")
+    def model(z, lam, rho):
+        """Augmented Lagrangian, its gradient in z, f and (shifted) g of a batch of z."""
+        x, dx_dz = _design_and_slope(z, lower, upper, log_scale)
+        f, g, jf, jg, _ = evaluate_batch(evaluator, x, aux)
+        g = g + feasibility_tol  # aim inside: the returned design meets g <= 0 exactly
+        value, grad = augmented_lagrangian(f, g, jf, jg, lam, rho, scale)
+        return value, grad * dx_dz, f, g
 
-    @jax.custom_vjp
-    def lagrangian(z, lam, rho, a):
-        return call(z, lam, rho, a)[0]
-
-    def lagrangian_fwd(z, lam, rho, a):
-        value, grad, _, _ = call(z, lam, rho, a)
-        return value, (grad, lam, rho, a)
-
-    def lagrangian_bwd(res, cotangent):
-        grad, lam, rho, a = res
-        zero = jax.tree.map(jnp.zeros_like, (lam, rho, a))
-        return (cotangent * grad, *zero)
-
-    lagrangian.defvjp(lagrangian_fwd, lagrangian_bwd)
-
+    # The inner loop runs on the host: each step is one call of the compiled (vmapped) model and
+    # one jit-compiled optax update. Keeping the model out of the optimiser's traced loops means
+    # it is compiled once, not copied into every place a line search evaluates it (JAX calls
+    # inside callbacks, the alternative, can deadlock on CPU).
     if method == "lbfgs":
-        opt = optax.lbfgs(
-            linesearch=optax.scale_by_zoom_linesearch(
-                max_linesearch_steps=max_linesearch_steps, initial_guess_strategy="one"
-            )
-        )
+        opt = optax.scale_by_lbfgs()  # optax's L-BFGS direction; backtracking Armijo below
     else:
         opt = optax.adam(learning_rate)
+    opt_init = jax.jit(jax.vmap(opt.init))
+    opt_update = jax.jit(jax.vmap(opt.update))
+    select = jax.jit(
+        lambda mask, new, old: jax.tree.map(
+            lambda a, b: jnp.where(mask.reshape(mask.shape + (1,) * (a.ndim - 1)), a, b), new, old
+        )
+    )
 
-    def inner(z, lam, rho, a):
-        fun = lambda zz: lagrangian(zz, lam, rho, a)  # noqa: E731
-        hist_f = jnp.full((max_inner,), jnp.nan)
-        hist_g = jnp.full((max_inner, m), jnp.nan)
-        hist_x = jnp.full((max_inner, n), jnp.nan)
+    def finite(*arrays):
+        return np.all(
+            np.stack([np.all(np.isfinite(a.reshape(a.shape[0], -1)), axis=1) for a in arrays]),
+            axis=0,
+        )
 
-        def cond(c):
-            return (c[0] < max_inner) & ~c[3]
-
-        def body(c):
-            k, z, state, done, nan, value, grad, hf, hg, hx = c
+    def outer_step(z, lam, rho, active):
+        value, grad, f, g = model(z, lam, rho)
+        running = active & finite(value, grad, f, g)
+        nan = active & ~running
+        state = opt_init(jnp.asarray(z))
+        hf = np.full((n_starts, max_inner), np.nan)
+        hg = np.full((n_starts, max_inner, m), np.nan)
+        hx = np.full((n_starts, max_inner, n), np.nan)
+        steps = np.zeros(n_starts, int)
+        for k in range(max_inner):
+            if not np.any(running):
+                break
+            upd, state_new = opt_update(jnp.asarray(grad), state, jnp.asarray(z))
+            upd = np.asarray(upd)
+            accepted = np.zeros(n_starts, bool)
+            saw_finite = np.zeros(n_starts, bool)
+            z_new, v_new, gr_new, f_new, g_new = z.copy(), value, grad, f, g
             if method == "lbfgs":
-                updates, state_new = opt.update(
-                    grad, state, z, value=value, grad=grad, value_fn=fun
-                )
+                d = -upd
+                slope = np.sum(grad * d, axis=1)
+                bad = ~(slope < 0)
+                d[bad], slope[bad] = -grad[bad], -np.sum(grad[bad] ** 2, axis=1)
+                # First trial: the full L-BFGS step, but at most 2 in z (the sigmoid's scale),
+                # so that an early step cannot leap into a saturated corner of the transform.
+                t = np.minimum(1.0, 2.0 / np.maximum(np.max(np.abs(d), axis=1), 1e-300))
+                for _ in range(max_linesearch_steps):
+                    trial = running & ~accepted
+                    if not np.any(trial):
+                        break
+                    zt = np.where(trial[:, None], z + t[:, None] * d, z)
+                    vt, gt, ft, ct = model(zt, lam, rho)
+                    fin = finite(vt, gt, ft, ct)
+                    saw_finite |= trial & fin
+                    ok = trial & fin & (vt <= value + 1e-4 * t * slope)
+                    z_new = np.where(ok[:, None], zt, z_new)
+                    v_new, f_new = np.where(ok, vt, v_new), np.where(ok, ft, f_new)
+                    gr_new = np.where(ok[:, None], gt, gr_new)
+                    g_new = np.where(ok[:, None], ct, g_new)
+                    accepted |= ok
+                    t = np.where(trial & ~ok, 0.5 * t, t)
             else:
-                updates, state_new = opt.update(grad, state, z)
-            z_new = optax.apply_updates(z, updates)
-            value_new, grad_new, f_new, g_new = call(z_new, lam, rho, a)
-            ok = (
-                jnp.isfinite(value_new)
-                & jnp.all(jnp.isfinite(grad_new))
-                & jnp.all(jnp.isfinite(z_new))
-                & jnp.isfinite(f_new)
-                & jnp.all(jnp.isfinite(g_new))
-            )
-            grad_small = jnp.max(jnp.abs(grad_new)) <= grad_tol
-            stalled = jnp.abs(value - value_new) <= 1e-13 * jnp.maximum(1.0, jnp.abs(value_new))
+                zt = np.where(running[:, None], z + upd, z)
+                vt, gt, ft, ct = model(zt, lam, rho)
+                fin = finite(vt, gt, ft, ct)
+                saw_finite |= running & fin
+                accepted = running & fin
+                z_new = np.where(accepted[:, None], zt, z)
+                v_new, f_new = np.where(accepted, vt, value), np.where(accepted, ft, f)
+                gr_new = np.where(accepted[:, None], gt, grad)
+                g_new = np.where(accepted[:, None], ct, g)
+            # A start whose every trial point was NaN is stopped and reported.
+            nan |= running & ~accepted & ~saw_finite
+            hf[accepted, k] = f_new[accepted]
+            hg[accepted, k] = g_new[accepted]
+            hx[accepted, k] = _design_and_slope(z_new[accepted], lower, upper, log_scale)[0]
+            steps += accepted
+            grad_small = np.max(np.abs(gr_new), axis=1, initial=0.0) <= grad_tol
+            stalled = np.abs(value - v_new) <= 1e-13 * np.maximum(1.0, np.abs(v_new))
             if method == "adam":
-                stalled = jnp.zeros((), bool)  # Adam's steps are small by design
-            hf = hf.at[k].set(jnp.where(ok, f_new, jnp.nan))
-            hg = hg.at[k].set(jnp.where(ok, g_new, jnp.nan))
-            hx = hx.at[k].set(jnp.where(ok, to_design(z_new, lo, hi, ls), jnp.nan))
-            keep = lambda new, old: jax.tree.map(lambda n1, o1: jnp.where(ok, n1, o1), new, old)  # noqa: E731
-            done_new = ~ok | grad_small | stalled
-            return (
-                k + 1,
-                keep(z_new, z),
-                keep(state_new, state),
-                done_new,
-                nan | ~ok,
-                keep(value_new, value),
-                keep(grad_new, grad),
-                hf,
-                hg,
-                hx,
-            )
-
-        value, grad, f, g = call(z, lam, rho, a)
-        start_ok = jnp.isfinite(value) & jnp.all(jnp.isfinite(grad))
-        carry = (0, z, opt.init(z), ~start_ok, ~start_ok, value, grad, hist_f, hist_g, hist_x)
-        k, z, _, _, nan, _, _, hf, hg, hx = jax.lax.while_loop(cond, body, carry)
-        _, _, f, g = call(z, lam, rho, a)
-        return z, f, g, k, nan, hf, hg, hx
-
-    @jax.jit
-    def outer_step(z, lam, rho, a, active):
-        z_new, f, g, k, nan, hf, hg, hx = jax.vmap(inner)(z, lam, rho, a)
-        nan = nan | ~jnp.isfinite(f) | ~jnp.all(jnp.isfinite(g), axis=-1)
-        # Starts that are finished (or broken) keep their state.
-        keep = active & ~nan
-        z_new = jnp.where(keep[:, None], z_new, z)
-        lam_new = jnp.where(keep[:, None], jnp.maximum(lam + rho[:, None] * g, 0.0), lam)
-        return z_new, f, g, lam_new, k, nan, hf, hg, hx
+                stalled[:] = False  # Adam's steps are small by design
+            state = select(jnp.asarray(accepted), state_new, state)
+            z, value, grad, f, g = z_new, v_new, gr_new, f_new, g_new
+            running &= accepted & ~grad_small & ~stalled
+        lam_new = np.where((active & ~nan)[:, None], np.maximum(lam + rho[:, None] * g, 0.0), lam)
+        return z, f, g, lam_new, steps, nan, hf, hg, hx
 
     z = z0
-    lam = jnp.zeros((n_starts, m))
-    rho = jnp.full((n_starts,), float(rho0))
+    lam = np.zeros((n_starts, m))
+    rho = np.full((n_starts,), float(rho0))
     active = np.ones(n_starts, bool)
     nan = ~finite0.copy()
     active &= ~nan
@@ -473,9 +444,7 @@ def solve(
     hist: list[list[tuple]] = [[] for _ in range(n_starts)]
     outer = 0
     for outer in range(1, max_outer + 1):
-        z_new, f_new, g_new, lam_new, k, nan_step, hf, hg, hx = outer_step(
-            z, lam, rho, aux, jnp.asarray(active)
-        )
+        z_new, f_new, g_new, lam_new, k, nan_step, hf, hg, hx = outer_step(z, lam, rho, active)
         f_new, g_new, k = np.asarray(f_new), np.asarray(g_new), np.asarray(k)
         nan_step = np.asarray(nan_step) & active
         step_ok = active & ~nan_step
@@ -487,15 +456,14 @@ def solve(
             hist[s].append((hf[s, :n_k][rows], hg[s, :n_k][rows], hx[s, :n_k][rows], outer))
             inner_total[s] += n_k
         # Accept the new iterate where it is finite.
-        sel = jnp.asarray(step_ok)
-        z = jnp.where(sel[:, None], z_new, z)
-        lam = jnp.where(sel[:, None], lam_new, lam)
+        z = np.where(step_ok[:, None], z_new, z)
+        lam = np.where(step_ok[:, None], lam_new, lam)
         f = np.where(step_ok, f_new, f)
         g = np.where(step_ok[:, None], g_new, g)
         viol = np.max(np.maximum(g, 0.0), axis=1, initial=0.0)
         # Grow the penalty where the violation did not shrink enough.
         grow = step_ok & (viol > feasibility_tol) & (viol > 0.25 * prev_viol)
-        rho = jnp.where(jnp.asarray(grow), jnp.minimum(rho * 10.0, 1e8), rho)
+        rho = np.where(grow, np.minimum(rho * 10.0, 1e8), rho)
         rel = np.abs(f - prev_f) / np.maximum(np.abs(f), 1e-300)
         done = step_ok & (viol <= feasibility_tol) & (rel <= objective_tol)
         converged |= done
@@ -516,7 +484,7 @@ def solve(
         if not np.any(active):
             break
 
-    x = np.asarray(jax.vmap(lambda zz: to_design(zz, lo, hi, ls))(z))
+    x = _design_and_slope(z, lower, upper, log_scale)[0]
     extras = evaluate_batch(evaluator, x, aux)[4]
     g = g - feasibility_tol  # back to the true constraint values
     g0 = g0 - feasibility_tol
@@ -733,7 +701,7 @@ def optimise(
     Arguments:
         problem: the :class:`~ride_jax.DesignProblem`.
         starts: number of starts (the base vehicle's design, or ``x0``, and random ones).
-        method: ``"lbfgs"`` (optax L-BFGS with zoom line search) or ``"adam"``.
+        method: ``"lbfgs"`` (optax L-BFGS direction, Armijo backtracking) or ``"adam"``.
         x0: first start, (n_variables,), physical units, inside the bounds; default the base
             vehicle's design clipped into the bounds.
         seed: seed of the random starts.

@@ -42,8 +42,8 @@ def test_solver_matches_closed_form(method):
 
 
 def test_solver_reports_nan_and_never_returns_it():
-    def bad(x, _aux):  # NaN for x0 < 2: the second start begins in it
-        return (x[0] - 2.5) ** 2 + jnp.sqrt(x[0] - 2.0), jnp.zeros((0,))
+    def bad(x, _aux):  # NaN for x0 < 2 (minimum near x0 = 2.77): the second start begins in it
+        return (x[0] - 2.8) ** 2 + 0.1 * jnp.sqrt(x[0] - 2.0) + (x[1] - 2) ** 2, jnp.zeros((0,))
 
     r = solve(bad, [1.0, 1.0], [3.0, 3.0], np.array([[2.8, 1.5], [1.5, 1.5]]))
     assert list(r.nan) == [False, True]
