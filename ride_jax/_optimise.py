@@ -8,17 +8,18 @@ How constraints are handled (so that a returned design is feasible, not a penalt
 - **Inequality constraints** ``g(x) <= 0`` by the Powell-Hestenes-Rockafellar augmented Lagrangian
   ``L(z) = f(x) / f_0 + sum_i rho / 2 (max(0, g_i + lambda_i / rho)^2 - (lambda_i / rho)^2)``:
   an inner minimisation of ``L`` for fixed multipliers (optax's L-BFGS direction,
-  ``optax.scale_by_lbfgs``, with a backtracking Armijo line search; or ``optax.adam``), then the outer update ``lambda_i <- max(0, lambda_i + rho g_i)``, with ``rho``
-  multiplied by 10 whenever the violation did not fall by 4x. At convergence the multipliers are
-  the KKT multipliers and the constraints hold to ``feasibility_tol``.
+  ``optax.scale_by_lbfgs``, with a backtracking Armijo line search; or ``optax.adam``), then the
+  outer update ``lambda_i <- max(0, lambda_i + rho g_i)``, with ``rho`` multiplied by 10 whenever
+  the violation did not fall by 4x. At convergence the multipliers are the KKT multipliers; the
+  solver aims ``feasibility_tol`` inside the limits, so converged designs meet ``g <= 0``.
 
 Many starts run at once: the model (objective, constraints and their forward-mode Jacobian) is
 ``jax.vmap``-ed over the starts and jit-compiled once per problem and batch size; the optax
 updates are jit-compiled too; the loops that join them run on the host (with the model inside
 traced optimiser loops, a line search copies the large model graph several times over, and
 compile time dominates). A start whose first point is NaN, or whose line search finds only NaN
-trial points, is stopped, reported, and never chosen as the result. The result is the best feasible start, or, when
-no start is feasible, the least-violating one labelled ``"infeasible"``.
+trial points, is stopped, reported, and never chosen as the result. The result is the best
+feasible start, or, when no start is feasible, the least-violating one labelled ``"infeasible"``.
 """
 
 from __future__ import annotations
