@@ -120,13 +120,11 @@ def _take(tree, i):
     return jax.tree.map(lambda a: a[i], tree)
 
 
-def _best_time(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best
+def _timed(fn) -> tuple[float, float]:
+    """(wall-clock, process CPU time) of one call, s."""
+    w0, c0 = time.perf_counter(), time.process_time()
+    jax.block_until_ready(fn())
+    return time.perf_counter() - w0, time.process_time() - c0
 
 
 def main(argv=None) -> int:
@@ -135,7 +133,7 @@ def main(argv=None) -> int:
     parser.add_argument("--numpy-designs", type=int, default=200, help="designs timed with numpy")
     parser.add_argument("--speed-kmh", type=float, default=80.0)
     parser.add_argument("--road", default="C", help="ISO 8608 class A-H")
-    parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best is kept)")
+    parser.add_argument("--repeats", type=int, default=5, help="timing repeats (best is kept)")
     parser.add_argument(
         "--chunk",
         type=int,
@@ -201,8 +199,6 @@ def main(argv=None) -> int:
         grad = jax.jit(jax.vmap(jax.grad(total_aw)))
     jax.block_until_ready(fwd(batch))
     jax.block_until_ready(grad(batch))
-    t_fwd = _best_time(lambda: fwd(batch), args.repeats)
-    t_grad = _best_time(lambda: grad(batch), args.repeats)
 
     # --- numpy loop -------------------------------------------------------------------------------
     sub = _take(batch, np.arange(args.numpy_designs))
@@ -214,7 +210,18 @@ def main(argv=None) -> int:
             for i in range(args.numpy_designs)
         ]
 
-    t_np = _best_time(loop, args.repeats)
+    # Interleaved repeats, best of each: other work on a shared machine hits all three alike.
+    best = {"fwd": (np.inf, np.inf), "grad": (np.inf, np.inf), "numpy": (np.inf, np.inf)}
+    for _ in range(args.repeats):
+        for name, fn in (
+            ("fwd", lambda: fwd(batch)),
+            ("grad", lambda: grad(batch)),
+            ("numpy", loop),
+        ):
+            wall, cpu = _timed(fn)
+            best[name] = (min(best[name][0], wall), min(best[name][1], cpu))
+    t_fwd, t_grad, t_np = best["fwd"][0], best["grad"][0], best["numpy"][0]
+    c_fwd, c_np = best["fwd"][1], best["numpy"][1]
     check = np.array(loop())
     agree = float(np.max(np.abs(check / np.asarray(fwd(batch))[: args.numpy_designs] - 1)))
 
@@ -224,6 +231,8 @@ def main(argv=None) -> int:
         "numpy_designs_per_s": args.numpy_designs / t_np,
         "ratio_vs_numpy": (args.designs / t_fwd) / (args.numpy_designs / t_np),
         "grad_over_forward": t_grad / t_fwd,
+        "ratio_vs_numpy_cpu_time": (c_np / args.numpy_designs) / (c_fwd / args.designs),
+        "grad_over_forward_cpu_time": best["grad"][1] / c_fwd,
         "ride_jax_nodes": rj.GRID.n_nodes,
         "numpy_nodes": n_np,
         "worst_error_ride_jax": err_jax,
