@@ -294,11 +294,31 @@ def _response(vehicle: Vehicle, omega: jax.Array, road_in: tuple, idx: tuple[int
     # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
     terms = [*(q[i] for i in range(N_DOF)), *(jw[:, None] * q[i] for i in range(N_DOF))]
     terms += [*road_in, *(jw[:, None] * u for u in road_in)]
-    entries = [(ch, col) for ch in idx for col in cols[ch]]
+    # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system);
+    # other channels use the state-space output rows.
+    general = [ch for ch in idx if CHANNELS[ch] not in _ACC_DOF]
+    entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
     zero = jnp.zeros((omega.shape[0], road_in[0].shape[-1]), dtype=complex)
-    outs = [sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero) for ch in idx]
+    outs = [
+        -w2[:, None] * q[_ACC_DOF[CHANNELS[ch]]]
+        if CHANNELS[ch] in _ACC_DOF
+        else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
+        for ch in idx
+    ]
     return jnp.stack(outs, axis=1)
+
+
+# Acceleration channels and their DOF (see ride_jax._model.CHANNELS and DOF_NAMES).
+_ACC_DOF = {
+    "head_acc": 0,
+    "body_acc": 1,
+    "seat_acc": 2,
+    "bounce_acc": 3,
+    "pitch_acc": 4,
+    "roll_acc": 5,
+    **{f"wheel_acc_{i}": 5 + i for i in range(1, 5)},
+}
 
 
 def _check_freq(freq_hz) -> None:

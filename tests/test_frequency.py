@@ -114,7 +114,18 @@ _FR_CHANNELS = (
 
 
 def test_frequency_response_matches_state_space_solve():
-    for v in [rj.paper_vehicle(), *_random_designs(2, seed=3)]:
+    # The paper's car, and one with every structural term the paper lacks (anti-roll bars, tyre
+    # damping, per-corner values, seat off-centre).
+    other = rj.paper_vehicle().replace(
+        k_arb_front=8000.0,
+        k_arb_rear=3000.0,
+        c_tyre=80.0,
+        k_susp=[14000.0, 16000.0, 19000.0, 21000.0],
+        c_susp=[900.0, 1000.0, 1100.0, 1300.0],
+        x_seat=-0.2,
+        y_seat=0.3,
+    )
+    for v in [rj.paper_vehicle(), other]:
         f = np.array([0.0, 0.3, 0.8, 1.5, 9.14, 20.0, 150.0])
         h = np.asarray(F.frequency_response(v, f, channels=_FR_CHANNELS))
         ref = _numpy_response(v, f)[:, [rj.CHANNELS.index(c) for c in _FR_CHANNELS]]
