@@ -16,8 +16,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 README = Path(__file__).resolve().parent.parent / "README.md"
 # Large sizes in the README -> small ones for the test (the commands are otherwise unchanged).
 SMALL = (
@@ -27,6 +25,8 @@ SMALL = (
 )
 # Commands another test already runs in full with the same options: here only parsed (time).
 RUN_ELSEWHERE = {"reproduce": "tests/test_cli.py::test_reproduce_json_and_files"}
+# Each optimise run compiles the optimiser (tens of seconds): the first one runs (one start), the
+# variants after it are parsed only; tests/test_optimise.py runs such options itself.
 _PARSE = (
     "python -c 'import shlex, sys; from ride_jax._cli import build_parser; "
     "build_parser().parse_args(shlex.split(sys.argv[1])[1:])' "
@@ -110,21 +110,26 @@ def test_several_hosts_example_runs_as_one_host(tmp_path):
     assert (tmp_path / "sweep.npz").exists()
 
 
-@pytest.mark.parametrize("index", range(len(_command_blocks())))
-def test_readme_command_block_runs(index, tmp_path):
-    block = _command_blocks()[index]
+def test_readme_commands_run(tmp_path):
+    """Every command block, in README order, as one bash script in one empty folder."""
+    block = "\n".join(_command_blocks())
     for pattern, small in SMALL:
         block = re.sub(pattern, small, block)
-    lines = []
+    lines, optimised = [], False
     for line in block.replace("\\\n", " ").splitlines():
-        if line.startswith("ride-jax ") and line.split()[1] in RUN_ELSEWHERE:
-            line = _PARSE + shlex.quote(line.split("  #")[0])
+        words = line.split()
+        command = line.split("  #")[0]
+        if line.startswith("ride-jax optimise") and not optimised:
+            optimised = True
+            if "--starts" not in words:
+                line = line.replace("ride-jax optimise", "ride-jax optimise --starts 1", 1)
+        elif line.startswith("ride-jax ") and (words[1] in RUN_ELSEWHERE or words[1] == "optimise"):
+            line = _PARSE + shlex.quote(command)
         lines.append(line)
-    env = _env()
     script = "set -euo pipefail\n" + "\n".join(lines)
     run = subprocess.run(
-        ["bash", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True
+        ["bash", "-c", script], cwd=tmp_path, env=_env(), capture_output=True, text=True
     )
     assert run.returncode == 0, (
-        f"{block}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
+        f"{script}\n--- stdout\n{run.stdout[-3000:]}\n--- stderr\n{run.stderr[-3000:]}"
     )
