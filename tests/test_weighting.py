@@ -43,17 +43,22 @@ def test_iso8041_reference_values():
     np.testing.assert_allclose(np.asarray(W.weighting("Wk", [1.0, 8.0])), [0.482, 1.036], atol=5e-4)
 
 
-@pytest.mark.parametrize("name", ["Wk", "Wd"])
+@pytest.mark.parametrize("name", ["Wk", "Wd", "Wc", "We", "Wf"])
 def test_sampled_sine_is_weighted_by_the_magnitude(name):
     dt = 1e-3
     freqs = [0.5, 0.8, 1.0, 2.0, 4.0, 8.0, 12.5, 16.0, 31.5, 50.0, 80.0]
-    t = np.arange(0, 24.0, dt)
+    # Wf's 0.08 Hz high-pass settles slowly: give it a longer signal.
+    t_end = 60.0 if name == "Wf" else 24.0
+    t = np.arange(0, t_end, dt)
     x = np.sin(2 * np.pi * np.array(freqs)[:, None] * t[None, :] + 0.3)
     y = W.weight_signal(x, dt, name)
-    keep = t >= 12.0  # after the start-up transient of the 0.4 Hz high-pass
+    keep = t >= t_end / 2  # after the start-up transient of the high-pass
     rms_out = np.sqrt(np.mean(y[:, keep] ** 2, axis=1))
     rms_in = np.sqrt(np.mean(x[:, keep] ** 2, axis=1))
-    np.testing.assert_allclose(rms_out, np.asarray(W.weighting(name, freqs)) * rms_in, rtol=0.01)
+    # 1 % of the weighted r.m.s.; where a weighting is below 1e-6 (Wf above ~20 Hz, -120 dB) the
+    # start-up transient's leakage (~1e-8 absolute) is what remains, so allow 1e-6 absolute.
+    expected = np.asarray(W.weighting(name, freqs)) * rms_in
+    np.testing.assert_allclose(rms_out, expected, rtol=0.01, atol=1e-6)
 
 
 def test_state_space_filter_matches_frequency_response():

@@ -1,0 +1,69 @@
+"""``ride-jax comfort``: wiring, methods agreeing with each other, and user errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+import ride_jax as rj
+from ride_jax._cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_frequency_method_json_matches_library(capsys):
+    code, out, _ = run(capsys, "comfort", "--json", "--set", "c_susp=1500")
+    assert code == 0
+    data = json.loads(out)
+    v = rj.paper_vehicle().replace(c_susp=1500.0)
+    m = rj.ride_metrics(v, rj.iso8608_road("C"), speed=80 / 3.6)
+    assert data["seat"]["aw"] == pytest.approx(float(m.seat_aw), rel=1e-12)
+    assert data["head"]["aw"] == pytest.approx(float(m.head_aw), rel=1e-12)
+    assert data["seat"]["band"] == rj.comfort_band(float(m.seat_aw)).main
+    np.testing.assert_allclose(data["suspension_deflection_rms_m"], m.susp_defl_rms, rtol=1e-12)
+    # Tyre load ratio = dynamic r.m.s. / static load from gravity (independent statics).
+    static = np.asarray(rj.static_equilibrium(v).tyre_load)
+    np.testing.assert_allclose(
+        data["tyre_load_ratio"], np.asarray(m.tyre_force_rms) / static, rtol=1e-12
+    )
+
+
+def test_time_method_agrees_with_frequency_method(capsys):
+    """A 120 s random-road run against the exact stationary answer (within 10 %)."""
+    _, out_f, _ = run(capsys, "comfort", "--json", "--set", "c_susp=1500")
+    _, out_t, _ = run(
+        capsys,
+        "comfort",
+        "--json",
+        "--set",
+        "c_susp=1500",
+        "--method",
+        "time",
+        "--duration",
+        "120",
+        "--dt",
+        "0.004",
+    )
+    freq, time = json.loads(out_f), json.loads(out_t)
+    assert time["seat"]["aw"] == pytest.approx(freq["seat"]["aw"], rel=0.10)
+    assert time["head"]["aw"] == pytest.approx(freq["head"]["aw"], rel=0.10)
+    assert time["seat"]["vdv"] > 0 and time["seat"]["mtvv"] >= time["seat"]["aw"] * 0.9
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["comfort", "--road", "sine"], "--method time"),
+        (["comfort", "--road", "iso8608:Q"], "unknown ISO 8608 road class"),
+        (["comfort", "--speed-kmh", "-3"], "--speed-kmh must be > 0"),
+        (["comfort", "--set", "c_seat=-1"], "c_seat must be >= 0"),
+    ],
+)
+def test_user_errors(capsys, argv, needle):
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert needle in err and len(err.strip().splitlines()) == 1
