@@ -324,9 +324,11 @@ def plot_pareto(fronts, path: str | os.PathLike, *, marks=None) -> Path:
         ok = front.feasible
         scale = 1e3 if front.against == "susp_travel" else 1.0
         ax.plot(front.measure[ok] * scale, front.comfort[ok], "o-", color="C0", label="front")
-        for name, mark in (marks or {}).items():
+        for i, (name, mark) in enumerate((marks or {}).items()):
             if front.against in mark:
-                ax.plot(mark[front.against] * scale, mark["comfort"], "s", label=name)
+                ax.plot(
+                    mark[front.against] * scale, mark["comfort"], "s", color=f"C{i + 1}", label=name
+                )
         top = float(np.max(front.comfort[ok], initial=1.0)) * 1.15
         for mark in (marks or {}).values():
             top = max(top, mark["comfort"] * 1.1)
