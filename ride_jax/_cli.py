@@ -582,6 +582,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the command line works in float64
+    # Synchronous CPU dispatch: jaxlib 0.10 can wedge with async dispatch on large vmapped
+    # programs (seen in the tuning experiment; cf. jax-ml/jax#25861). Costs nothing measurable here.
+    jax.config.update("jax_cpu_enable_async_dispatch", False)
     try:
         return args.func(args)
     except (ValueError, OSError) as err:

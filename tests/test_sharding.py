@@ -50,7 +50,8 @@ SCRIPT = textwrap.dedent(
 
 def test_sharded_over_four_cpu_devices_equals_single_device():
     env = dict(os.environ)
-    env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    # Keep the suite's flags (conftest.py: single-threaded Eigen) and add 4 host devices.
+    env["XLA_FLAGS"] = env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     env["JAX_PLATFORMS"] = "cpu"
     run = subprocess.run(
         [sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600
