@@ -60,6 +60,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
+from ._comfort import MAIN_BAND_EDGES
 from ._io import atomic_path, check_writable_dir
 from ._model import CHANNELS, static_equilibrium
 from ._modes import MODE_LABELS, _greedy_assign, _undamped
@@ -114,7 +115,7 @@ COMFORT_BAND_NAMES = (
     "very uncomfortable",
     "extremely uncomfortable",
 )
-_BAND_EDGES = (0.0, 0.315, math.sqrt(0.5 * 0.63), math.sqrt(0.8), math.sqrt(2.0), math.sqrt(5.0))
+_BAND_EDGES = (0.0, *MAIN_BAND_EDGES)
 _MODE_COLUMNS = tuple(f"f_{label.replace(' ', '_')}_hz" for label in MODE_LABELS)
 _TD_SUFFIXES = ("_rms", "_peak")
 

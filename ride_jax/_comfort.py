@@ -24,6 +24,7 @@ from ._weighting import WEIGHTINGS, weight_signal
 
 __all__ = [
     "ANNEX_C_BANDS",
+    "MAIN_BAND_EDGES",
     "GRIFFIN_24H_BAND",
     "GRIFFIN_AMPLIFYING_SEAT_HZ",
     "ComfortBand",
@@ -50,8 +51,9 @@ ANNEX_C_BANDS: tuple[tuple[str, float, float], ...] = (
     ("very uncomfortable", 1.25, 2.5),
     ("extremely uncomfortable", 2.0, math.inf),
 )
-# Main-reaction boundaries: geometric means of the overlaps (see the module docstring).
-_MAIN_EDGES = (
+# Main-reaction boundaries: geometric means of the overlaps (see the module docstring). Band i of
+# ANNEX_C_BANDS is the main reaction on [MAIN_BAND_EDGES[i - 1], MAIN_BAND_EDGES[i]).
+MAIN_BAND_EDGES = (
     0.315,
     math.sqrt(0.5 * 0.63),
     math.sqrt(0.8 * 1.0),
@@ -290,7 +292,7 @@ def comfort_band(aw: float) -> ComfortBand:
         for i, (name, lo, hi) in enumerate(ANNEX_C_BANDS)
         if (lo <= a < hi) or (i == 0 and a < hi)
     )
-    main = ANNEX_C_BANDS[sum(a >= edge for edge in _MAIN_EDGES)][0]
+    main = ANNEX_C_BANDS[sum(a >= edge for edge in MAIN_BAND_EDGES)][0]
     return ComfortBand(main=main, all=hits, aw=a)
 
 

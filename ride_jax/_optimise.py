@@ -539,9 +539,9 @@ def solve(
 
 def comfort_bands(a_w: float) -> tuple[str, ...]:
     """ISO 2631-1 Annex C comfort reactions whose range holds ``a_w`` (m/s^2); they overlap."""
-    from ._plot import COMFORT_BANDS
+    from ._comfort import comfort_band
 
-    return tuple(name for name, lo, hi in COMFORT_BANDS if lo <= a_w < hi or (lo < a_w <= hi))
+    return comfort_band(a_w).all
 
 
 def _to_python(value: Any) -> Any:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from ._comfort import ANNEX_C_BANDS, MAIN_BAND_EDGES
 from ._io import atomic_path
 
 __all__ = [
@@ -26,15 +27,8 @@ __all__ = [
     "plot_comfort",
 ]
 
-# ISO 2631-1 Annex C comfort reactions, m/s^2 (the bands overlap on purpose).
-COMFORT_BANDS: tuple[tuple[str, float, float], ...] = (
-    ("not uncomfortable", 0.0, 0.315),
-    ("a little uncomfortable", 0.315, 0.63),
-    ("fairly uncomfortable", 0.5, 1.0),
-    ("uncomfortable", 0.8, 1.6),
-    ("very uncomfortable", 1.25, 2.5),
-    ("extremely uncomfortable", 2.0, float("inf")),
-)
+# ISO 2631-1 Annex C comfort reactions, m/s^2 (the bands overlap on purpose), from _comfort.
+COMFORT_BANDS = ANNEX_C_BANDS
 _BAND_COLOURS = ("#1a9850", "#91cf60", "#d9ef8b", "#fee08b", "#fc8d59", "#d73027")
 # Paper values are drawn as black crosses / dashed lines on every reproduction plot.
 PAPER_STYLE = dict(color="black", marker="x", linestyle="none", markersize=8, label="paper")
@@ -71,14 +65,16 @@ def shade_comfort_bands(
     """Shade the ISO 2631-1 Annex C comfort bands along ``axis`` ("x" or "y") of ``ax``."""
     top = upper if upper is not None else (ax.get_ylim()[1] if axis == "y" else ax.get_xlim()[1])
     span = ax.axhspan if axis == "y" else ax.axvspan
-    # Draw the non-overlapping lower edges so overlaps don't stack colours.
-    edges = [lo for _, lo, _ in COMFORT_BANDS[1:]]
-    lows = [0.0, *edges]
-    highs = [*edges, max(top, COMFORT_BANDS[-1][1] if COMFORT_BANDS[-1][1] < 1e9 else top)]
-    for (name, _, _), lo, hi, colour in zip(COMFORT_BANDS, lows, highs, _BAND_COLOURS, strict=True):
+    # Annex C's ranges overlap; shade each band where it is the main reaction (boundaries at the
+    # geometric means of the overlaps, as ride_jax.comfort_band), so colours never stack.
+    lows = [0.0, *MAIN_BAND_EDGES]
+    highs = [*MAIN_BAND_EDGES, top]
+    for (name, _, _), lo, hi, colour in zip(COMFORT_BANDS, lows, highs, _BAND_COLOURS,
+                                            strict=True):
         if lo >= top:
             break
-        span(lo, min(hi, top), color=colour, alpha=alpha, lw=0, label=name if labels else None)
+        span(lo, min(hi, top), color=colour, alpha=alpha, lw=0,
+             label=name if labels else None)
 
 
 def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
