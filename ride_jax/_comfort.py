@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ._weighting import WEIGHTINGS, weight_signal
+from ._weighting import WEIGHTINGS, _check_signal, weight_signal
 
 __all__ = [
     "ANNEX_C_BANDS",
@@ -79,18 +79,7 @@ _CAUTION_8H = (0.43, 0.86)
 
 
 def _as_signal(signal, dt) -> np.ndarray:
-    try:
-        dt_f = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"dt must be a number > 0 s, got {dt!r}") from None
-    if not (math.isfinite(dt_f) and dt_f > 0):
-        raise ValueError(f"dt must be > 0 s and finite, got {dt!r}")
-    x = np.asarray(signal, dtype=float)
-    if x.ndim == 0 or x.shape[-1] < 2:
-        raise ValueError(f"signal needs at least 2 samples along its last axis, got {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("signal contains NaN or infinite values")
-    return x
+    return _check_signal(signal, dt)
 
 
 def _weighted(signal, dt, weighting: str | None) -> np.ndarray:

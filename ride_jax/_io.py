@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
+import tomllib
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
-__all__ = ["write_text_atomic", "write_bytes_atomic", "atomic_path", "check_writable_dir"]
+__all__ = [
+    "write_text_atomic",
+    "write_bytes_atomic",
+    "atomic_path",
+    "check_writable_dir",
+    "read_toml_or_json",
+]
 
 
 def check_writable_dir(path: str | os.PathLike, *, what: str = "output") -> Path:
@@ -58,3 +66,26 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     _write(path, lambda fh: fh.write(data), "wb")
+
+
+def read_toml_or_json(path: str | os.PathLike, *, what: str) -> object:
+    """Parse a ``.toml`` or ``.json`` input file.
+
+    Raises:
+        ValueError: naming ``what`` (e.g. "vehicle file") if it cannot be read or parsed, or has
+            another suffix.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ValueError(f"{what} {str(path)!r} cannot be read: {err.strerror}") from None
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".toml":
+            return tomllib.loads(text)
+        if suffix == ".json":
+            return json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"{what} {str(path)!r} does not parse: {err}") from None
+    raise ValueError(f"{what} {str(path)!r} must end in .toml or .json")

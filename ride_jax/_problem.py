@@ -36,7 +36,6 @@ import dataclasses
 import json
 import math
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -45,7 +44,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._io import write_text_atomic
+from ._io import read_toml_or_json, write_text_atomic
 from ._modes import MODE_LABELS, _greedy_assign, _undamped
 from ._road import ISO8608_CLASSES, TRACKS, ISO8608Road
 from ._vehicle import (
@@ -747,18 +746,5 @@ def load_problem(path: str | os.PathLike) -> DesignProblem:
         ValueError: if the file is missing, does not parse or holds an invalid problem.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ValueError(f"problem file {str(path)!r} cannot be read: {err.strerror}") from None
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".toml":
-            data = tomllib.loads(text)
-        elif suffix == ".json":
-            data = json.loads(text)
-        else:
-            raise ValueError(f"problem file {str(path)!r} must end in .toml or .json")
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
-        raise ValueError(f"problem file {str(path)!r} does not parse: {err}") from None
+    data = read_toml_or_json(path, what="problem file")
     return DesignProblem.from_dict(data, source=str(path))

@@ -22,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -31,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._io import write_text_atomic
+from ._io import read_toml_or_json, write_text_atomic
 
 __all__ = ["Vehicle", "paper_vehicle", "load_vehicle", "save_vehicle"]
 
@@ -323,20 +322,7 @@ def load_vehicle(path: str | os.PathLike) -> Vehicle:
         ValueError: if the file is missing, does not parse, or holds an unknown or invalid field.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ValueError(f"vehicle file {str(path)!r} cannot be read: {err.strerror}") from None
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".toml":
-            data = tomllib.loads(text)
-        elif suffix == ".json":
-            data = json.loads(text)
-        else:
-            raise ValueError(f"vehicle file {str(path)!r} must end in .toml or .json")
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
-        raise ValueError(f"vehicle file {str(path)!r} does not parse: {err}") from None
+    data = read_toml_or_json(path, what="vehicle file")
     if not isinstance(data, dict):
         raise ValueError(f"vehicle file {str(path)!r} must hold a table of fields")
     data = dict(data.get("vehicle", data))  # accept an optional [vehicle] table

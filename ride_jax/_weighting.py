@@ -169,9 +169,14 @@ def _min_decay_rate(name: str) -> float:
 
 
 def _check_signal(signal, dt) -> np.ndarray:
+    """Validate a sampled signal (samples along the last axis) and its step ``dt`` (s)."""
     if isinstance(dt, jax.core.Tracer) or isinstance(signal, jax.core.Tracer):
         raise ValueError("weight_signal needs concrete (not traced) signal and dt")
-    if not (np.isfinite(dt) and dt > 0):
+    try:
+        dt_f = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt must be a number > 0 s, got {dt!r}") from None
+    if not (np.isfinite(dt_f) and dt_f > 0):
         raise ValueError(f"dt must be > 0 s and finite, got {dt!r}")
     x = np.asarray(signal, dtype=float)
     if x.ndim == 0 or x.shape[-1] < 2:
