@@ -83,9 +83,7 @@ def _check_frequencies(freq_hz) -> None:
     arr = np.asarray(freq_hz, dtype=float)
     bad = ~np.isfinite(arr) | (arr < 0)
     if np.any(bad):
-        raise ValueError(
-            f"freq_hz must be finite and >= 0 Hz, got {float(arr[bad].ravel()[0])!r}"
-        )
+        raise ValueError(f"freq_hz must be finite and >= 0 Hz, got {float(arr[bad].ravel()[0])!r}")
 
 
 def _polynomials(name: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
