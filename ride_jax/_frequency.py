@@ -47,7 +47,7 @@ import numpy as np
 from ._model import CHANNELS, N_DOF, N_ROAD, _output_rows, matrices, static_equilibrium
 from ._road import ISO8608Road, iso8608_psd, track_coherence
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
-from ._weighting import WEIGHTINGS, weighting_squared
+from ._weighting import WEIGHTINGS, _check_frequencies, weighting_squared
 
 __all__ = [
     "GRID",
@@ -321,15 +321,6 @@ _ACC_DOF = {
 }
 
 
-def _check_freq(freq_hz) -> None:
-    if isinstance(freq_hz, jax.core.Tracer):
-        return
-    arr = np.asarray(freq_hz, dtype=float)
-    bad = ~np.isfinite(arr) | (arr < 0)
-    if np.any(bad):
-        raise ValueError(f"freq_hz must be finite and >= 0 Hz, got {float(arr[bad].ravel()[0])!r}")
-
-
 def _check_speed(speed) -> None:
     if isinstance(speed, jax.core.Tracer):
         return
@@ -365,7 +356,7 @@ def frequency_response(
         ValueError: for an unknown channel or a negative or non-finite frequency.
     """
     idx = _channel_index(tuple(channels))
-    _check_freq(freq_hz)
+    _check_frequencies(freq_hz)
     return _frequency_response_jit(vehicle, freq_hz, idx)
 
 
@@ -420,7 +411,7 @@ def track_response(
     idx = _channel_index(tuple(channels))
     if tracks not in ("identical", "independent", "coherent"):
         raise ValueError(f"tracks must be one of identical, independent, coherent, got {tracks!r}")
-    _check_freq(freq_hz)
+    _check_frequencies(freq_hz)
     _check_speed(speed)
     return _track_response_jit(vehicle, freq_hz, speed, idx, 1 if tracks == "identical" else 2)
 
@@ -591,7 +582,7 @@ def stationary_psd(
     idx = _channel_index(channels)
     wts = _normalise_weightings(weightings, len(channels))
     _check_speed(speed)
-    _check_freq(freq_hz)
+    _check_frequencies(freq_hz)
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
     return _output_psd(vehicle, road, jnp.asarray(speed, dtype=float), f, idx, wts)
 
