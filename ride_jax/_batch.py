@@ -60,7 +60,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from ._comfort import MAIN_BAND_EDGES
+from ._comfort import ANNEX_C_BANDS, MAIN_BAND_EDGES
 from ._io import atomic_path, check_writable_dir
 from ._model import CHANNELS, static_equilibrium
 from ._modes import MODE_LABELS, _greedy_assign, _undamped
@@ -107,14 +107,7 @@ DEFAULT_METRICS = (
 # ISO 2631-1 Annex C main reactions: band i is [_BAND_EDGES[i], _BAND_EDGES[i + 1]) m/s^2, the
 # boundaries at the geometric means of the overlapping Annex C ranges (the nearest band centre on
 # a log scale), as ride_jax.comfort_band's main reaction.
-COMFORT_BAND_NAMES = (
-    "not uncomfortable",
-    "a little uncomfortable",
-    "fairly uncomfortable",
-    "uncomfortable",
-    "very uncomfortable",
-    "extremely uncomfortable",
-)
+COMFORT_BAND_NAMES = tuple(name for name, _, _ in ANNEX_C_BANDS)
 _BAND_EDGES = (0.0, *MAIN_BAND_EDGES)
 _MODE_COLUMNS = tuple(f"f_{label.replace(' ', '_')}_hz" for label in MODE_LABELS)
 _TD_SUFFIXES = ("_rms", "_peak")

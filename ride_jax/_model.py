@@ -268,13 +268,20 @@ def _output_rows(v: Vehicle, mats: Matrices) -> tuple[jax.Array, jax.Array]:
     return C_out, D_out
 
 
+def state_matrix(mats: Matrices) -> jax.Array:
+    """The (20, 20) state matrix ``A`` of ``x = [q, q']`` from assembled matrices."""
+    M, C, K, _, _ = mats
+    m_inv = (1.0 / jnp.diag(M))[:, None]
+    zeros = jnp.zeros((N_DOF, N_DOF))
+    return jnp.block([[zeros, jnp.eye(N_DOF)], [-m_inv * K, -m_inv * C]])
+
+
 def state_space(vehicle: Vehicle) -> StateSpace:
     """State-space form of one vehicle: state ``[q, q']``, input ``[u, u']``, outputs CHANNELS."""
     mats = matrices(vehicle)
-    M, C, K, K_road, C_road = mats
+    M, _, _, K_road, C_road = mats
     m_inv = (1.0 / jnp.diag(M))[:, None]
-    zeros = jnp.zeros((N_DOF, N_DOF))
-    A = jnp.block([[zeros, jnp.eye(N_DOF)], [-m_inv * K, -m_inv * C]])
+    A = state_matrix(mats)
     B = jnp.block([[jnp.zeros((N_DOF, 2 * N_ROAD))], [m_inv * K_road, m_inv * C_road]])
     C_out, D_out = _output_rows(vehicle, mats)
     return StateSpace(A, B, C_out, D_out)

@@ -7,7 +7,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from ._model import N_DOF, matrices, state_space
+from ._model import N_DOF, matrices, state_matrix
 from ._vehicle import Vehicle
 
 __all__ = ["MODE_LABELS", "Modes", "modes", "natural_frequencies"]
@@ -117,7 +117,7 @@ def modes(vehicle: Vehicle) -> Modes:
     # Eigenvalue derivatives are well defined for distinct eigenvalues; eigenvectors only feed
     # the (non-differentiated) matching, so opting in to their derivatives is harmless.
     lam, vec = jax.lax.linalg.eig(
-        state_space(vehicle).A, compute_left_eigenvectors=False, enable_eigvec_derivs=True
+        state_matrix(mats), compute_left_eigenvectors=False, enable_eigvec_derivs=True
     )
     psi = vec[:N_DOF, :]  # displacement part of each eigenvector
     # Mass-weighted correlation between undamped shape j and complex shape k.
