@@ -34,13 +34,16 @@ raises a ``ValueError`` first.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from ._checks import is_concrete
-from ._vehicle import FIELD_NAMES, Vehicle, check_field, is_valid
+from ._occupants import BODY_MODELS, OCCUPANT_CHANNELS
+from ._vehicle import FIELD_NAMES, Vehicle, check_field, check_occupants, is_valid
 
 __all__ = [
     "DOF_NAMES",
@@ -48,13 +51,18 @@ __all__ = [
     "CHANNEL_UNITS",
     "ELEMENT_NAMES",
     "GRAVITY",
+    "Chain",
     "Elements",
+    "Layout",
     "Matrices",
     "Model",
     "StateSpace",
     "StaticEquilibrium",
     "as_model",
     "assemble",
+    "channel_names",
+    "dof_names",
+    "layout",
     "matrices",
     "state_matrix",
     "state_space",
@@ -153,6 +161,127 @@ CHANNEL_UNITS: dict[str, str] = {
 }
 
 
+@dataclasses.dataclass(frozen=True)
+class Chain:
+    """One occupant's chain in the assembled model (static indices).
+
+    Attributes:
+        name: ``"driver"`` or the extra occupant's name.
+        body: its body model (a key of :data:`ride_jax.BODY_MODELS`).
+        dofs: DOF index of each body segment, head first, then of the seat mass.
+        elements: element index below each body segment, head first, then of the seat element
+            (seat mass to its attachment point on the body).
+        index: ``None`` for the driver, else the occupant's index in ``Vehicle.occupants``.
+    """
+
+    name: str
+    body: str
+    dofs: tuple[int, ...]
+    elements: tuple[int, ...]
+    index: int | None
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """Static names of one vehicle's assembled model: DOFs, elements, channels, mode labels.
+
+    The paper's car has :data:`DOF_NAMES`, :data:`ELEMENT_NAMES` and :data:`CHANNELS`; a vehicle
+    with extra occupants (or a non-paper driver body) appends its DOFs, elements and ``@name``
+    channels after them, so every index of the paper's model keeps its meaning.
+    """
+
+    dof_names: tuple[str, ...]
+    element_names: tuple[str, ...]
+    channels: tuple[str, ...]
+    mode_labels: tuple[str, ...]
+    chains: tuple[Chain, ...]
+
+    @property
+    def n_dof(self) -> int:
+        """Number of DOFs (10 for the paper's car)."""
+        return len(self.dof_names)
+
+    def chain(self, name: str = "driver") -> Chain:
+        """The chain of occupant ``name`` (``"driver"`` for the driver).
+
+        Raises:
+            ValueError: for an unknown occupant.
+        """
+        for c in self.chains:
+            if c.name == name:
+                return c
+        raise ValueError(
+            f"unknown occupant {name!r}; this vehicle has {', '.join(c.name for c in self.chains)}"
+        )
+
+
+jax.tree_util.register_static(Layout)
+
+# Mode label of each paper DOF (ride_jax.MODE_LABELS is the same tuple).
+PAPER_MODE_LABELS: tuple[str, ...] = (
+    "head",
+    "body",
+    "seat",
+    "bounce",
+    "pitch",
+    "roll",
+    "wheel 1",
+    "wheel 2",
+    "wheel 3",
+    "wheel 4",
+)
+
+
+def layout(vehicle: Vehicle | Model) -> Layout:
+    """The static :class:`Layout` of a vehicle (from its occupants and ``driver_body`` alone).
+
+    Arguments:
+        vehicle: a :class:`Vehicle` (a batch too: the layout is static) or a :class:`Model`.
+    """
+    if isinstance(vehicle, Model):
+        return vehicle.layout
+    return _layout(tuple((o.name, o.body) for o in vehicle.occupants), vehicle.driver_body)
+
+
+def channel_names(vehicle: Vehicle | Model) -> tuple[str, ...]:
+    """Output channel names of a vehicle: :data:`CHANNELS`, then each extra occupant's
+    :data:`ride_jax.OCCUPANT_CHANNELS` suffixed ``@name``."""
+    return layout(vehicle).channels
+
+
+def dof_names(vehicle: Vehicle | Model) -> tuple[str, ...]:
+    """DOF names of a vehicle: :data:`DOF_NAMES`, then any extra DOFs (``z_seat@passenger``)."""
+    return layout(vehicle).dof_names
+
+
+@functools.cache  # keyed on static names only
+def _layout(occupants: tuple[tuple[str, str], ...], driver_body: str) -> Layout:
+    dofs, elements = list(DOF_NAMES), list(ELEMENT_NAMES)
+    labels, channels = list(PAPER_MODE_LABELS), list(CHANNELS)
+    segs = BODY_MODELS[driver_body].segments
+    # The driver: the top segment is DOF 0 (head), the one on the seat DOF 1 ("body"), any in
+    # between are appended; element "head" is below the top segment, "body" below the bottom.
+    mid = segs[1:-1]
+    mid_dofs = tuple(range(len(dofs), len(dofs) + len(mid)))
+    mid_elems = tuple(range(len(elements), len(elements) + len(mid)))
+    dofs += [f"z_{s}" for s in mid]
+    labels += list(mid)
+    elements += list(mid)
+    chains = [Chain("driver", driver_body, (0, *mid_dofs, 1, 2), (0, *mid_elems, 1, 2), None)]
+    for index, (name, body) in enumerate(occupants):
+        segs = BODY_MODELS[body].segments
+        n0, e0 = len(dofs), len(elements)
+        n = len(segs) + 1
+        chains.append(
+            Chain(name, body, tuple(range(n0, n0 + n)), tuple(range(e0, e0 + n)), index)
+        )
+        dofs += [f"z_{s}@{name}" for s in (*segs, "seat")]
+        labels += [f"{s}@{name}" for s in (*segs, "seat")]
+        elements += [f"{s}@{name}" for s in (*segs, "seat")]
+        channels += [f"{c}@{name}" for c in OCCUPANT_CHANNELS]
+    return Layout(tuple(dofs), tuple(elements), tuple(channels), tuple(labels), tuple(chains))
+
+
 class Matrices(NamedTuple):
     """Second-order model ``M q'' + C q' + K q = K_road u + C_road u'``.
 
@@ -226,6 +355,8 @@ class Model(NamedTuple):
         wheelbase: front to rear axle, m.
         track_width: mean track width (mean of the four ``2 half_track``), m.
         valid: bool, False for an invalid design (its arrays above are then NaN).
+        layout: :class:`Layout`, the static names and indices of the DOFs, elements, channels
+            and occupant chains (no array leaves).
     """
 
     matrices: Matrices
@@ -238,6 +369,7 @@ class Model(NamedTuple):
     wheelbase: jax.Array
     track_width: jax.Array
     valid: jax.Array
+    layout: Layout
 
 
 # --- assembly ------------------------------------------------------------------------------------
@@ -253,88 +385,124 @@ def _corner_geometry(v: Vehicle) -> tuple[jax.Array, jax.Array]:
     return x, y
 
 
-def _elements(v: Vehicle, x: jax.Array, y: jax.Array) -> Elements:
-    eye = jnp.eye(N_DOF)
+def _elements(v: Vehicle, x: jax.Array, y: jax.Array, lay: Layout) -> Elements:
+    eye = jnp.eye(lay.n_dof)
     wheel = eye[6:10]
     # Body point above each corner: z_s + x theta + y phi (docs/model.md, "Sign conventions").
     corner = eye[3][None, :] + x[:, None] * eye[4][None, :] + y[:, None] * eye[5][None, :]
     # x_seat is positive forward, the paper's x rearward: hence the minus sign.
     seat_point = eye[3] - v.x_seat * eye[4] + v.y_seat * eye[5]
     susp = corner - wheel  # suspension deflection (extension positive)
+    driver = lay.chains[0]
+    top, bottom = driver.dofs[0], driver.dofs[-2]  # head; the segment on the seat ("body")
     rows = [
-        eye[0] - eye[1],
-        eye[1] - eye[2],
+        eye[top] - eye[driver.dofs[1]],  # head - the segment below it
+        eye[bottom] - eye[2],  # body - seat
         eye[2] - seat_point,
         *susp,
         *wheel,
         (susp[1] - susp[0]) / (y[1] - y[0]),  # front axle roll angle
         (susp[2] - susp[3]) / (y[2] - y[3]),  # rear axle roll angle
     ]
+    if driver.body == "paper":
+        head_kc, body_kc, extra_kc = (v.k_head, v.c_head), (v.k_body, v.c_body), []
+    else:  # a biodynamic driver: the published chain replaces the paper's body fields
+        bm = BODY_MODELS[driver.body]
+        like = jnp.zeros_like(v.k_seat)
+        kc = [(like + k_, like + c_) for k_, c_ in zip(bm.stiffness, bm.damping, strict=True)]
+        head_kc, body_kc, extra_kc = kc[0], kc[-1], kc[1:-1]
+        # Elements below the middle segments (segment i to i + 1), appended after the 13.
+        rows += [eye[driver.dofs[i]] - eye[driver.dofs[i + 1]] for i in range(1, len(kc) - 1)]
+    k = [
+        head_kc[0],
+        body_kc[0],
+        v.k_seat,
+        *jnp.moveaxis(v.k_susp, -1, 0),
+        *jnp.moveaxis(v.k_tyre, -1, 0),
+        v.k_arb_front,
+        v.k_arb_rear,
+        *(kc_[0] for kc_ in extra_kc),
+    ]
+    c = [
+        head_kc[1],
+        body_kc[1],
+        v.c_seat,
+        *jnp.moveaxis(v.c_susp, -1, 0),
+        *jnp.moveaxis(v.c_tyre, -1, 0),
+        jnp.zeros_like(v.k_arb_front),
+        jnp.zeros_like(v.k_arb_rear),
+        *(kc_[1] for kc_ in extra_kc),
+    ]
+    for chain in lay.chains[1:]:
+        o = v.occupants[chain.index]
+        d = chain.dofs  # segments head first, then the seat mass
+        point = eye[3] - o.x * eye[4] + o.y * eye[5]  # x positive forward, as x_seat
+        rows += [eye[d[i]] - eye[d[i + 1]] for i in range(len(d) - 1)]
+        rows.append(eye[d[-1]] - point)
+        k += [*jnp.moveaxis(o.k_body, -1, 0), o.k_seat]
+        c += [*jnp.moveaxis(o.c_body, -1, 0), o.c_seat]
     zeros4 = jnp.zeros((N_ROAD,))
-    road = [*([zeros4] * 7), *jnp.eye(N_ROAD), zeros4, zeros4]
-    k = jnp.stack(
-        [
-            v.k_head,
-            v.k_body,
-            v.k_seat,
-            *jnp.moveaxis(v.k_susp, -1, 0),
-            *jnp.moveaxis(v.k_tyre, -1, 0),
-            v.k_arb_front,
-            v.k_arb_rear,
-        ]
-    )
-    c = jnp.stack(
-        [
-            v.c_head,
-            v.c_body,
-            v.c_seat,
-            *jnp.moveaxis(v.c_susp, -1, 0),
-            *jnp.moveaxis(v.c_tyre, -1, 0),
-            jnp.zeros_like(v.k_arb_front),
-            jnp.zeros_like(v.k_arb_rear),
-        ]
-    )
-    return Elements(jnp.stack(rows), jnp.stack(road), k, c)
+    road = [*([zeros4] * 7), *jnp.eye(N_ROAD), *([zeros4] * (len(rows) - 11))]
+    return Elements(jnp.stack(rows), jnp.stack(road), jnp.stack(k), jnp.stack(c))
 
 
-def _sum_elements(e: Elements, v: Vehicle) -> Matrices:
+def _masses(v: Vehicle, lay: Layout) -> list[jax.Array]:
+    """The diagonal of M in DOF order (kg, kg m^2 for pitch and roll)."""
+    driver = lay.chains[0]
+    if driver.body == "paper":
+        head, body, mid = v.m_head, v.m_body, []
+    else:
+        like = jnp.zeros_like(v.m_seat)
+        bm = [like + m_ for m_ in BODY_MODELS[driver.body].mass]
+        head, body, mid = bm[0], bm[-1], bm[1:-1]
+    m = [
+        head,
+        body,
+        v.m_seat,
+        v.m_sprung,
+        v.I_pitch,
+        v.I_roll,
+        *jnp.moveaxis(v.m_unsprung, -1, 0),
+        *mid,
+    ]
+    for chain in lay.chains[1:]:
+        o = v.occupants[chain.index]
+        m += [*jnp.moveaxis(o.m_body, -1, 0), o.m_seat]
+    return m
+
+
+def _sum_elements(e: Elements, v: Vehicle, lay: Layout) -> Matrices:
     K = e.r.T @ (e.k[:, None] * e.r)
     C = e.r.T @ (e.c[:, None] * e.r)
     K_road = e.r.T @ (e.k[:, None] * e.s)
     C_road = e.r.T @ (e.c[:, None] * e.s)
-    m = jnp.stack(
-        [
-            v.m_head,
-            v.m_body,
-            v.m_seat,
-            v.m_sprung,
-            v.I_pitch,
-            v.I_roll,
-            *jnp.moveaxis(v.m_unsprung, -1, 0),
-        ]
-    )
-    return Matrices(jnp.diag(m), C, K, K_road, C_road)
+    return Matrices(jnp.diag(jnp.stack(_masses(v, lay))), C, K, K_road, C_road)
 
 
 def state_matrix(mats: Matrices) -> jax.Array:
-    """The (20, 20) state matrix ``A`` of ``x = [q, q']`` from assembled matrices."""
+    """The (2n, 2n) state matrix ``A`` of ``x = [q, q']`` from assembled matrices (n = 10 DOF
+    for the paper's car)."""
     M, C, K, _, _ = mats
+    n = M.shape[-1]
     m_inv = (1.0 / jnp.diag(M))[:, None]
-    zeros = jnp.zeros((N_DOF, N_DOF), dtype=K.dtype)
-    return jnp.block([[zeros, jnp.eye(N_DOF, dtype=K.dtype)], [-m_inv * K, -m_inv * C]])
+    zeros = jnp.zeros((n, n), dtype=K.dtype)
+    return jnp.block([[zeros, jnp.eye(n, dtype=K.dtype)], [-m_inv * K, -m_inv * C]])
 
 
-def _channel_rows(mats: Matrices, e: Elements, h_seat=0.0) -> tuple[jax.Array, jax.Array]:
-    """``C`` (n_channels, 20) and ``D`` (n_channels, 8) for :data:`CHANNELS`, in that order.
+def _channel_rows(
+    mats: Matrices, e: Elements, h_seat=0.0, lay: Layout | None = None, occupants=()
+) -> tuple[jax.Array, jax.Array]:
+    """``C`` (n_channels, 2n) and ``D`` (n_channels, 8) for ``lay.channels``, in that order.
 
-    ``h_seat`` (m) is the seat surface's height above the CG for ``seat_acc_x``/``seat_acc_y``.
+    ``h_seat`` (m) is the seat surface's height above the CG for ``seat_acc_x``/``seat_acc_y``;
+    ``occupants`` are the vehicle's extra occupants (their own heights ``h``).
     """
     M, C, K, K_road, C_road = mats
     m_inv = 1.0 / jnp.diag(M)
     # q'' = M^-1 (-K q - C q' + K_road u + C_road u').
     acc_x = jnp.concatenate([-m_inv[:, None] * K, -m_inv[:, None] * C], axis=1)
     acc_w = jnp.concatenate([m_inv[:, None] * K_road, m_inv[:, None] * C_road], axis=1)
-    eye = jnp.eye(N_STATE)
+    eye = jnp.eye(2 * M.shape[-1])
     none = lambda n: jnp.zeros((n, 2 * N_ROAD))  # noqa: E731
     susp = e.r[jnp.array(SUSP_ELEMENTS)]
     tyre = jnp.array(TYRE_ELEMENTS)
@@ -358,6 +526,17 @@ def _channel_rows(mats: Matrices, e: Elements, h_seat=0.0) -> tuple[jax.Array, j
         (floor_x[None], floor_w[None]),  # floor_acc
         *_seat_axis_rows(acc_x, acc_w, eye, h_seat),  # seat_acc_x, seat_acc_y
     ]
+    for chain in lay.chains[1:] if lay is not None else ():
+        # OCCUPANT_CHANNELS: head_acc, body_acc, seat_acc, floor_acc, seat_acc_x, seat_acc_y,
+        # z_head, z_body, z_seat of this occupant.
+        pick = jnp.array([chain.dofs[0], chain.dofs[-2], chain.dofs[-1]])
+        fl = -e.r[chain.elements[-1], 3:6]  # its seat attachment point, as for the driver
+        rows += [
+            (acc_x[pick], acc_w[pick]),
+            ((fl @ acc_x[3:6])[None], (fl @ acc_w[3:6])[None]),
+            *_seat_axis_rows(acc_x, acc_w, eye, occupants[chain.index].h),
+            (eye[pick], none(3)),
+        ]
     return jnp.concatenate([r[0] for r in rows]), jnp.concatenate([r[1] for r in rows])
 
 
@@ -378,8 +557,9 @@ def _seat_axis_rows(acc_x, acc_w, eye, h):
 
 
 def _static(mats: Matrices, e: Elements) -> tuple[StaticEquilibrium, jax.Array]:
-    # Gravity acts on the translational DOFs only (pitch and roll rows carry no weight).
-    on = jnp.array([1, 1, 1, 1, 0, 0, 1, 1, 1, 1.0])
+    # Gravity acts on the translational DOFs only (pitch and roll rows carry no weight); every
+    # DOF after the paper's ten is a vertical translation.
+    on = jnp.ones(mats.M.shape[-1]).at[4:6].set(0.0)
     q = jnp.linalg.solve(mats.K, -jnp.diag(mats.M) * on * GRAVITY)
     elongation = e.r @ q
     tyre_load = -e.k[jnp.array(TYRE_ELEMENTS)] * elongation[jnp.array(TYRE_ELEMENTS)]
@@ -415,14 +595,18 @@ def assemble(vehicle: Vehicle) -> Model:
         # jax.tree.map) gets the constructor's error, naming the field.
         for name in FIELD_NAMES:
             check_field(name, getattr(v, name))
+        check_occupants(v)
     nan_if_invalid = lambda a: jnp.where(valid, a, jnp.nan)  # noqa: E731
+    lay = layout(v)
     x, y = _corner_geometry(v)
-    e = jax.tree.map(nan_if_invalid, _elements(v, x, y))
-    mats = jax.tree.map(nan_if_invalid, _sum_elements(e, v))
+    e = jax.tree.map(nan_if_invalid, _elements(v, x, y, lay))
+    mats = jax.tree.map(nan_if_invalid, _sum_elements(e, v, lay))
     m_inv = (1.0 / jnp.diag(mats.M))[:, None]
     A = state_matrix(mats)
-    B = jnp.block([[jnp.zeros((N_DOF, 2 * N_ROAD))], [m_inv * mats.K_road, m_inv * mats.C_road]])
-    C_out, D_out = _channel_rows(mats, e, v.h_seat)
+    B = jnp.block(
+        [[jnp.zeros((lay.n_dof, 2 * N_ROAD))], [m_inv * mats.K_road, m_inv * mats.C_road]]
+    )
+    C_out, D_out = _channel_rows(mats, e, v.h_seat, lay, v.occupants)
     static, elongation = _static(mats, e)
     return Model(
         matrices=mats,
@@ -436,6 +620,7 @@ def assemble(vehicle: Vehicle) -> Model:
         wheelbase=nan_if_invalid(v.l_front + v.l_rear),
         track_width=nan_if_invalid(2 * jnp.mean(v.half_track)),
         valid=valid,
+        layout=lay,
     )
 
 

@@ -32,6 +32,14 @@ import numpy as np
 
 from ._checks import RULE_TEXT, check_rule, holds, is_concrete
 from ._io import read_toml_or_json, write_text_atomic
+from ._occupants import (
+    BODY_MODELS,
+    Occupant,
+    check_body_model,
+    check_occupant_fields,
+    occupant_from_mapping,
+    occupant_is_valid,
+)
 
 __all__ = [
     "Vehicle",
@@ -41,6 +49,7 @@ __all__ = [
     "is_valid",
     "check_field",
     "has_nonlinear",
+    "has_extra_dofs",
 ]
 
 # name -> (unit, rule, per-corner, description). Rules: "pos" > 0, "nonneg" >= 0, "real" finite.
@@ -155,7 +164,46 @@ def is_valid(vehicle: Vehicle) -> jax.Array:
         if name in PER_CORNER:
             field_ok = jnp.all(field_ok, axis=-1)
         ok = ok & field_ok
+    for occupant in getattr(vehicle, "occupants", ()):
+        ok = ok & occupant_is_valid(occupant)
     return ok
+
+
+def check_occupants(v: Any) -> None:
+    """Raise the constructor's ValueError for a concrete invalid occupant field."""
+    for occupant in v.occupants:
+        check_occupant_fields(occupant)
+
+
+def has_extra_dofs(v: Any) -> bool:
+    """True if a vehicle has more than the paper's 10 DOF (extra occupants, or a driver body
+    other than the paper's chain): its frequency response then takes the dense solve path."""
+    return bool(v.occupants) or v.driver_body != "paper"
+
+
+def _occupants_post_init(v: Any) -> None:
+    """Validate ``occupants`` (a tuple of Occupant, unique names) and ``driver_body``."""
+    check_body_model(v.driver_body, "driver_body")
+    occupants = v.occupants
+    if isinstance(occupants, Occupant):
+        occupants = (occupants,)
+    if not isinstance(occupants, tuple | list) or not all(
+        isinstance(o, Occupant) for o in occupants
+    ):
+        raise ValueError(
+            f"occupants must be a tuple of ride_jax.Occupant (the extra occupants), got "
+            f"{occupants!r}"
+        )
+    names = [o.name for o in occupants]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"occupant names must be unique, got {dup[0]!r} twice")
+    object.__setattr__(v, "occupants", tuple(occupants))
+    if (occupants or v.driver_body != "paper") and has_nonlinear(v):
+        raise ValueError(
+            "nonlinear elements (stops, lift-off, damper tables, semi-active) are not supported "
+            "with extra occupants or a non-paper driver_body yet; use one or the other"
+        )
 
 
 def _as_field(name: str, value: Any) -> jax.Array:
@@ -479,6 +527,16 @@ class Vehicle:
 
     Corners are 1 front left, 2 front right, 3 rear right, 4 rear left.
 
+    **Occupants** (issue 16; default: the driver alone, the paper's 10 DOF):
+
+    - ``occupants``: tuple of :class:`~ride_jax.Occupant`, the *extra* occupants (passenger,
+      rear seats), each with its own seat and body chain; their DOFs follow the ten paper DOFs
+      and their channels carry an ``@name`` suffix (``seat_acc@passenger``)
+    - ``driver_body`` (static): the driver's body model, ``"paper"`` (the fields ``m_body`` ...
+      ``c_head``) or ``"boileau-rakheja"`` (the four-mass biodynamic model of
+      ``ride_jax._occupants``, whose published values replace ``m_body``, ``k_body``,
+      ``c_body``, ``m_head``, ``k_head``, ``c_head``; the driver's seat fields still apply)
+
     **Nonlinear elements** (optional, default absent; any of them makes :func:`ride_jax.simulate`
     integrate the nonlinear model of ``ride_jax._nonlinear``):
 
@@ -535,11 +593,16 @@ class Vehicle:
     c_max: jax.Array | None = None
     tyre_lift_off: bool = False
     semi_active: str | None = None
+    # Issue 16 item 3: extra occupants (their DOFs follow the ten paper DOFs) and the driver's
+    # body model (static; "paper" keeps the paper's 10 DOF). See ride_jax._occupants.
+    occupants: tuple[Occupant, ...] = ()
+    driver_body: str = "paper"
 
     def __post_init__(self):
         for name in FIELD_NAMES:
             object.__setattr__(self, name, _as_field(name, getattr(self, name)))
         _nonlinear_post_init(self)
+        _occupants_post_init(self)
 
     # -- convenience ------------------------------------------------------------------------------
 
@@ -549,13 +612,29 @@ class Vehicle:
         Raises:
             ValueError: for an unknown field name or an invalid value.
         """
-        unknown = sorted(set(changes) - set(FIELD_NAMES) - set(NONLINEAR_FIELD_NAMES))
+        unknown = sorted(
+            set(changes) - set(FIELD_NAMES) - set(NONLINEAR_FIELD_NAMES) - set(_OCCUPANT_FIELDS)
+        )
         if unknown:
             raise ValueError(
                 f"unknown vehicle field {unknown[0]!r}; valid fields: {', '.join(FIELD_NAMES)}, "
-                f"{', '.join(NONLINEAR_FIELD_NAMES)}"
+                f"{', '.join(NONLINEAR_FIELD_NAMES)}, {', '.join(_OCCUPANT_FIELDS)}"
             )
         return dataclasses.replace(self, **changes)
+
+    def without_occupant(self, name: str) -> Vehicle:
+        """This vehicle with the extra occupant ``name`` removed (its DOFs and elements gone).
+
+        Raises:
+            ValueError: if there is no such occupant.
+        """
+        names = [o.name for o in self.occupants]
+        if name not in names:
+            raise ValueError(
+                f"no occupant {name!r}; this vehicle has {', '.join(names) or 'none'} "
+                "(the driver is not removable)"
+            )
+        return self.replace(occupants=tuple(o for o in self.occupants if o.name != name))
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -576,6 +655,10 @@ class Vehicle:
             arr = _exact_floats(getattr(self, name))
             out[name] = list(arr) if name in PER_CORNER else arr[0]
         out.update(_nonlinear_to_dict(self))
+        if self.driver_body != "paper":
+            out["driver_body"] = self.driver_body
+        if self.occupants:
+            out["occupants"] = [o.to_dict() for o in self.occupants]
         return out
 
     def __eq__(self, other: object) -> bool:
@@ -584,7 +667,12 @@ class Vehicle:
         return all(
             np.array_equal(np.asarray(getattr(self, n)), np.asarray(getattr(other, n)))
             for n in FIELD_NAMES
-        ) and _nonlinear_to_dict(self) == _nonlinear_to_dict(other)
+        ) and (
+            _nonlinear_to_dict(self) == _nonlinear_to_dict(other)
+            and self.driver_body == other.driver_body
+            and len(self.occupants) == len(other.occupants)
+            and all(a == b for a, b in zip(self.occupants, other.occupants, strict=True))
+        )
 
     __hash__ = None  # type: ignore[assignment]
 
@@ -599,12 +687,14 @@ class Vehicle:
 
 # The linear fields come first, so code that rebuilds a vehicle from FIELD_NAMES leaves keeps
 # working for vehicles without nonlinear elements (absent ones are None: no leaves).
-_CHILDREN = (*FIELD_NAMES, *_NONLINEAR_ARRAYS)
+# The extra occupants come last (a tuple child: no leaves for the paper's car).
+_CHILDREN = (*FIELD_NAMES, *_NONLINEAR_ARRAYS, "occupants")
+_OCCUPANT_FIELDS = ("occupants", "driver_body")
 
 
 def _flatten_with_keys(v: Vehicle):
     children = tuple((jax.tree_util.GetAttrKey(n), getattr(v, n)) for n in _CHILDREN)
-    return children, (v.tyre_lift_off, v.semi_active)
+    return children, (v.tyre_lift_off, v.semi_active, v.driver_body)
 
 
 def _unflatten(aux, leaves) -> Vehicle:
@@ -614,6 +704,7 @@ def _unflatten(aux, leaves) -> Vehicle:
         object.__setattr__(obj, name, leaf)
     object.__setattr__(obj, "tyre_lift_off", aux[0] if aux else False)
     object.__setattr__(obj, "semi_active", aux[1] if aux else None)
+    object.__setattr__(obj, "driver_body", aux[2] if len(aux) > 2 else "paper")
     return obj
 
 
@@ -623,7 +714,7 @@ jax.tree_util.register_pytree_with_keys(
     _unflatten,
     flatten_func=lambda v: (
         tuple(getattr(v, n) for n in _CHILDREN),
-        (v.tyre_lift_off, v.semi_active),
+        (v.tyre_lift_off, v.semi_active, v.driver_body),
     ),
 )
 
@@ -650,6 +741,24 @@ def vehicle_from_mapping(data: Mapping[str, Any], *, source: str = "mapping") ->
     """
     data = dict(data)
     values = _nonlinear_from_mapping(data, source)  # pops the nonlinear entries
+    if "driver_body" in data:
+        body = data.pop("driver_body")
+        if not isinstance(body, str) or body not in BODY_MODELS:
+            raise ValueError(
+                f"driver_body in {source} must be one of {', '.join(BODY_MODELS)}, got {body!r}"
+            )
+        values["driver_body"] = body
+    if "occupants" in data:
+        occupants = data.pop("occupants")
+        if not isinstance(occupants, list):
+            raise ValueError(
+                f"occupants in {source} must be a list of tables ([[occupants]] in TOML), got "
+                f"{occupants!r}"
+            )
+        values["occupants"] = tuple(
+            occupant_from_mapping(o, source=f"{source}, occupants[{i}]")
+            for i, o in enumerate(occupants)
+        )
     unknown = sorted(set(data) - set(FIELD_NAMES))
     if unknown:
         raise ValueError(
@@ -745,9 +854,17 @@ def save_vehicle(vehicle: Vehicle, path: str | os.PathLike) -> None:
             "# ride_jax vehicle (SI units). Corners: front left, front right, rear right, "
             "rear left."
         ]
+        occupants = data.pop("occupants", [])
         for name, value in data.items():
+            if name == "driver_body":
+                lines.append(f"driver_body = {_toml_value(value)}  # {', '.join(BODY_MODELS)}")
+                continue
             unit, text_ = field_info(name)
             lines.append(f"{name} = {_toml_value(value)}  # {unit}; {text_}")
+        for occupant in occupants:  # arrays of tables come after every plain key
+            lines.append("")
+            lines.append("[[occupants]]")
+            lines.extend(f"{k} = {_toml_value(v)}" for k, v in occupant.items())
         text = "\n".join(lines) + "\n"
     else:
         raise ValueError(f"vehicle file {str(path)!r} must end in .toml or .json")
