@@ -51,7 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_positive
-from ._model import CHANNELS, N_DOF, N_ROAD, Model, as_model, assemble
+from ._model import CHANNELS, N_DOF, N_ROAD, Model, as_model, assemble, channel_names
 from ._road import ISO8608Road, iso8608_psd, track_coherence
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
 from ._weighting import WEIGHTINGS, check_frequencies, weighting_squared
@@ -253,15 +253,37 @@ def _ldl_solve_jvp(primals, tangents):
     return x, _substitute(factors, t, shape, divide=True)
 
 
-def channel_index(channels: tuple[str, ...]) -> tuple[int, ...]:
+def channel_index(channels: tuple[str, ...], vehicle=None) -> tuple[int, ...]:
+    """Row indices of ``channels`` among the vehicle's channels (:data:`CHANNELS` without one)."""
+    names = CHANNELS if vehicle is None else channel_names(vehicle)
     if isinstance(channels, str):
         raise ValueError(f"channels must be a tuple of names, got the string {channels!r}")
-    bad = [c for c in channels if c not in CHANNELS]
+    bad = [c for c in channels if c not in names]
     if bad:
-        raise ValueError(f"unknown channel {bad[0]!r}; valid: {', '.join(CHANNELS)}")
+        raise ValueError(f"unknown channel {bad[0]!r}; valid: {', '.join(names)}")
     if not channels:
         raise ValueError("channels must name at least one output channel")
-    return tuple(CHANNELS.index(c) for c in channels)
+    return tuple(names.index(c) for c in channels)
+
+
+def _dense_response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...]):
+    """:func:`_response` by a dense complex solve, for any number of DOFs (extra occupants,
+    a biodynamic driver): ``q = Z^-1 (K_road + j w C_road) u`` per frequency, outputs from the
+    state-space rows ``C [q, j w q] + D [u, j w u]``."""
+    M, C, K, K_road, C_road = model.matrices
+    jw = (1j * omega)[:, None, None]
+    u = jnp.stack(road_in, axis=1)  # (n_f, 4, n_rhs)
+    z = K[None] - (omega**2)[:, None, None] * M[None] + jw * C[None]
+    q = jnp.linalg.solve(z, (K_road[None] + jw * C_road[None]) @ u)  # (n_f, n, n_rhs)
+    n = M.shape[-1]
+    rows = jnp.asarray(np.array(idx))
+    c_out, d_out = model.state_space.C[rows], model.state_space.D[rows]
+    return (
+        c_out[None, :, :n] @ q
+        + c_out[None, :, n:] @ (jw * q)
+        + d_out[None, :, :N_ROAD] @ u
+        + d_out[None, :, N_ROAD:] @ (jw * u)
+    )
 
 
 def _gather(matrix: jax.Array, index: list[tuple[int, int]]) -> list[jax.Array]:
@@ -281,6 +303,8 @@ def _response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ..
 
     Returns complex (n_f, len(idx), n_rhs).
     """
+    if model.layout.n_dof != N_DOF:  # extra occupants: not the ten-DOF sparse pattern
+        return _dense_response(model, omega, road_in, idx)
     pairs, road, cols = _patterns()
     m_pairs, c_pairs = _matrix_patterns()
     M, C, K, K_road, C_road = model.matrices
@@ -354,7 +378,8 @@ def frequency_response(
         vehicle: a single :class:`Vehicle` (``jax.vmap`` for a batch) or its
             :class:`~ride_jax.Model`.
         freq_hz: frequencies, Hz, any shape, finite and >= 0.
-        channels: names from :data:`ride_jax.CHANNELS` (static).
+        channels: names from :data:`ride_jax.CHANNELS` or, for a vehicle with extra occupants,
+            :func:`ride_jax.channel_names` (``seat_acc@passenger``) (static).
 
     Returns:
         complex array ``freq_hz.shape + (len(channels), 4)``: output unit per metre of road
@@ -363,7 +388,7 @@ def frequency_response(
     Raises:
         ValueError: for an unknown channel or a negative or non-finite frequency.
     """
-    idx = channel_index(tuple(channels))
+    idx = channel_index(tuple(channels), vehicle)
     check_frequencies(freq_hz)
     return _frequency_response_jit(vehicle, freq_hz, idx)
 
@@ -417,7 +442,7 @@ def track_response(
     Raises:
         ValueError: for an unknown channel or tracks value, a bad frequency or speed.
     """
-    idx = channel_index(tuple(channels))
+    idx = channel_index(tuple(channels), vehicle)
     if tracks not in ("identical", "independent", "coherent"):
         raise ValueError(f"tracks must be one of identical, independent, coherent, got {tracks!r}")
     check_frequencies(freq_hz)
@@ -527,14 +552,14 @@ def stationary_status(vehicle: Vehicle | Model) -> str | None:
     Returns:
         ``None`` when the response is finite, else a one-line explanation.
     """
-    from ._modes import MODE_LABELS, modes
+    from ._modes import modes
 
     m = modes(vehicle)
     zeta = np.asarray(m.damping_ratio, dtype=float)
     if not np.all(np.isfinite(zeta)):
         return "the design is invalid (its matrices are not finite)"
     i = int(np.argmin(zeta))
-    name = MODE_LABELS[int(np.asarray(m.label_index)[i])]
+    name = m.label_names[int(np.asarray(m.label_index)[i])]
     freq = float(np.asarray(m.frequency_hz)[i])
     if zeta[i] < -ZETA_UNDAMPED:
         return (
@@ -648,7 +673,7 @@ def stationary_rms(
     """
     _check_road(road)
     channels = tuple(channels)
-    idx = channel_index(channels)
+    idx = channel_index(channels, vehicle)
     wts = _normalise_weightings(weightings, len(channels))
     _check_speed(speed)
     return _stationary_rms_jit(vehicle, road, jnp.asarray(speed, dtype=float), idx, wts, grid)
@@ -672,7 +697,7 @@ def stationary_psd(
     """
     _check_road(road)
     channels = tuple(channels)
-    idx = channel_index(channels)
+    idx = channel_index(channels, vehicle)
     wts = _normalise_weightings(weightings, len(channels))
     _check_speed(speed)
     check_frequencies(freq_hz)

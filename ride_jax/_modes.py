@@ -7,7 +7,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from ._model import N_DOF, Model, as_model
+from ._model import PAPER_MODE_LABELS, Model, as_model
 from ._vehicle import Vehicle
 
 __all__ = [
@@ -22,18 +22,9 @@ __all__ = [
 ]
 
 # One label per DOF: a mode takes the label of the DOF holding most of its kinetic energy.
-MODE_LABELS: tuple[str, ...] = (
-    "head",
-    "body",
-    "seat",
-    "bounce",
-    "pitch",
-    "roll",
-    "wheel 1",
-    "wheel 2",
-    "wheel 3",
-    "wheel 4",
-)
+# A vehicle with extra occupants appends one label per extra DOF (``seat@passenger``,
+# ``upper_torso`` for a Boileau-Rakheja driver): ``Modes.label_names``, ``Model.layout``.
+MODE_LABELS: tuple[str, ...] = PAPER_MODE_LABELS
 
 
 @jax.tree_util.register_dataclass
@@ -49,7 +40,10 @@ class Modes:
         shapes: mass-normalised undamped mode shapes, one per column, (10, 10), DOF order of
             :data:`ride_jax.DOF_NAMES`.
         energy_share: kinetic-energy share of each DOF (rows) in each mode (columns), (10, 10).
-        label_index: index into :data:`MODE_LABELS` of each mode, (10,) int.
+        label_index: index into ``label_names`` of each mode, (10,) int.
+        label_names: (static) the label of each DOF: :data:`MODE_LABELS` for the paper's car,
+            followed by one per extra DOF (``head@passenger``, ``seat@passenger``, ...) for a
+            vehicle with extra occupants. Shapes are (n, n) for its n DOF.
     """
 
     frequency_hz: jax.Array
@@ -58,6 +52,9 @@ class Modes:
     shapes: jax.Array
     energy_share: jax.Array
     label_index: jax.Array
+    label_names: tuple[str, ...] = dataclasses.field(
+        default=MODE_LABELS, metadata={"static": True}
+    )
 
     @property
     def labels(self) -> list[str]:
@@ -65,7 +62,7 @@ class Modes:
         idx = jnp.asarray(self.label_index)
         if idx.ndim != 1:
             raise ValueError("labels needs a single vehicle's modes; index the batch first")
-        return [MODE_LABELS[int(i)] for i in idx]
+        return [self.label_names[int(i)] for i in idx]
 
 
 def natural_frequencies(vehicle: Vehicle | Model) -> jax.Array:
@@ -127,9 +124,10 @@ def label_modes(m: jax.Array, shapes: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 
 def labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
-    """Undamped natural frequency of each labelled mode, Hz, (10,) in :data:`MODE_LABELS` order.
+    """Undamped natural frequency of each labelled mode, Hz, (n,) in :data:`MODE_LABELS` order.
 
-    Entry ``i`` is the frequency of the mode labelled ``MODE_LABELS[i]`` (``[4]`` is pitch), by
+    Entry ``i`` is the frequency of the mode labelled ``MODE_LABELS[i]`` (``[4]`` is pitch; for
+    a vehicle with extra DOFs the entries after the tenth follow ``Model.layout.mode_labels``), by
     :func:`label_modes`. Differentiable for distinct frequencies (the labels are piecewise
     constant), ``jax.vmap``-able; NaN for an invalid traced design.
 
@@ -195,7 +193,8 @@ def modes(vehicle: Vehicle | Model) -> Modes:
     label_index, energy = label_modes(m, shapes)
 
     lam, vec = _eig(model.state_space.A)
-    psi = vec[:N_DOF, :]  # displacement part of each eigenvector
+    n_dof = m.shape[-1]
+    psi = vec[:n_dof, :]  # displacement part of each eigenvector
     # Mass-weighted correlation between undamped shape j and complex shape k.
     num = jnp.abs(shapes.T @ (m[:, None] * psi)) ** 2
     den = jnp.sum(m[:, None] * jnp.abs(psi) ** 2, axis=0)
@@ -208,7 +207,7 @@ def modes(vehicle: Vehicle | Model) -> Modes:
     is_real = jnp.abs(jnp.imag(lam1)) <= 1e-9 * jnp.abs(lam1)
     # An overdamped mode has two real eigenvalues: find its partner (next best real overlap).
     real_mask = (jnp.abs(jnp.imag(lam)) <= 1e-9 * jnp.abs(lam))[:, None]
-    taken = jnp.zeros((2 * N_DOF, N_DOF), bool).at[pick, jnp.arange(N_DOF)].set(True)
+    taken = jnp.zeros((2 * n_dof, n_dof), bool).at[pick, jnp.arange(n_dof)].set(True)
     partner_score = jnp.where(real_mask & ~taken, overlap.T, -1.0)
     lam2 = lam[jnp.argmax(partner_score, axis=0)]
     wn_pair = jnp.abs(lam1)
@@ -224,4 +223,5 @@ def modes(vehicle: Vehicle | Model) -> Modes:
         shapes=shapes,
         energy_share=energy,
         label_index=label_index,
+        label_names=model.layout.mode_labels,
     )

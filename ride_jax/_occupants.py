@@ -205,6 +205,17 @@ class Occupant:
         """Body segment names, head first (static)."""
         return BODY_MODELS[self.body].segments
 
+    def broadcast_to(self, shape: tuple[int, ...]) -> Occupant:
+        """This occupant with every field broadcast to the batch ``shape`` (chain fields keep
+        their trailing segment axis)."""
+        leaves = [
+            jnp.broadcast_to(
+                getattr(self, f), (*shape, *((len(self.segments),) if f in _CHAIN_FIELDS else ()))
+            )
+            for f in _LEAVES
+        ]
+        return _unflatten((self.name, self.body), leaves)
+
     def replace(self, **changes: Any) -> Occupant:
         """A copy with some fields changed (validated like the constructor).
 

@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_channels, check_positive, check_scalar, is_concrete
-from ._model import CHANNELS, Model, as_model, assemble
+from ._model import Model, as_model, assemble, channel_names, layout
 from ._nonlinear import is_nonlinear, simulate_metrics_nonlinear, simulate_nonlinear
 from ._road import EventRoad, ISO8608Road, Road, SineRoad
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
@@ -96,9 +96,10 @@ def discretise(vehicle: Vehicle | Model, dt, channels: Sequence[str] | None = No
     Returns:
         :class:`Discrete` (NaN for an invalid traced design).
     """
-    ss = as_model(vehicle).state_space
-    idx = _channel_index(channels)
-    n, m = N_STATE, N_WHEEL
+    model = as_model(vehicle)
+    ss = model.state_space
+    idx = _channel_index(channels, channel_names(model))
+    n, m = ss.A.shape[-1], N_WHEEL  # 20 states for the paper's car
     B_u, B_v = ss.B[:, :m], ss.B[:, m:]
     # Augmented state [x, u_k, zeta, du] over sigma = (t - t_k) / dt in [0, 1]:
     # dx/dsigma = dt (A x + B_u (u_k + zeta)) + B_v du, dzeta/dsigma = du (zeta(0) = 0), so that
@@ -141,14 +142,15 @@ def _expm_balanced(Z: jax.Array, sweeps: int = 8) -> jax.Array:
     return Eb * (d[:, None] / d[None, :])
 
 
-def _channel_index(channels: Sequence[str] | None) -> np.ndarray:
+def _channel_index(channels: Sequence[str] | None, names: tuple[str, ...]) -> np.ndarray:
     if channels is None:
-        return np.arange(len(CHANNELS))
-    return np.array([CHANNELS.index(c) for c in channels], dtype=int)
+        return np.arange(len(names))
+    return np.array([names.index(c) for c in channels], dtype=int)
 
 
-def _check_channels(channels) -> tuple[str, ...]:
-    return check_channels(channels, CHANNELS)
+def _check_channels(channels, vehicle) -> tuple[str, ...]:
+    # A vehicle with extra occupants also has their "@name" channels (ride_jax.channel_names).
+    return check_channels(channels, channel_names(vehicle))
 
 
 def _static_state(model: Model, u0: jax.Array) -> jax.Array:
@@ -243,7 +245,13 @@ def _flatten(vehicle: Vehicle) -> tuple[Vehicle, tuple[int, ...]]:
         x = jnp.asarray(getattr(vehicle, name))
         core = (4,) if name in PER_CORNER else ()
         fields[name] = jnp.broadcast_to(x, (*shape, *core)).reshape(size, *core)
-    flat = jax.tree.unflatten(jax.tree.structure(vehicle), [fields[n] for n in FIELD_NAMES])
+    # Extra occupants: chain fields (m_body, k_body, c_body) have one trailing axis.
+    occupants = tuple(
+        jax.tree.map(lambda x: x.reshape(size, *x.shape[len(shape) :]), o.broadcast_to(shape))
+        for o in vehicle.occupants
+    )
+    leaves = [fields[n] for n in FIELD_NAMES] + jax.tree.leaves(occupants)
+    flat = jax.tree.unflatten(jax.tree.structure(vehicle), leaves)
     return flat, shape
 
 
@@ -352,11 +360,11 @@ def simulate(
         )
         return Response(t=t, channels=ys, road=u)
     dt, duration, n = _check_run(vehicle, road, speed, duration, dt, key, "dense")
-    channels = _check_channels(channels)
+    channels = _check_channels(channels, vehicle)
     flat, shape = _flatten(vehicle)
     size = flat.m_sprung.shape[0]
     itemsize = jnp.zeros((), dtype=float).dtype.itemsize
-    need = size * n * (len(channels) + 2 * N_WHEEL + N_STATE) * itemsize
+    need = size * n * (len(channels) + 2 * N_WHEEL + 2 * layout(vehicle).n_dof) * itemsize
     if need > max_bytes:
         raise ValueError(
             f"the stored history would take {need / 1e9:.3g} GB (batch {size} x {n} samples x "
@@ -437,7 +445,7 @@ def _modal_one(vehicle: Vehicle, dt, channels, u0):
     T = _real_modal_basis(model.state_space.A)
     T_inv = jnp.linalg.inv(T)
     P_full = T_inv @ d.Phi @ T
-    nb = N_STATE // 2
+    nb = model.state_space.A.shape[-1] // 2
     blocks = jnp.stack([P_full[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(nb)])
     H0, H1 = T_inv @ d.G0, T_inv @ d.G1
     H = jnp.einsum("bij,bjk->bik", blocks, H1.reshape(nb, 2, -1)).reshape(H1.shape) + H0
@@ -593,7 +601,7 @@ def simulate_metrics(
         )
         return Metrics(rms=rms, peak=peak)
     dt, duration, n = _check_run(vehicle, road, speed, duration, dt, key, method)
-    channels = _check_channels(channels)
+    channels = _check_channels(channels, vehicle)
     t_start = float(t_start)
     if not (0.0 <= t_start <= (n - 1) * dt):
         raise ValueError(
