@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._frequency import GRID, Grid, stationary_rms
-from ._model import Model, as_model
+from ._model import Model, as_model, layout
 from ._road import ISO8608Road
 from ._vehicle import Vehicle
 from ._weighting import check_frequencies
@@ -40,37 +40,45 @@ __all__ = [
     "seat_transmissibility",
 ]
 
-_CHAIN = slice(0, 3)  # head, body, seat
-_SEAT = 2  # the seat element and the seat DOF
 # Where the resonance is looked for: a log grid, then Newton steps on ln|T|^2 in ln f.
 _SEARCH_HZ = (0.1, 40.0)
 _SEARCH_POINTS = 241
 _NEWTON_STEPS = 8
 
 
-def _chain_response(model: Model, freq_hz: jax.Array) -> jax.Array:
-    """Complex ``seat / floor`` at ``freq_hz`` (any shape), from the model's chain block."""
-    M, C, K, _, _ = model.matrices
+def _chain_response(model: Model, freq_hz: jax.Array, occupant: str = "driver") -> jax.Array:
+    """Complex ``seat / floor`` at ``freq_hz`` (any shape), from the model's chain block.
+
+    ``occupant`` names the chain (``"driver"``: DOFs 0-2 for the paper's body, plus the middle
+    segments of a biodynamic one; an extra occupant's own DOFs, ``Model.layout``).
+    """
+    chain = model.layout.chain(occupant)
+    block = np.array(chain.dofs)  # body segments, then the seat mass (last)
+    M, C, K = (a[np.ix_(block, block)] for a in model.matrices[:3])
     w = 2 * jnp.pi * jnp.asarray(freq_hz, dtype=float)[..., None, None]
-    z = K[_CHAIN, _CHAIN] - w**2 * M[_CHAIN, _CHAIN] + 1j * w * C[_CHAIN, _CHAIN]
-    rhs = jnp.zeros((3,), dtype=complex).at[_SEAT].set(1.0)
+    z = K - w**2 * M + 1j * w * C
+    seat = int(np.flatnonzero(block == chain.dofs[-1])[0])
+    rhs = jnp.zeros((len(block),), dtype=complex).at[seat].set(1.0)
     col = jnp.linalg.solve(z, jnp.broadcast_to(rhs, z.shape[:-1])[..., None])[..., 0]
-    k, c = model.elements.k[_SEAT], model.elements.c[_SEAT]
-    return (k + 1j * w[..., 0, 0] * c) * col[..., _SEAT]
+    k, c = model.elements.k[chain.elements[-1]], model.elements.c[chain.elements[-1]]
+    return (k + 1j * w[..., 0, 0] * c) * col[..., seat]
 
 
-@jax.jit
-def _transmissibility_jit(vehicle, freq_hz):
-    return jnp.abs(_chain_response(as_model(vehicle), freq_hz))
+@functools.partial(jax.jit, static_argnames=("occupant",))
+def _transmissibility_jit(vehicle, freq_hz, occupant="driver"):
+    return jnp.abs(_chain_response(as_model(vehicle), freq_hz, occupant))
 
 
-def seat_transmissibility(vehicle: Vehicle | Model, freq_hz) -> jax.Array:
+def seat_transmissibility(
+    vehicle: Vehicle | Model, freq_hz, *, occupant: str = "driver"
+) -> jax.Array:
     """Floor-to-seat transmissibility ``|seat_acc / floor_acc|`` of the occupied seat.
 
     Arguments:
         vehicle: a single :class:`~ride_jax.Vehicle` or its :class:`~ride_jax.Model`
             (``jax.vmap`` for a batch).
         freq_hz: frequencies, Hz, any shape, finite and >= 0.
+        occupant: ``"driver"`` or the name of an extra occupant (its own seat and body; static).
 
     Returns:
         real array of ``freq_hz``'s shape (dimensionless; 1 at 0 Hz). The same for every road
@@ -80,43 +88,46 @@ def seat_transmissibility(vehicle: Vehicle | Model, freq_hz) -> jax.Array:
         ValueError: for a negative or non-finite frequency.
     """
     check_frequencies(freq_hz)
-    return _transmissibility_jit(vehicle, jnp.asarray(freq_hz, dtype=float))
+    _check_occupant(vehicle, occupant)
+    return _transmissibility_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
 
 
-def _log_gain(model: Model, x: jax.Array) -> jax.Array:
-    return jnp.log(jnp.abs(_chain_response(model, jnp.exp(x))) ** 2)
+def _log_gain(model: Model, x: jax.Array, occupant: str = "driver") -> jax.Array:
+    return jnp.log(jnp.abs(_chain_response(model, jnp.exp(x), occupant)) ** 2)
 
 
-def _resonance(model: Model) -> tuple[jax.Array, jax.Array]:
+def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.Array]:
     """``(frequency Hz, peak |T|)``: grid maximum, then Newton steps on d ln|T|^2 / d ln f = 0.
 
     The start is a stop-gradient; the Newton steps carry the derivative of the converged peak
     (implicit function theorem), so the result is differentiable in every vehicle field.
     """
     grid = np.linspace(np.log(_SEARCH_HZ[0]), np.log(_SEARCH_HZ[1]), _SEARCH_POINTS)
-    gain = _log_gain(model, jnp.asarray(grid))
+    gain = _log_gain(model, jnp.asarray(grid), occupant)
     step = grid[1] - grid[0]
     x0 = jax.lax.stop_gradient(jnp.asarray(grid)[jnp.argmax(gain)])
     d1 = jax.grad(_log_gain, argnums=1)
     d2 = jax.grad(d1, argnums=1)
 
     def newton(x, _):
-        g1, g2 = d1(model, x), d2(model, x)
+        g1, g2 = d1(model, x, occupant), d2(model, x, occupant)
         # Only a step towards a maximum (g2 < 0), no longer than one grid cell.
         dx = jnp.where(g2 < 0, -g1 / jnp.where(g2 < 0, g2, -1.0), 0.0)
         return x + jnp.clip(dx, -step, step), None
 
     x, _ = jax.lax.scan(newton, x0, None, length=_NEWTON_STEPS)
     f = jnp.exp(x)
-    return f, jnp.abs(_chain_response(model, f))
+    return f, jnp.abs(_chain_response(model, f, occupant))
 
 
-@jax.jit
-def resonance_jit(vehicle):
-    return _resonance(as_model(vehicle))
+@functools.partial(jax.jit, static_argnames=("occupant",))
+def resonance_jit(vehicle, occupant="driver"):
+    return _resonance(as_model(vehicle), occupant)
 
 
-def seat_resonance(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
+def seat_resonance(
+    vehicle: Vehicle | Model, *, occupant: str = "driver"
+) -> tuple[jax.Array, jax.Array]:
     """The occupied-seat resonance: frequency and height of the transmissibility peak.
 
     Found on a log grid of 0.1-40 Hz and refined by Newton steps on ``d ln|T|^2 / d ln f = 0``;
@@ -124,12 +135,18 @@ def seat_resonance(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
 
     Arguments:
         vehicle: a single :class:`~ride_jax.Vehicle` or its :class:`~ride_jax.Model`.
+        occupant: ``"driver"`` or the name of an extra occupant (static).
 
     Returns:
         ``(frequency_hz, transmissibility_peak)``, scalars (Hz, dimensionless). NaN for an invalid
         traced design.
     """
-    return resonance_jit(vehicle)
+    _check_occupant(vehicle, occupant)
+    return resonance_jit(vehicle, occupant)
+
+
+def _check_occupant(vehicle, occupant: str) -> None:
+    layout(vehicle).chain(occupant)  # ValueError naming the occupants for an unknown name
 
 
 def _check(road, speed) -> None:
