@@ -81,7 +81,10 @@ from ._model import Matrices as Matrices
 from ._model import Model as Model
 from ._model import StateSpace as StateSpace
 from ._model import StaticEquilibrium as StaticEquilibrium
+from ._model import Layout as Layout
 from ._model import assemble as assemble
+from ._model import channel_names as channel_names
+from ._model import dof_names as dof_names
 from ._model import design_check as design_check
 from ._model import matrices as matrices
 from ._model import state_space as state_space
@@ -106,8 +109,15 @@ from ._nonlinear import nonlinear_objectives as nonlinear_objectives
 from ._nonlinear import semi_active_force as semi_active_force
 from ._nonlinear import time_metrics as time_metrics
 from ._occupant import SEAT_AXIS_CHANNELS as SEAT_AXIS_CHANNELS
+from ._occupants import BODY_MODELS as BODY_MODELS
+from ._occupants import OCCUPANT_CHANNELS as OCCUPANT_CHANNELS
+from ._occupants import BodyModel as BodyModel
+from ._occupants import Occupant as Occupant
 from ._occupant import SEAT_AXIS_WEIGHTINGS as SEAT_AXIS_WEIGHTINGS
 from ._occupant import WholeBodyMetrics as WholeBodyMetrics
+from ._occupant import occupant_axis_channels as occupant_axis_channels
+from ._occupant import occupant_comfort as occupant_comfort
+from ._occupant import occupant_comfort_time as occupant_comfort_time
 from ._occupant import seat_axes_aw as seat_axes_aw
 from ._occupant import seat_axes_psd as seat_axes_psd
 from ._occupant import seat_total_value as seat_total_value
@@ -155,6 +165,7 @@ from ._road import profile_road as profile_road
 from ._road import track_coherence as track_coherence
 from ._road import vehicle_track_width as vehicle_track_width
 from ._seat import SeatMetrics as SeatMetrics
+from ._seat import apparent_mass as apparent_mass
 from ._seat import seat_factor as seat_factor
 from ._seat import seat_metrics as seat_metrics
 from ._seat import seat_resonance as seat_resonance

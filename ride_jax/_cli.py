@@ -785,6 +785,11 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
             *(f"tyre_force_{i}" for i in range(1, 5)),
             "seat_acc_x",  # issue 16: the seat's fore-aft and lateral axes (_comfort_seat_axes)
             "seat_acc_y",
+            *(  # issue 16 item 3: every extra occupant's seat axes and head
+                f"{c}@{o.name}"
+                for o in vehicle.occupants
+                for c in ("seat_acc_x", "seat_acc_y", "seat_acc", "head_acc")
+            ),
         )
         resp = simulate(
             vehicle,
@@ -872,6 +877,14 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
             title=f"{args.road} at {args.speed_kmh:g} km/h ({args.tracks} tracks)",
         )
     out.update(whole_body)
+    if vehicle.occupants:  # issue 16 item 3: comfort of each extra occupant
+        from ._occupant import occupant_comfort, occupant_comfort_time
+
+        if args.method == "frequency":
+            out["occupants"] = occupant_comfort(vehicle, road, speed=speed)
+        else:
+            signals = {c: np.asarray(resp[c]) for c in resp.names}
+            out["occupants"] = occupant_comfort_time(vehicle, signals, args.dt, keep)
     if args.seat_card:
         _comfort_plot(args, vehicle, road, speed, out, resp, keep)
     if args.json:
@@ -927,6 +940,13 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
             + " ".join(f"{x:.0f}" for x in time_extra["min_tyre_load_n"])
         )
     _print_seat_axes(seat, out)
+    for occ in out.get("occupants", ()):
+        s_ = occ["seat"]
+        print(
+            f"  {occ['name']} ({occ['body']} body): seat a_w {s_['aw']:.4g} m/s^2: {s_['band']}; "
+            f"total value {s_['total_value']:.4g} m/s^2 (x {s_['aw_x']:.3g}, y {s_['aw_y']:.3g}); "
+            f"head a_w {occ['head']['aw']:.4g} m/s^2; seat resonance {s_['resonance_hz']:.3g} Hz"
+        )
     g = out["griffin"]
     print(
         f"  Griffin: seat a_w {'within' if g['within_24h_band'] else 'above'} the 0.1-0.45 m/s^2 "

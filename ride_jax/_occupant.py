@@ -44,6 +44,9 @@ __all__ = [
     "seat_axes_psd",
     "seat_axes_report",
     "seat_axes_time_report",
+    "occupant_axis_channels",
+    "occupant_comfort",
+    "occupant_comfort_time",
 ]
 
 SEAT_AXES: tuple[str, ...] = ("x", "y", "z")
@@ -219,3 +222,109 @@ def seat_axes_time_report(signals: Mapping[str, np.ndarray], dt: float, keep=Non
         if axis != "z":  # z is the seat's own entry (seat.aw, seat.vdv, ...)
             out[axis] = metrics
     return {**axis_keys(aw), **out}
+
+
+# --- extra occupants (issue 16 item 3) -----------------------------------------------------------
+
+
+def occupant_axis_channels(name: str) -> tuple[str, ...]:
+    """The seat-axis channels (x, y, z) of extra occupant ``name``: ``seat_acc_x@name``, ..."""
+    return tuple(f"{c}@{name}" for c in SEAT_AXIS_CHANNELS)
+
+
+def _occupant_entry(vehicle, name: str, aw: Mapping[str, float], head: dict) -> dict:
+    from ._seat import seat_resonance
+
+    body = next(o.body for o in vehicle.occupants if o.name == name)
+    seat = axis_keys(aw)
+    band = comfort_band(aw["z"])
+    f_res, peak = (float(x) for x in seat_resonance(vehicle, occupant=name))
+    seat.update(
+        aw=aw["z"], band=band.main, bands=list(band.all), resonance_hz=f_res,
+        transmissibility_peak=peak,
+    )
+    return {"name": name, "body": body, "seat": seat, "head": head}
+
+
+def occupant_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> list[dict]:
+    """Comfort of every extra occupant on an ISO 8608 road (stationary frequency method).
+
+    For each occupant of ``vehicle.occupants``: the seat's three axes (Wd, Wd, Wk), their total
+    value and Annex C band (as :func:`seat_axes_report`), the seat a_w and band, the occupied
+    seat's resonance (:func:`ride_jax.seat_resonance`), and the head's Wk a_w (a body response:
+    no Annex C verdict). The driver is the ``seat``/``head`` of :func:`ride_jax.ride_metrics`.
+
+    Arguments:
+        vehicle: a single :class:`~ride_jax.Vehicle` (with extra occupants).
+        road: :class:`~ride_jax.ISO8608Road`. speed: m/s (> 0). grid: static :class:`Grid`.
+
+    Returns:
+        list, one dict per occupant in ``vehicle.occupants`` order: ``{"name", "body", "seat":
+        {"aw", "band", "bands", "aw_x", "aw_y", "aw_z", "total_value", "total_value_band",
+        "total_value_bands", "resonance_hz", "transmissibility_peak"}, "head": {"aw"}}``
+        (m/s^2, Hz); empty for the driver alone.
+
+    Raises:
+        ValueError: for a non-ISO-8608 road or a bad speed.
+    """
+    names = [o.name for o in vehicle.occupants]
+    if not names:
+        return []
+    channels, weights = [], []
+    for name in names:
+        channels += [*occupant_axis_channels(name), f"head_acc@{name}"]
+        weights += [*SEAT_AXIS_WEIGHTINGS, "Wk"]
+    rms = np.asarray(
+        stationary_rms(
+            vehicle, road, speed=speed, channels=tuple(channels), weightings=tuple(weights),
+            grid=grid,
+        ),
+        dtype=float,
+    ).reshape(len(names), 4)
+    return [
+        _occupant_entry(
+            vehicle, name, dict(zip(SEAT_AXES, map(float, r[:3]), strict=True)), {"aw": float(r[3])}
+        )
+        for name, r in zip(names, rms, strict=True)
+    ]
+
+
+def occupant_comfort_time(vehicle, signals: Mapping[str, np.ndarray], dt: float, keep=None):
+    """:func:`occupant_comfort` from simulated (or measured) accelerations.
+
+    Each channel is weighted over its whole history and evaluated on the samples ``keep``.
+
+    Arguments:
+        vehicle: the :class:`~ride_jax.Vehicle` (its occupants' names and seat resonances).
+        signals: unweighted ``seat_acc_x@name``, ``seat_acc_y@name``, ``seat_acc@name`` and
+            ``head_acc@name`` of every extra occupant, (n,) m/s^2 each.
+        dt: sampling interval, s. keep: boolean mask (n,) of the samples evaluated (default all).
+
+    Returns:
+        as :func:`occupant_comfort`; ``seat`` also has ``"x"``, ``"y"`` (as
+        :func:`seat_axes_time_report`) and the z axis's VDV, MTVV and crest factor, ``head``
+        those of the head.
+
+    Raises:
+        ValueError: for a missing channel or a bad signal.
+    """
+    out = []
+    for o in vehicle.occupants:
+        sfx = f"@{o.name}"
+        axes = {c: signals.get(c + sfx) for c in SEAT_AXIS_CHANNELS}
+        if any(v is None for v in axes.values()) or signals.get("head_acc" + sfx) is None:
+            raise ValueError(f"signals needs the seat-axis and head_acc channels of {o.name!r}")
+        rep = seat_axes_time_report(axes, dt, keep)
+        parts = {}
+        for what in ("seat_acc", "head_acc"):
+            a = weight_signal(np.asarray(signals[what + sfx], dtype=float), float(dt), "Wk")
+            if keep is not None:
+                a = a[np.asarray(keep, dtype=bool)]
+            parts[what] = comfort_metrics(a, dt, weighting=None).to_dict()
+            parts[what].pop("duration")
+        aw = {"x": rep["aw_x"], "y": rep["aw_y"], "z": rep["aw_z"]}
+        entry = _occupant_entry(vehicle, o.name, aw, parts["head_acc"])
+        entry["seat"].update({k: v for k, v in parts["seat_acc"].items() if k != "aw"})
+        entry["seat"].update(x=rep["x"], y=rep["y"])
+        out.append(entry)
+    return out

@@ -34,6 +34,7 @@ from ._weighting import check_frequencies
 
 __all__ = [
     "SeatMetrics",
+    "apparent_mass",
     "seat_factor",
     "seat_metrics",
     "seat_resonance",
@@ -90,6 +91,46 @@ def seat_transmissibility(
     check_frequencies(freq_hz)
     _check_occupant(vehicle, occupant)
     return _transmissibility_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
+
+
+@functools.partial(jax.jit, static_argnames=("occupant",))
+def _apparent_mass_jit(vehicle, freq_hz, occupant="driver"):
+    model = as_model(vehicle)
+    chain = model.layout.chain(occupant)
+    body, seat = np.array(chain.dofs[:-1]), chain.dofs[-1]
+    M, C, K = model.matrices[:3]
+    w = 2 * jnp.pi * jnp.asarray(freq_hz, dtype=float)[..., None, None]
+    z = (
+        K[np.ix_(body, body)] - w**2 * M[np.ix_(body, body)] + 1j * w * C[np.ix_(body, body)]
+    )
+    # The seat pan moves as a rigid base with unit displacement: Z_bb q_b = -Z_bs.
+    z_bs = K[body, seat] + 1j * w[..., 0] * C[body, seat]
+    q = jnp.linalg.solve(z, -z_bs[..., None])[..., 0]
+    # The seat pan's force on the body is sum(m_i a_i); over the pan's acceleration -w^2 * 1.
+    return jnp.sum(jnp.diagonal(M)[body] * q, axis=-1)
+
+
+def apparent_mass(vehicle: Vehicle | Model, freq_hz, *, occupant: str = "driver") -> jax.Array:
+    """Driving-point apparent mass of an occupant's body on a rigidly moved seat pan (ISO 5982).
+
+    The body chain of the assembled model, its seat pan shaken vertically: ``F / a`` with ``F``
+    the force the pan exerts on the body and ``a`` the pan's acceleration. At 0 Hz it is the
+    body mass on the seat (68.5 kg for the paper's chain, 55.2 kg for Boileau-Rakheja).
+
+    Arguments:
+        vehicle: a single :class:`~ride_jax.Vehicle` or its :class:`~ride_jax.Model`.
+        freq_hz: frequencies, Hz, any shape, finite and >= 0.
+        occupant: ``"driver"`` or the name of an extra occupant (static).
+
+    Returns:
+        complex array of ``freq_hz``'s shape, kg (``abs`` for the modulus).
+
+    Raises:
+        ValueError: for a bad frequency or an unknown occupant.
+    """
+    check_frequencies(freq_hz)
+    _check_occupant(vehicle, occupant)
+    return _apparent_mass_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
 
 
 def _log_gain(model: Model, x: jax.Array, occupant: str = "driver") -> jax.Array:
