@@ -272,9 +272,7 @@ def _layout(occupants: tuple[tuple[str, str], ...], driver_body: str) -> Layout:
         segs = BODY_MODELS[body].segments
         n0, e0 = len(dofs), len(elements)
         n = len(segs) + 1
-        chains.append(
-            Chain(name, body, tuple(range(n0, n0 + n)), tuple(range(e0, e0 + n)), index)
-        )
+        chains.append(Chain(name, body, tuple(range(n0, n0 + n)), tuple(range(e0, e0 + n)), index))
         dofs += [f"z_{s}@{name}" for s in (*segs, "seat")]
         labels += [f"{s}@{name}" for s in (*segs, "seat")]
         elements += [f"{s}@{name}" for s in (*segs, "seat")]

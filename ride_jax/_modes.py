@@ -52,9 +52,7 @@ class Modes:
     shapes: jax.Array
     energy_share: jax.Array
     label_index: jax.Array
-    label_names: tuple[str, ...] = dataclasses.field(
-        default=MODE_LABELS, metadata={"static": True}
-    )
+    label_names: tuple[str, ...] = dataclasses.field(default=MODE_LABELS, metadata={"static": True})
 
     @property
     def labels(self) -> list[str]:

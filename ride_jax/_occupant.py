@@ -240,7 +240,10 @@ def _occupant_entry(vehicle, name: str, aw: Mapping[str, float], head: dict) -> 
     band = comfort_band(aw["z"])
     f_res, peak = (float(x) for x in seat_resonance(vehicle, occupant=name))
     seat.update(
-        aw=aw["z"], band=band.main, bands=list(band.all), resonance_hz=f_res,
+        aw=aw["z"],
+        band=band.main,
+        bands=list(band.all),
+        resonance_hz=f_res,
         transmissibility_peak=peak,
     )
     return {"name": name, "body": body, "seat": seat, "head": head}
@@ -276,7 +279,11 @@ def occupant_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> list[dict]:
         weights += [*SEAT_AXIS_WEIGHTINGS, "Wk"]
     rms = np.asarray(
         stationary_rms(
-            vehicle, road, speed=speed, channels=tuple(channels), weightings=tuple(weights),
+            vehicle,
+            road,
+            speed=speed,
+            channels=tuple(channels),
+            weightings=tuple(weights),
             grid=grid,
         ),
         dtype=float,

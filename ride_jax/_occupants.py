@@ -175,7 +175,9 @@ class Occupant:
                 f"(not 'driver', the Vehicle's own occupant), got {self.name!r}"
             )
         model = BODY_MODELS[check_body_model(self.body, f"body of occupant {self.name!r}")]
-        defaults = dict(zip(_CHAIN_FIELDS, (model.mass, model.stiffness, model.damping)))
+        defaults = dict(
+            zip(_CHAIN_FIELDS, (model.mass, model.stiffness, model.damping), strict=True)
+        )
         for field in _LEAVES:
             value = getattr(self, field)
             if value is None:
@@ -257,7 +259,9 @@ class Occupant:
 
     def __repr__(self) -> str:
         if jnp.ndim(self.x):
-            return f"Occupant(name={self.name!r}, body={self.body!r}, batch_shape={jnp.shape(self.x)})"
+            return (
+                f"Occupant(name={self.name!r}, body={self.body!r}, batch_shape={jnp.shape(self.x)})"
+            )
         return "Occupant(" + ", ".join(f"{k}={v!r}" for k, v in self.to_dict().items()) + ")"
 
 

@@ -100,9 +100,7 @@ def _apparent_mass_jit(vehicle, freq_hz, occupant="driver"):
     body, seat = np.array(chain.dofs[:-1]), chain.dofs[-1]
     M, C, K = model.matrices[:3]
     w = 2 * jnp.pi * jnp.asarray(freq_hz, dtype=float)[..., None, None]
-    z = (
-        K[np.ix_(body, body)] - w**2 * M[np.ix_(body, body)] + 1j * w * C[np.ix_(body, body)]
-    )
+    z = K[np.ix_(body, body)] - w**2 * M[np.ix_(body, body)] + 1j * w * C[np.ix_(body, body)]
     # The seat pan moves as a rigid base with unit displacement: Z_bb q_b = -Z_bs.
     z_bs = K[body, seat] + 1j * w[..., 0] * C[body, seat]
     q = jnp.linalg.solve(z, -z_bs[..., None])[..., 0]

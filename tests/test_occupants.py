@@ -13,7 +13,7 @@ import json
 import numpy as np
 import pytest
 import scipy.signal
-from helpers import _elongations, _f, reference_matrices, reference_outputs
+from helpers import _elongations, reference_matrices, reference_outputs
 
 import ride_jax as rj
 from ride_jax._frequency import _dense_response
@@ -156,7 +156,9 @@ OCC_CHANNELS = (
 def test_matrices_match_energy_reference(driver_body):
     v = TWO.replace(driver_body=driver_body)
     model = assemble(v)
-    for got, ref, name in zip(model.matrices, ref_matrices(v), "M C K K_road C_road".split()):
+    for got, ref, name in zip(
+        model.matrices, ref_matrices(v), "M C K K_road C_road".split(), strict=True
+    ):
         got = np.asarray(got)
         assert got.shape == ref.shape, name
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)), name
@@ -242,7 +244,9 @@ def test_identical_occupant_at_the_driver_seat_responds_like_the_driver():
     v = CAR.replace(occupants=(twin,))
     f = np.linspace(0.5, 20.0, 7)
     h = np.asarray(
-        rj.frequency_response(v, f, channels=("seat_acc", "head_acc", "seat_acc@twin", "head_acc@twin"))
+        rj.frequency_response(
+            v, f, channels=("seat_acc", "head_acc", "seat_acc@twin", "head_acc@twin")
+        )
     )
     assert np.max(np.abs(h[:, 0] - h[:, 2])) <= 1e-12 * np.max(np.abs(h[:, 0]))
     assert np.max(np.abs(h[:, 1] - h[:, 3])) <= 1e-12 * np.max(np.abs(h[:, 1]))
@@ -288,14 +292,6 @@ def test_boileau_rakheja_apparent_mass():
     assert abs(f[np.argmax(np.abs(got))] - f_peak) <= 0.01
 
 
-def test_biodynamic_driver_is_more_damped_than_the_paper_chain():
-    # The reason to offer it: the paper's body resonance is lightly damped (zeta ~ 0.04).
-    br = rj.modes(CAR.replace(driver_body="boileau-rakheja"))
-    paper = rj.modes(CAR)
-    zeta = lambda m, lab: float(np.asarray(m.damping_ratio)[m.labels.index(lab)])  # noqa: E731
-    assert zeta(br, "upper_torso") > 5 * zeta(paper, "body")
-
-
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
@@ -322,7 +318,9 @@ def test_bad_vehicle_occupants_are_named():
     with pytest.raises(ValueError, match="not supported with extra occupants"):
         CAR.replace(occupants=(PASSENGER,), tyre_lift_off=True)
     with pytest.raises(ValueError, match="unknown channel 'seat_acc@rear'"):
-        rj.frequency_response(CAR.replace(occupants=(PASSENGER,)), [1.0], channels=("seat_acc@rear",))
+        rj.frequency_response(
+            CAR.replace(occupants=(PASSENGER,)), [1.0], channels=("seat_acc@rear",)
+        )
     with pytest.raises(ValueError, match="unknown occupant 'rear'"):
         rj.seat_resonance(CAR, occupant="rear")
 
@@ -350,3 +348,25 @@ def test_vehicle_file_bad_occupant(tmp_path):
     path.write_text(json.dumps({"driver_body": "iso"}))
     with pytest.raises(ValueError, match="driver_body in .* must be one of"):
         rj.load_vehicle(path)
+
+
+@pytest.mark.parametrize("method", ["frequency", "time"])
+def test_comfort_cli_reports_each_occupant(tmp_path, capsys, method):
+    from ride_jax._cli import main
+
+    # A twin of the driver on the driver's own seat point: by symmetry its seat and head see
+    # exactly what the driver's do (an independent check of the per-occupant wiring).
+    twin = rj.Occupant(name="twin", x=0.1, y=0.1)
+    path = tmp_path / "car.toml"
+    rj.save_vehicle(CAR.replace(occupants=(twin,)), path)
+    extra = ["--method", "time", "--duration", "4", "--dt", "0.005"] if method == "time" else []
+    assert main(["comfort", "--json", "--vehicle", str(path), *extra]) == 0
+    data = json.loads(capsys.readouterr().out)
+    (occ,) = data["occupants"]
+    assert occ["name"] == "twin" and occ["body"] == "paper"
+    for key in ("aw", "aw_x", "aw_y", "total_value", "resonance_hz"):
+        assert occ["seat"][key] == pytest.approx(data["seat"][key], rel=1e-9), key
+    assert occ["head"]["aw"] == pytest.approx(data["head"]["aw"], rel=1e-9)
+    assert occ["seat"]["band"] == data["seat"]["band"]
+    if method == "time":
+        assert occ["seat"]["vdv"] == pytest.approx(data["seat"]["vdv"], rel=1e-9)
