@@ -99,7 +99,8 @@ class Grid:
 
     @property
     def n_nodes(self) -> int:
-        """Number of frequency nodes (static)."""
+        """Number of frequency nodes (static) for the paper's ten modes; each extra DOF (an
+        extra occupant's) adds ``order * (len(offsets) + len(span))``."""
         return self.order * (self.n_base + N_DOF * (len(self.offsets) + len(self.span)))
 
     def scaled(self, factor: int) -> Grid:
