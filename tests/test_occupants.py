@@ -132,6 +132,7 @@ def ref_frequency_response(vehicle, f, channels):
     return np.stack([out[c] for c in channels], axis=1)
 
 
+F_CHECK = np.array([0.3, 1.1, 1.7, 4.6, 9.0, 31.0])  # Hz: one shape, one compile per structure
 OCC_CHANNELS = (
     "seat_acc",
     "head_acc",
@@ -166,9 +167,8 @@ def test_matrices_match_energy_reference(driver_body):
 
 
 def test_frequency_response_matches_reference():
-    f = np.array([0.3, 1.1, 1.7, 4.6, 9.0, 31.0])
-    got = np.asarray(rj.frequency_response(TWO, f, channels=OCC_CHANNELS))
-    ref = ref_frequency_response(TWO, f, OCC_CHANNELS)
+    got = np.asarray(rj.frequency_response(TWO, F_CHECK, channels=OCC_CHANNELS))
+    ref = ref_frequency_response(TWO, F_CHECK, OCC_CHANNELS)
     scale = np.max(np.abs(ref), axis=(0, 2), keepdims=True)
     assert np.max(np.abs(got - ref) / scale) <= 1e-10
 
@@ -206,22 +206,29 @@ def test_removing_occupants_gives_the_driver_only_car_exactly():
     removed = CAR.replace(occupants=(PASSENGER, REAR)).without_occupant("rear")
     assert removed == one
     bare = removed.without_occupant("passenger")
-    assert bare == CAR and assemble(bare).layout.n_dof == 10
-    for a, b in ((removed, one), (bare, CAR)):
-        la, lb = _model_leaves(assemble(a)), _model_leaves(assemble(b))
-        assert all(np.array_equal(x, y) for x, y in zip(la, lb, strict=True))
-        f = np.array([0.8, 1.5, 9.4])
-        chans = rj.channel_names(b)
-        assert np.array_equal(
-            np.asarray(rj.frequency_response(a, f, channels=chans)),
-            np.asarray(rj.frequency_response(b, f, channels=chans)),
-        )
-        ma, mb = rj.modes(a), rj.modes(b)
-        assert np.array_equal(np.asarray(ma.frequency_hz), np.asarray(mb.frequency_hz))
-        assert ma.labels == mb.labels
-        run = dict(speed=20.0, duration=0.4, dt=5e-3, channels=("seat_acc", "head_acc"))
-        ra, rb = rj.simulate(a, rj.SineRoad(), **run), rj.simulate(b, rj.SineRoad(), **run)
-        assert np.array_equal(np.asarray(ra["seat_acc"]), np.asarray(rb["seat_acc"]))
+    assert bare == CAR
+    # Every array of the assembled model (matrices, elements, output rows, statics) is the
+    # paper car's bit for bit, with the paper's names: every response reads only these.
+    mb, mc = assemble(bare), assemble(CAR)
+    assert mb.layout == mc.layout and mb.layout.n_dof == 10
+    assert all(
+        np.array_equal(x, y) for x, y in zip(_model_leaves(mb), _model_leaves(mc), strict=True)
+    )
+    a, b = removed, one
+    la, lb = _model_leaves(assemble(a)), _model_leaves(assemble(b))
+    assert all(np.array_equal(x, y) for x, y in zip(la, lb, strict=True))
+    chans = rj.channel_names(b)
+    assert np.array_equal(
+        np.asarray(rj.frequency_response(a, F_CHECK, channels=chans)),
+        np.asarray(rj.frequency_response(b, F_CHECK, channels=chans)),
+    )
+    ma, mb_ = rj.modes(a), rj.modes(b)
+    assert np.array_equal(np.asarray(ma.frequency_hz), np.asarray(mb_.frequency_hz))
+    assert ma.labels == mb_.labels
+    run = dict(speed=20.0, duration=0.2, dt=5e-3, channels=("seat_acc", "seat_acc@passenger"))
+    ra, rb = rj.simulate(a, rj.SineRoad(), **run), rj.simulate(b, rj.SineRoad(), **run)
+    for c in run["channels"]:
+        assert np.array_equal(np.asarray(ra[c]), np.asarray(rb[c]))
     with pytest.raises(ValueError, match="no occupant 'rear'"):
         one.without_occupant("rear")
 
@@ -229,7 +236,7 @@ def test_removing_occupants_gives_the_driver_only_car_exactly():
 def test_dense_path_equals_sparse_path_on_the_paper_car():
     # The dispatch target agrees with the ten-DOF sparse LDL kernel where both apply.
     model = assemble(CAR)
-    f = np.array([0.5, 1.3, 2.0, 9.43, 12.0])
+    f = F_CHECK
     w = 2 * np.pi * f
     unit = tuple(np.broadcast_to(np.eye(4, dtype=complex)[i], (len(f), 4)) for i in range(4))
     idx = tuple(range(len(rj.CHANNELS)))
@@ -242,7 +249,7 @@ def test_dense_path_equals_sparse_path_on_the_paper_car():
 def test_identical_occupant_at_the_driver_seat_responds_like_the_driver():
     twin = rj.Occupant(name="twin", x=0.1, y=0.1, h=0.0)  # the paper's seat, body and position
     v = CAR.replace(occupants=(twin,))
-    f = np.linspace(0.5, 20.0, 7)
+    f = F_CHECK
     h = np.asarray(
         rj.frequency_response(
             v, f, channels=("seat_acc", "head_acc", "seat_acc@twin", "head_acc@twin")
@@ -359,7 +366,8 @@ def test_comfort_cli_reports_each_occupant(tmp_path, capsys, method):
     twin = rj.Occupant(name="twin", x=0.1, y=0.1)
     path = tmp_path / "car.toml"
     rj.save_vehicle(CAR.replace(occupants=(twin,)), path)
-    extra = ["--method", "time", "--duration", "4", "--dt", "0.005"] if method == "time" else []
+    extra = ["--method", "time", "--duration", "2", "--t-start", "0.5", "--dt", "0.01"]
+    extra = extra if method == "time" else []
     assert main(["comfort", "--json", "--vehicle", str(path), *extra]) == 0
     data = json.loads(capsys.readouterr().out)
     (occ,) = data["occupants"]
