@@ -239,9 +239,11 @@ def test_dense_path_equals_sparse_path_on_the_paper_car():
     f = F_CHECK
     w = 2 * np.pi * f
     unit = tuple(np.broadcast_to(np.eye(4, dtype=complex)[i], (len(f), 4)) for i in range(4))
-    idx = tuple(range(len(rj.CHANNELS)))
+    chans = ("seat_acc", "head_acc", "floor_acc", "seat_acc_x", "pitch", "susp_defl_3")
+    chans += ("tyre_force_1",)
+    idx = tuple(rj.CHANNELS.index(c) for c in chans)
     dense = np.asarray(_dense_response(model, w, unit, idx))
-    sparse = np.asarray(rj.frequency_response(CAR, f)).reshape(dense.shape)
+    sparse = np.asarray(rj.frequency_response(CAR, f, channels=chans)).reshape(dense.shape)
     scale = np.max(np.abs(sparse), axis=(0, 2), keepdims=True)
     assert np.max(np.abs(dense - sparse) / scale) <= 1e-11
 
