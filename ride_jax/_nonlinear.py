@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from functools import partial
 from typing import NamedTuple
 
@@ -48,7 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_channels
+from ._checks import check_channels, check_scalar
 from ._model import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
 from ._road import Road
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle, has_nonlinear
@@ -393,16 +393,6 @@ def _unflatten(tree, shape):
     return jax.tree.map(lambda x: x.reshape(*shape, *x.shape[1:]), tree)
 
 
-def _positive(name: str, value, unit: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number > 0 {unit}, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be > 0 {unit} and finite, got {v!r}")
-    return v
-
-
 def _check_channels(channels) -> tuple[str, ...]:
     return check_channels(channels, ALL_CHANNELS)
 
@@ -410,9 +400,9 @@ def _check_channels(channels) -> tuple[str, ...]:
 def _prepare(vehicle, road, speed, duration, dt, key, max_step):
     if not isinstance(vehicle, Vehicle):
         raise ValueError(f"vehicle must be a ride_jax.Vehicle, got {type(vehicle).__name__}")
-    dt = _positive("dt", dt, "s")
-    duration = _positive("duration", duration, "s")
-    max_step = _positive("max_step", max_step, "s")
+    dt = check_scalar("dt", dt, "pos", "s")
+    duration = check_scalar("duration", duration, "pos", "s")
+    max_step = check_scalar("max_step", max_step, "pos", "s")
     check_speed(speed)
     check_key(road, key)
     n = int(math.floor(duration / dt * (1 + 1e-12))) + 1
@@ -582,31 +572,6 @@ def _weighted(signal, dt):
     return jnp.fft.irfft(jnp.fft.rfft(signal, n_fft) * h, n_fft)[..., :n]
 
 
-def _objectives_from_histories(ch: Mapping[str, jax.Array], dt, k_start, lift_off_width):
-    keep = jnp.arange(ch["seat_acc"].shape[-1]) >= k_start
-    w = keep.astype(ch["seat_acc"].dtype)
-    count = jnp.sum(w)
-    aw_signal = _weighted(ch["seat_acc"], dt) * w
-    stack = lambda prefix: jnp.stack([ch[f"{prefix}_{i}"] for i in _C4], axis=-2)  # noqa: E731
-    load = stack("tyre_load")
-    would_be = stack("tyre_load_linear")  # negative while the tyre pulls or is in the air
-    static = load[..., :, :1] - stack("tyre_force")[..., :, :1]  # total - dynamic at t = 0
-    lift = stack("lift_off")
-    smooth = jax.nn.sigmoid(-would_be / (lift_off_width * static))
-    return {
-        "seat_aw": jnp.sqrt(jnp.sum(aw_signal**2, axis=-1) / count),
-        "head_aw": jnp.sqrt(jnp.sum((_weighted(ch["head_acc"], dt) * w) ** 2, axis=-1) / count),
-        "seat_vdv": (jnp.sum(aw_signal**4, axis=-1) * dt) ** 0.25,
-        "seat_peak_acc": jnp.max(jnp.abs(ch["seat_acc"]) * w, axis=-1),
-        "bump_stop_force_peak": jnp.max(stack("bump_stop_force") * w, axis=(-2, -1)),
-        "rebound_stop_force_peak": jnp.max(stack("rebound_stop_force") * w, axis=(-2, -1)),
-        "lift_off_fraction": jnp.max(jnp.sum(lift * w, axis=-1), axis=-1) / count,
-        "lift_off_smooth": jnp.max(jnp.sum(smooth * w, axis=-1), axis=-1) / count,
-        "susp_defl_peak": jnp.max(jnp.abs(stack("susp_defl")) * w, axis=(-2, -1)),
-        "tyre_load_min": jnp.min(jnp.where(keep, load, jnp.inf), axis=(-2, -1)),
-    }
-
-
 def nonlinear_objectives(
     vehicle: Vehicle,
     road: Road,
@@ -643,22 +608,26 @@ def nonlinear_objectives(
         ``sigmoid(-load / (lift_off_width * static load))`` of the would-be linear load: use it
         for gradients), ``susp_defl_peak`` (m) and ``tyre_load_min`` (N, total load).
     """
-    lift_off_width = _positive("lift_off_width", lift_off_width, "")
-    # All channels: the same compiled program as a default simulate() of the same run.
-    t, ch, _ = simulate_nonlinear(
+    m = time_metrics(
         vehicle,
         road,
         speed=speed,
         duration=duration,
         dt=dt,
         key=key,
+        t_start=t_start,
         max_step=max_step,
+        lift_off_width=lift_off_width,
     )
-    n = ch["seat_acc"].shape[-1]
-    if not 0.0 <= float(t_start) <= (n - 1) * float(dt):
-        raise ValueError(f"t_start must be in [0, {(n - 1) * float(dt)!r}] s, got {t_start!r}")
-    k_start = int(math.ceil(float(t_start) / float(dt) - 1e-9))
-    return _objectives_from_histories(ch, float(dt), k_start, lift_off_width)
+    # The worst corner of each per-corner metric: one scalar objective per design.
+    worst = {"tyre_load_min": jnp.min}
+    out = {}
+    for name in NONLINEAR_OBJECTIVE_NAMES:
+        value = getattr(m, name)
+        if value.ndim > jnp.ndim(m.seat_aw):
+            value = worst.get(name, jnp.max)(value, axis=-1)
+        out[name] = value
+    return out
 
 
 @jax.tree_util.register_dataclass
@@ -734,7 +703,7 @@ def time_metrics(
         ValueError: as :func:`simulate_nonlinear`, and for ``t_start`` outside the run or
             ``lift_off_width <= 0``.
     """
-    lift_off_width = _positive("lift_off_width", lift_off_width, "")
+    lift_off_width = check_scalar("lift_off_width", lift_off_width, "pos", "")
     t, ch, _ = simulate_nonlinear(
         vehicle,
         road,
