@@ -28,6 +28,8 @@ __all__ = [
     "check_finite",
     "check_nonnegative",
     "check_positive",
+    "check_history_bytes",
+    "MAX_HISTORY_BYTES",
     "check_rule",
     "check_scalar",
     "holds",
@@ -150,3 +152,25 @@ def check_channels(channels, valid: tuple[str, ...]) -> tuple[str, ...]:
     if not channels:
         raise ValueError("channels must name at least one channel")
     return channels
+
+
+MAX_HISTORY_BYTES = 2 * 1024**3  # 2 GiB of stored time history before a simulation refuses
+
+
+def check_history_bytes(need: float, max_bytes: float, what: str, hint: str) -> None:
+    """Refuse a stored time history of ``need`` bytes over ``max_bytes``.
+
+    Arguments:
+        need: bytes the history would take.
+        max_bytes: the limit, bytes.
+        what: the request in words (``"batch 4 x 20001 samples x 3 channels"``).
+        hint: what to do instead (``"use ride_jax.simulate_metrics ..."``).
+
+    Raises:
+        ValueError: when ``need > max_bytes``, naming both in GB.
+    """
+    if need > max_bytes:
+        raise ValueError(
+            f"the stored history would take {need / 1e9:.3g} GB ({what}), over "
+            f"max_bytes={max_bytes / 1e9:.3g} GB; {hint}"
+        )

@@ -66,13 +66,13 @@ def _check_seed(value: int, what: str) -> int:
 
 def _check_history(steps: float, columns: int) -> None:
     """Refuse a time history that would not fit: ``steps`` samples of ``columns`` float64s."""
-    from ._simulate import DEFAULT_MAX_BYTES
+    from ._checks import MAX_HISTORY_BYTES
 
     need = steps * (columns + 24) * 8  # the stored history, plus the state and road per step
-    if need > DEFAULT_MAX_BYTES:
+    if need > MAX_HISTORY_BYTES:
         raise ValueError(
             f"--duration / --dt = {steps:.4g} time steps would store {need / 1e9:.3g} GB, over the "
-            f"{DEFAULT_MAX_BYTES / 1e9:.3g} GB limit; shorten --duration or raise --dt"
+            f"{MAX_HISTORY_BYTES / 1e9:.3g} GB limit; shorten --duration or raise --dt"
         )
 
 

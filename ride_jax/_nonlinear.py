@@ -48,7 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_channels, check_scalar
+from ._checks import MAX_HISTORY_BYTES, check_channels, check_history_bytes, check_scalar
 from ._model import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
 from ._road import Road
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle, has_nonlinear
@@ -445,7 +445,7 @@ def simulate_nonlinear(
     key: jax.Array | None = None,
     channels: Sequence[str] | None = None,
     max_step: float = DEFAULT_MAX_STEP,
-    max_bytes: float = 2 * 1024**3,
+    max_bytes: float = MAX_HISTORY_BYTES,
 ) -> tuple[jax.Array, dict[str, jax.Array], jax.Array]:
     """Time histories of a vehicle with nonlinear elements (:func:`ride_jax.simulate` calls it).
 
@@ -471,12 +471,12 @@ def simulate_nonlinear(
     )
     size = flat.m_sprung.shape[0]
     need = size * n * (len(channels) + 4 + 20) * jnp.zeros((), dtype=float).dtype.itemsize
-    if need > max_bytes:
-        raise ValueError(
-            f"the stored history would take {need / 1e9:.3g} GB (batch {size} x {n} samples x "
-            f"{len(channels)} channels), over max_bytes={max_bytes / 1e9:.3g} GB; use "
-            "ride_jax.simulate_metrics, fewer channels, a shorter run or raise max_bytes"
-        )
+    check_history_bytes(
+        need,
+        max_bytes,
+        f"batch {size} x {n} samples x {len(channels)} channels",
+        "use ride_jax.simulate_metrics, fewer channels, a shorter run or raise max_bytes",
+    )
     index = tuple(ALL_CHANNELS.index(c) for c in channels)
     t, Y, U = _histories_jit(
         flat, road, key, speed, dt, n=n, index=index, grid=grid, substeps=substeps

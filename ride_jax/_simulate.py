@@ -34,7 +34,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_channels, check_positive, check_scalar, is_concrete
+from ._checks import (
+    MAX_HISTORY_BYTES,
+    check_channels,
+    check_history_bytes,
+    check_positive,
+    check_scalar,
+    is_concrete,
+)
 from ._model import CHANNELS, Model, as_model, assemble
 from ._nonlinear import is_nonlinear, simulate_metrics_nonlinear, simulate_nonlinear
 from ._road import EventRoad, ISO8608Road, Road, SineRoad
@@ -59,7 +66,7 @@ __all__ = [
 
 N_STATE = 20
 N_WHEEL = 4
-DEFAULT_MAX_BYTES = 2 * 1024**3  # 2 GiB of stored history before simulate() refuses
+DEFAULT_MAX_BYTES = MAX_HISTORY_BYTES  # the historical name
 METHODS = ("dense", "modal")
 # Scaling-and-squaring limit of discretise's matrix exponential (JAX's default is 16). Balancing
 # removes the omega^2-versus-omega scale of positions and velocities, but not a large diagonal:
@@ -357,13 +364,13 @@ def simulate(
     size = flat.m_sprung.shape[0]
     itemsize = jnp.zeros((), dtype=float).dtype.itemsize
     need = size * n * (len(channels) + 2 * N_WHEEL + N_STATE) * itemsize
-    if need > max_bytes:
-        raise ValueError(
-            f"the stored history would take {need / 1e9:.3g} GB (batch {size} x {n} samples x "
-            f"{len(channels)} channels), over max_bytes={max_bytes / 1e9:.3g} GB; use "
-            "ride_jax.simulate_metrics for streaming r.m.s. and peak values, fewer channels, "
-            "a shorter duration, a larger dt, or raise max_bytes"
-        )
+    check_history_bytes(
+        need,
+        max_bytes,
+        f"batch {size} x {n} samples x {len(channels)} channels",
+        "use ride_jax.simulate_metrics for streaming r.m.s. and peak values, fewer channels, "
+        "a shorter duration, a larger dt, or raise max_bytes",
+    )
     grid = road_grid(road, flat.wheelbase, speed, (n - 1) * dt, dt)
     key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
     t, Y, U = _simulate_jit(
