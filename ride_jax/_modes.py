@@ -143,16 +143,6 @@ def labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
     return jnp.zeros_like(freq).at[label_index].set(freq)
 
 
-# Old private names, imported by _problem and _batch until they use the public ones.
-_greedy_assign = assign_labels
-
-
-def _undamped(M: jax.Array, K: jax.Array) -> tuple[jax.Array, jax.Array]:
-    s = 1.0 / jnp.sqrt(jnp.diag(M))
-    w2, u = jnp.linalg.eigh(s[:, None] * K * s[None, :])
-    return jnp.sqrt(jnp.clip(w2, 0.0)) / (2 * jnp.pi), s[:, None] * u
-
-
 @jax.custom_jvp
 def _eig(a: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Eigenvalues and right eigenvectors of a real square matrix; eigenvalues differentiable.

@@ -134,10 +134,6 @@ def check_field(name: str, value: Any) -> None:
     check_rule(name, value, rule, unit)
 
 
-_check_value = check_field  # old private name, still imported by _batch and _problem
-_is_concrete = is_concrete
-
-
 def is_valid(vehicle: Vehicle) -> jax.Array:
     """Traceable validity of a (batch of) vehicle(s): every field obeys its rule.
 
@@ -259,7 +255,7 @@ def _nonlinear_array(name: str, value: Any) -> jax.Array:
             )
     elif arr.ndim == 0:
         raise ValueError(f"{name} is a table: give a list of at least 2 numbers, got {value!r}")
-    if _is_concrete(arr):
+    if is_concrete(arr):
         a = np.asarray(arr, dtype=float)
         if np.any(np.isnan(a)):
             raise ValueError(f"{name} must not contain NaN, got {a.tolist()!r}")
@@ -292,7 +288,7 @@ def _check_table(v: Any, vel_name: str, force_name: str) -> None:
             f"{force_name} must have as many points as {vel_name}: {force.shape[-1]} vs "
             f"{vel.shape[-1]}"
         )
-    if not (_is_concrete(vel) and _is_concrete(force)):
+    if not (is_concrete(vel) and is_concrete(force)):
         return
     a, f = np.asarray(vel, dtype=float), np.asarray(force, dtype=float)
     if not np.all(np.diff(a, axis=-1) > 0):
@@ -351,7 +347,7 @@ def _nonlinear_post_init(v: Any) -> None:
             "semi_active replaces the dampers: give no damper_*_velocity tables with it"
         )
     lo, hi = v.c_min, v.c_max
-    if _is_concrete(lo) and _is_concrete(hi) and np.any(np.asarray(lo) > np.asarray(hi)):
+    if is_concrete(lo) and is_concrete(hi) and np.any(np.asarray(lo) > np.asarray(hi)):
         raise ValueError(
             f"c_min must be <= c_max N s/m, got c_min={np.asarray(lo).tolist()!r}, "
             f"c_max={np.asarray(hi).tolist()!r}"

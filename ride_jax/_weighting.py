@@ -84,9 +84,6 @@ def check_frequencies(freq_hz) -> None:
     check_nonnegative("freq_hz", freq_hz, "Hz")
 
 
-_check_frequencies = check_frequencies  # old private name
-
-
 def _polynomials(name: str) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Numerator and denominator polynomials in ``s`` (highest power first) of each stage."""
     p = _parameters(name)
@@ -185,9 +182,6 @@ def check_signal(signal, dt) -> np.ndarray:
     if not np.all(np.isfinite(x)):
         raise ValueError("signal contains NaN or infinite values")
     return x
-
-
-_check_signal = check_signal  # old private name
 
 
 def weight_signal(signal, dt: float, name: str = "Wk") -> np.ndarray:
