@@ -20,7 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["CRGRoad", "crg_road"]
+from ._checks import is_concrete
+
+__all__ = ["CRGRoad", "crg_road", "crg_for_vehicle"]
 
 _EXTRA = "reading OpenCRG files needs the optional 'crg' extra: pip install 'ride-jax[crg]' (pycrg)"
 
@@ -93,6 +95,35 @@ def crg_road(path, half_track=None) -> CRGRoad:
     )
 
 
+def crg_for_vehicle(road, vehicle):
+    """``road`` with the vehicle's tyre positions where a CRG road leaves them open.
+
+    A :class:`CRGRoad` built without ``half_track`` takes the vehicle's (4,) ``half_track``; any
+    other road, or a CRG road with its own, is returned unchanged. A batch of designs must share
+    one ``half_track`` (one road for the batch): a concrete batch with different tracks raises,
+    a traced one gets NaN tyre positions (so its results are NaN, never another design's).
+
+    Raises:
+        ValueError: for a concrete batch whose designs have different ``half_track``.
+    """
+    if not isinstance(road, CRGRoad) or road.half_track is not None:
+        return road
+    if getattr(vehicle, "half_track", None) is None:  # not a vehicle: the caller's check says so
+        return road
+    rows = jnp.reshape(jnp.asarray(vehicle.half_track, dtype=float), (-1, 4))
+    if is_concrete(vehicle.half_track):
+        table = np.asarray(rows)
+        if not np.all(table == table[0]):
+            raise ValueError(
+                f"{road.source}: the designs have different half_track, but a CRG road without "
+                "half_track is driven at one: pass half_track= to crg_road, or run each track "
+                "width separately"
+            )
+        return dataclasses.replace(road, half_track=rows[0])
+    same = jnp.all(rows == rows[0])
+    return dataclasses.replace(road, half_track=jnp.where(same, rows[0], jnp.nan))
+
+
 def _corner_lateral(road: CRGRoad) -> jax.Array:
     if road.half_track is None:
         raise ValueError(
@@ -133,8 +164,6 @@ def crg_wheel_heights(road: CRGRoad, wheelbase, x_rear) -> list[jax.Array]:
 def check_crg_covers(road: CRGRoad, wheelbase, speed, t_end) -> None:
     """Raise ValueError if the file is too short or narrow for the run, or has NaN under a tyre
     (concrete values only)."""
-    from ._checks import is_concrete
-
     if not all(is_concrete(a) for a in (road.z, road.half_track, wheelbase, speed)):
         return
     if road.half_track is None:

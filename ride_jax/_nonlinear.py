@@ -49,6 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_channels
+from ._crg import crg_for_vehicle
 from ._model import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
 from ._road import Road
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle, has_nonlinear
@@ -475,6 +476,7 @@ def simulate_nonlinear(
         ValueError: for dt, duration, max_step or speed <= 0, an unknown channel, a missing key,
             a profile shorter than the run or a history over ``max_bytes``.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     channels = _check_channels(channels)
     dt, n, flat, shape, grid, key, substeps = _prepare(
         vehicle, road, speed, duration, dt, key, max_step
@@ -521,6 +523,7 @@ def simulate_metrics_nonlinear(
     Raises:
         ValueError: as :func:`simulate_nonlinear`, and for ``t_start`` outside the run.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     channels = _check_channels(channels)
     dt, n, flat, shape, grid, key, substeps = _prepare(
         vehicle, road, speed, duration, dt, key, max_step

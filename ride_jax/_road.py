@@ -328,17 +328,15 @@ def for_vehicle(road, vehicle):
 
     An isotropic :class:`ISO8608Road` without ``track_width`` gets the vehicle's
     (:func:`vehicle_track_width`, of the first design of a batch); a CRG road without lateral
-    wheel positions gets the vehicle's ``half_track``. Other roads are returned unchanged.
+    wheel positions gets the vehicle's ``half_track`` (one for the whole batch: see
+    :func:`ride_jax._crg.crg_for_vehicle`). Other roads are returned unchanged.
     """
     if isinstance(road, ISO8608Road) and road.tracks == "isotropic" and road.track_width is None:
         width = jnp.reshape(vehicle_track_width(vehicle), (-1,))[0]
         return dataclasses.replace(road, track_width=width)
-    from ._crg import CRGRoad
+    from ._crg import crg_for_vehicle
 
-    if isinstance(road, CRGRoad) and road.half_track is None:
-        ht = jnp.reshape(jnp.asarray(vehicle.half_track, dtype=float), (-1, 4))[0]
-        return dataclasses.replace(road, half_track=ht)
-    return road
+    return crg_for_vehicle(road, vehicle)
 
 
 def parse_road_spec(

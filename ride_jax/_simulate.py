@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_channels, check_positive, check_scalar, is_concrete
+from ._crg import crg_for_vehicle
 from ._model import CHANNELS, Model, as_model, assemble
 from ._nonlinear import is_nonlinear, simulate_metrics_nonlinear, simulate_nonlinear
 from ._road import EventRoad, ISO8608Road, Road, SineRoad
@@ -339,6 +340,7 @@ def simulate(
     Compiles once per (batch size, number of samples, channels, road type); ``jax.vmap`` and
     ``jax.grad`` compose with it.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # bump/rebound stops, lift-off, damper tables, semi-active
         t, ys, u = simulate_nonlinear(
             vehicle,
@@ -580,6 +582,7 @@ def simulate_metrics(
     Raises:
         ValueError: as :func:`simulate`, and for ``t_start`` outside ``[0, duration]``.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # see simulate(); ``method`` applies to the linear path only
         rms, peak = simulate_metrics_nonlinear(
             vehicle,
