@@ -345,8 +345,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         dt=args.dt,
         t_start=args.t_start,
     )
-    drive = dataclasses.replace(drive, road=for_vehicle(drive.road, vehicle))
     iso = isinstance(drive.road, ISO8608Road)
+    if iso:  # isotropic tracks: the base vehicle's (a CRG road's tyres follow each design's)
+        drive = dataclasses.replace(drive, road=for_vehicle(drive.road, vehicle))
     from ._vehicle import has_nonlinear
 
     nonlinear = has_nonlinear(vehicle)
@@ -449,10 +450,21 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem) if args.problem else standard_problem()
     if args.vehicle or args.set:
         problem = problem.replace(vehicle=_vehicle_from_args(args))
-    if args.road is not None:
+    if args.domain is not None:
+        problem = problem.replace(domain=args.domain)
+    if args.road is not None and problem.domain != "time":
         kind, _, rest = args.road.partition(":")
         if kind != "iso8608" or not rest or ":" in rest:
-            raise ValueError(f"--road {args.road!r}: optimise takes iso8608:CLASS (A-H)")
+            raise ValueError(
+                f"--road {args.road!r}: the frequency domain takes iso8608:CLASS (A-H); other "
+                "roads (events, crg:FILE, profile:FILE) need --domain time"
+            )
+    timed = {k: getattr(args, k) for k in ("duration", "dt", "t_start")}
+    if any(v is not None for v in timed.values()):
+        if problem.domain != "time":
+            raise ValueError("--duration, --dt and --t-start need --domain time")
+        first = problem.scenarios[0].replace(**{k: v for k, v in timed.items() if v is not None})
+        problem = problem.replace(scenarios=(first, *problem.scenarios[1:]))
     vary = None
     if args.vary:
         # NAME or NAME=LO:HI[:log] (the sweep spelling), comma-separated or repeated.
@@ -1211,8 +1223,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_vehicle_options(p)
     p.add_argument("--problem", metavar="FILE", help="design problem (.toml or .json)")
-    p.add_argument("--road", metavar="SPEC", help="iso8608:CLASS (default: the problem's road)")
+    p.add_argument(
+        "--road",
+        metavar="SPEC",
+        help="iso8608:CLASS; with --domain time any road (bump:..., crg:FILE, profile:FILE) "
+        "(default: the problem's road)",
+    )
     p.add_argument("--speed-kmh", type=float, metavar="V", help="speed (default: the problem's)")
+    p.add_argument(
+        "--domain",
+        choices=("frequency", "time"),
+        help="frequency (stationary, ISO 8608 roads) or time (simulated, any road) "
+        "(default: the problem's)",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="time domain: run, s")
+    p.add_argument("--dt", type=float, metavar="S", help="time domain: step, s")
+    p.add_argument("--t-start", type=float, metavar="S", help="time domain: statistics from, s")
     p.add_argument(
         "--vary",
         metavar="NAMES",

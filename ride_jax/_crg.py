@@ -110,16 +110,16 @@ def crg_for_vehicle(road, vehicle):
         return road
     if getattr(vehicle, "half_track", None) is None:  # not a vehicle: the caller's check says so
         return road
-    rows = jnp.reshape(jnp.asarray(vehicle.half_track, dtype=float), (-1, 4))
-    if is_concrete(vehicle.half_track):
-        table = np.asarray(rows)
+    if is_concrete(vehicle.half_track):  # numpy: jnp would stage it out inside a trace
+        table = np.reshape(np.asarray(vehicle.half_track, dtype=float), (-1, 4))
         if not np.all(table == table[0]):
             raise ValueError(
                 f"{road.source}: the designs have different half_track, but a CRG road without "
                 "half_track is driven at one: pass half_track= to crg_road, or run each track "
                 "width separately"
             )
-        return dataclasses.replace(road, half_track=rows[0])
+        return dataclasses.replace(road, half_track=jnp.asarray(table[0]))
+    rows = jnp.reshape(jnp.asarray(vehicle.half_track, dtype=float), (-1, 4))
     same = jnp.all(rows == rows[0])
     return dataclasses.replace(road, half_track=jnp.where(same, rows[0], jnp.nan))
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -29,11 +30,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._crg import CRGRoad
 from ._road import (
     ISO8608_CLASSES,
     TRACKS,
     EventRoad,
     ISO8608Road,
+    ProfileRoad,
     Road,
     SineRoad,
     iso8608_road,
@@ -489,6 +492,8 @@ class Condition:
                 road = f"Gd {float(self.road.gd_n0):.3g}"
             elif isinstance(self.road, EventRoad):
                 road = self.road.kind
+            elif file_road(self.road):
+                road = os.path.basename(self.road.source)
             else:
                 road = type(self.road).__name__
             object.__setattr__(self, "label", f"{road} {self.speed_kmh:g} km/h")
@@ -569,7 +574,8 @@ class Condition:
 
         Raises:
             ValueError: for a road that a problem file cannot hold (ISO 8608, sine and event
-                roads as parsed from a spec are held; profiles and CRG files are not).
+                roads as parsed from a spec are held, and profiles and CRG roads read from a
+                file; profiles made from arrays are not).
         """
         out: dict[str, Any]
         if isinstance(self.road, ISO8608Road):
@@ -590,12 +596,14 @@ class Condition:
         return out
 
     @classmethod
-    def from_dict(cls, table: Mapping[str, Any]) -> Condition:
+    def from_dict(cls, table: Mapping[str, Any], *, folder: str | None = None) -> Condition:
         """From a problem-file table: ``road = "iso8608:C"`` (or ``"iso8608:C:SEED"``, or for a
-        time-domain problem any spec such as ``"bump:0.06:0.5"``) or the ISO 8608 fields
-        (``gd_n0``, ``waviness``, ``n_min``, ``n_max``, ``n_coherence``), ``speed_kmh``,
-        ``tracks``, ``weight``, ``label``, and the time-domain settings ``duration``, ``dt``,
-        ``t_start`` (s) and ``seed`` (the random road's realisation)."""
+        time-domain problem any spec such as ``"bump:0.06:0.5"``, ``"crg:FILE"`` or
+        ``"profile:FILE"``) or the ISO 8608 fields (``gd_n0``, ``waviness``, ``n_min``,
+        ``n_max``, ``n_coherence``), ``speed_kmh``, ``tracks``, ``weight``, ``label``, and the
+        time-domain settings ``duration``, ``dt``, ``t_start`` (s) and ``seed`` (the random road's
+        realisation). A relative ``FILE`` is taken from ``folder`` (the problem file's folder)
+        when given."""
         if not isinstance(table, Mapping):
             raise ValueError(f"each scenario must be a table, got {table!r}")
         iso = ("gd_n0", "waviness", "n_min", "n_max", "n_coherence")
@@ -619,6 +627,7 @@ class Condition:
             spec = table["road"]
             if not isinstance(spec, str):
                 raise ValueError(f"scenario road must be a road spec (iso8608:CLASS), got {spec!r}")
+            spec = spec_in_folder(spec, folder)
             return cls.from_spec(spec, table.get("speed_kmh", 80.0), tracks=tracks, **rest, **timed)
         cond = Scenario(
             **{k: table[k] for k in iso if k in table},
@@ -635,13 +644,50 @@ _TIME_DEFAULTS = {
 }
 
 
+FILE_ROADS = ("crg", "profile")  # road SPEC kinds that name a file
+
+
+def file_road(road: Road) -> bool:
+    """True for a road read from a file that a ``crg:FILE`` or ``profile:FILE`` SPEC rebuilds."""
+    if isinstance(road, CRGRoad):
+        return road.half_track is None  # the spec drives it at the vehicle's track
+    return isinstance(road, ProfileRoad) and road.source is not None
+
+
+def spec_in_folder(spec: str, folder: str | os.PathLike | None) -> str:
+    """``spec`` with a relative ``crg:FILE`` / ``profile:FILE`` path taken from ``folder`` (a
+    normalised absolute path); other specs, absolute paths and ``folder=None`` unchanged."""
+    kind, sep, path = spec.partition(":")
+    if folder is None or kind not in FILE_ROADS or not path or os.path.isabs(path):
+        return spec
+    return f"{kind}{sep}{os.path.normpath(os.path.join(os.path.abspath(folder), path))}"
+
+
+def spec_relative_to(spec: str, folder: str | os.PathLike) -> str:
+    """``spec`` with a ``crg:FILE`` / ``profile:FILE`` path written relative to ``folder`` (where
+    a problem file is saved, so that its folder can move with its roads); others unchanged."""
+    kind, sep, path = spec.partition(":")
+    if kind not in FILE_ROADS or not path:
+        return spec
+    rel = os.path.relpath(os.path.abspath(path), os.path.abspath(folder))
+    return f"{kind}{sep}{rel.replace(os.sep, '/')}"
+
+
 def road_spec(road: Road) -> str:
     """The road SPEC (:func:`ride_jax.parse_road_spec`) that builds ``road``.
 
     Raises:
-        ValueError: for a road no spec builds (a profile, a CRG file, an event not at the
-            default position).
+        ValueError: for a road no spec builds (a profile made from arrays, a CRG road with its
+            own ``half_track``, an event not at the default position).
     """
+    if file_road(road):
+        return f"{'crg' if isinstance(road, CRGRoad) else 'profile'}:{road.source}"
+    if isinstance(road, CRGRoad):
+        raise ValueError(
+            f"a design problem file holds crg:FILE driven at the vehicle's half_track; this CRG "
+            f"road ({road.source}) sets its own: build it with crg_road(path) and set the "
+            "vehicle's half_track instead"
+        )
     if isinstance(road, ISO8608Road):
         cls = _iso_class(road)
         if cls is not None:
@@ -654,7 +700,7 @@ def road_spec(road: Road) -> str:
         return f"{road.kind}:{float(road.height)!r}:{float(road.length)!r}"
     raise ValueError(
         f"a design problem file cannot hold this {type(road).__name__} (no road spec builds it); "
-        "use an iso8608, sine, bump, pothole or step spec"
+        "use an iso8608, sine, bump, pothole, step, crg:FILE or profile:FILE spec"
     )
 
 

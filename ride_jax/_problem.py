@@ -74,6 +74,8 @@ from ._design import (
     parameters,
     parse_parameter,
     positive_number,
+    road_spec,
+    spec_relative_to,
 )
 from ._frequency import ride_metrics
 from ._io import read_toml_or_json, write_text_atomic
@@ -200,6 +202,14 @@ OBJECTIVES = ("comfort", "target_band", "minimise", "seat_total_value")
 DOMAINS = ("frequency", "time")
 
 
+def _road_name(road) -> str:
+    """The road's SPEC where one builds it, else its type (for messages)."""
+    try:
+        return road_spec(road)
+    except ValueError:
+        return type(road).__name__
+
+
 def mode_band_margin(frequency: jax.Array, band: tuple[float, float]) -> jax.Array:
     """Normalised constraint ``g <= 0`` iff ``frequency`` lies outside ``band = (low, high)``.
 
@@ -310,8 +320,10 @@ class DesignProblem:
                 raise ValueError(f"scenarios must be ride_jax.Condition, got {s!r}")
             if not timed and not isinstance(s.road, ISO8608Road):
                 raise ValueError(
-                    f"scenario {s.label!r}: the frequency domain needs an ISO 8608 road, got "
-                    f"{type(s.road).__name__}; use domain='time' for other roads"
+                    f"scenario {s.label!r}: road {_road_name(s.road)} is a deterministic road, "
+                    "but the frequency domain (stationary response) needs an ISO 8608 random "
+                    "road; use the time domain (domain='time'; a problem file's domain = "
+                    '"time"; ride-jax optimise --domain time)'
                 )
         if len({s.label for s in scenarios}) != len(scenarios):
             raise ValueError("scenario labels must be distinct")
@@ -505,7 +517,10 @@ class DesignProblem:
 
         out = []
         for s in self.scenarios:
-            road = for_vehicle(s.road, self.vehicle)  # isotropic tracks: the base vehicle's
+            road = s.road
+            if isinstance(road, ISO8608Road):  # isotropic tracks: the base vehicle's, so that
+                road = for_vehicle(road, self.vehicle)  # every design drives one realisation
+            # (a CRG road's tyres follow each design's own half_track, in time_metrics)
             key = jax.random.key(s.seed) if isinstance(road, ISO8608Road) else None
             out.append(
                 time_metrics(
@@ -645,11 +660,15 @@ class DesignProblem:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], *, source: str = "problem") -> DesignProblem:
+    def from_dict(
+        cls, data: Mapping[str, Any], *, source: str = "problem", folder: str | None = None
+    ) -> DesignProblem:
         """Build a problem from :meth:`to_dict` data; missing keys take the defaults.
 
         A constraint is switched off with ``false`` (or JSON ``null``). ``vehicle`` holds vehicle
-        fields (missing ones take the paper's values).
+        fields (missing ones take the paper's values). A scenario's ``road = "crg:FILE"`` or
+        ``"profile:FILE"`` with a relative ``FILE`` is read from ``folder`` (the problem file's
+        folder) when given, else from the working directory.
 
         Raises:
             ValueError: naming ``source`` for an unknown key or an invalid value.
@@ -686,7 +705,7 @@ class DesignProblem:
             raw_scen = data.get("scenarios", [{}])
             if not isinstance(raw_scen, list):
                 raise ValueError("scenarios must be a list of tables")
-            scenarios = tuple(Condition.from_dict(s) for s in raw_scen)
+            scenarios = tuple(Condition.from_dict(s, folder=folder) for s in raw_scen)
             vehicle = vehicle_from_mapping(data.get("vehicle", {}), source=f"{source} [vehicle]")
             kwargs: dict[str, Any] = {}
             for key, attr in (
@@ -759,12 +778,16 @@ def problem_with(
             spelling (as ``sweep --vary``), or a bare ``NAME`` (``k_susp``, ``k_susp_front``,
             ``k_susp_1``): a bare name already in the problem keeps its bounds, one whose field is
             in the problem takes that field's bounds, a new one gets [0.5, 2] x its base value.
-        road: an ISO 8608 road spec (``iso8608:C``) for the single scenario.
+        road: a road spec for the single scenario: ``iso8608:CLASS`` (A-H); a time-domain
+            problem takes any spec (``iso8608:CLASS:SEED``, ``bump:...``, ``crg:FILE``,
+            ``profile:FILE``) and keeps the first scenario's ``duration``, ``dt``, ``t_start``
+            (and ``seed``, unless the spec gives one).
         road_class: the same as ``road="iso8608:<class>"`` (historical).
         speed_kmh: its speed, km/h; tracks: its left/right tracks.
 
     Raises:
-        ValueError: for an unknown parameter or a road that is not ISO 8608.
+        ValueError: for an unknown parameter, or a road that is not ISO 8608 in a frequency-domain
+            problem.
     """
     if vary is not None:
         existing = {v.label: v for v in problem.variables}
@@ -803,10 +826,18 @@ def problem_with(
         tracks = first.tracks if tracks is None else tracks
         if road is None:
             scen = first.replace(speed_kmh=speed, tracks=tracks, weight=1.0)
+        elif problem.domain == "time":
+            timed = {k: getattr(first, k) for k in ("duration", "dt", "t_start", "seed")}
+            if road.startswith("iso8608:") and road.count(":") == 2:
+                del timed["seed"]  # the spec's own
+            scen = Condition.from_spec(road, speed, tracks=tracks or "identical", **timed)
         else:
             kind = road.partition(":")[0].lower()
             if kind != "iso8608" or road.count(":") != 1:
-                raise ValueError(f"road {road!r}: a design problem takes iso8608:CLASS (A-H)")
+                raise ValueError(
+                    f"road {road!r}: a frequency-domain design problem takes iso8608:CLASS (A-H); "
+                    "other roads (events, crg:FILE, profile:FILE) need the time domain"
+                )
             scen = Condition.from_spec(road, speed, tracks=tracks)
         problem = problem.replace(scenarios=(scen,))
     return problem
@@ -850,11 +881,17 @@ def _to_toml(data: Mapping[str, Any]) -> str:
 def save_problem(problem: DesignProblem, path: str | os.PathLike) -> None:
     """Write ``problem`` to a ``.toml`` or ``.json`` file (atomically); it loads back equal.
 
+    A scenario's ``crg:FILE`` or ``profile:FILE`` road is written with ``FILE`` relative to the
+    problem file's folder (the folder :func:`load_problem` reads it from).
+
     Raises:
         ValueError: for another file suffix.
     """
     path = Path(path)
     data = problem.to_dict()
+    for scenario in data["scenarios"]:
+        if "road" in scenario:
+            scenario["road"] = spec_relative_to(scenario["road"], path.parent)
     suffix = path.suffix.lower()
     if suffix == ".json":
         text = json.dumps(data, indent=2) + "\n"
@@ -866,11 +903,12 @@ def save_problem(problem: DesignProblem, path: str | os.PathLike) -> None:
 
 
 def load_problem(path: str | os.PathLike) -> DesignProblem:
-    """Read a problem written by :func:`save_problem` (or by hand) from ``.toml`` or ``.json``.
+    """Read a problem written by :func:`save_problem` (or by hand) from ``.toml`` or ``.json``;
+    relative ``crg:FILE`` / ``profile:FILE`` roads are read from the problem file's folder.
 
     Raises:
         ValueError: if the file is missing, does not parse or holds an invalid problem.
     """
     path = Path(path)
     data = read_toml_or_json(path, what="problem file")
-    return DesignProblem.from_dict(data, source=str(path))
+    return DesignProblem.from_dict(data, source=str(path), folder=str(path.parent))

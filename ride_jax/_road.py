@@ -208,10 +208,13 @@ class ProfileRoad:
             (the front wheels one wheelbase ahead), so a run needs ``speed * duration +
             wheelbase`` metres.
         z: (N, 2) heights of the left and right tracks, m.
+        source: static; the file it was read from (:func:`load_profile`), or None for arrays
+            (:func:`profile_road`); a design problem file holds it as ``profile:FILE``.
     """
 
     x: jax.Array
     z: jax.Array
+    source: str | None = dataclasses.field(default=None, metadata=dict(static=True))
 
 
 Road = SineRoad | ISO8608Road | EventRoad | ProfileRoad  # and _crg.CRGRoad
@@ -451,7 +454,7 @@ def load_profile(path: str) -> ProfileRoad:
         raise ValueError(f"profile {path!r} cannot be read: {err}") from None
     except KeyError as err:
         raise ValueError(f"profile {path!r} lacks array {err}; needs x and z") from None
-    return profile_road(x, z, source=str(path))
+    return dataclasses.replace(profile_road(x, z, source=str(path)), source=str(path))
 
 
 def _header_lines(p) -> int:

@@ -317,8 +317,9 @@ def simulate(
     Arguments:
         vehicle: a :class:`Vehicle`, or a batch of them (leading axes on every leaf; the
             response gets the same leading axes).
-        road: :class:`SineRoad`, :class:`ISO8608Road`, :class:`EventRoad` or
-            :class:`ProfileRoad`.
+        road: :class:`SineRoad`, :class:`ISO8608Road`, :class:`EventRoad`,
+            :class:`ProfileRoad` or :class:`CRGRoad` (one without ``half_track`` is driven at
+            the vehicle's; a batch must share one).
         speed: forward speed, m/s (> 0).
         duration: simulated time, s (> 0); samples ``t_k = k dt`` up to ``duration``.
         dt: time step, s (> 0).

@@ -1,7 +1,10 @@
 """OpenCRG roads: wheel inputs against pycrg's own surface evaluation, CLI wiring, user errors."""
 
+import json
 import sys
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -28,6 +31,24 @@ def write_crg(path, kind, fmt):
     return path
 
 
+def library_heights(path, car, speed, t):
+    """(n, 4) heights pycrg evaluates under the tyres: rear axle from the file's first u, front
+    axle a wheelbase ahead, left wheels at v = +half_track, right wheels at -half_track."""
+    ht = np.asarray(car.half_track)
+    rear = U0 + speed * np.asarray(t)
+    front = rear + float(car.wheelbase)
+    with pycrg.RoadSurface.open(path) as surface:
+        return np.stack(
+            [
+                surface.uv_to_z_many(front, np.full_like(rear, +ht[0])),  # 1 front left
+                surface.uv_to_z_many(front, np.full_like(rear, -ht[1])),  # 2 front right
+                surface.uv_to_z_many(rear, np.full_like(rear, -ht[2])),  # 3 rear right
+                surface.uv_to_z_many(rear, np.full_like(rear, +ht[3])),  # 4 rear left
+            ],
+            axis=1,
+        )
+
+
 @pytest.mark.parametrize("kind", ["straight", "banked", "sloped"])
 @pytest.mark.parametrize("fmt", ["KRBI", "LDFI"])  # binary and ASCII payloads
 def test_wheel_inputs_equal_the_library_surface(tmp_path, kind, fmt):
@@ -36,27 +57,12 @@ def test_wheel_inputs_equal_the_library_surface(tmp_path, kind, fmt):
     speed = 13.7
     t = np.linspace(0.0, 4.0, 777)
     u = np.asarray(rj.wheel_inputs(road, CAR, speed=speed, t=t))
-    ht = np.asarray(CAR.half_track)
-    rear = U0 + speed * t
-    front = rear + float(CAR.wheelbase)
-    with pycrg.RoadSurface.open(path) as surface:
-        expected = np.stack(
-            [
-                surface.uv_to_z_many(front, np.full_like(t, +ht[0])),  # 1 front left
-                surface.uv_to_z_many(front, np.full_like(t, -ht[1])),  # 2 front right
-                surface.uv_to_z_many(rear, np.full_like(t, -ht[2])),  # 3 rear right
-                surface.uv_to_z_many(rear, np.full_like(t, +ht[3])),  # 4 rear left
-            ],
-            axis=1,
-        )
-    np.testing.assert_allclose(u, expected, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(u, library_heights(path, CAR, speed, t), atol=1e-9, rtol=0)
     if kind != "straight":  # the slope and banking really reach the wheels
         assert np.ptp(u[:, 0] - u[:, 1]) > 1e-3 or np.ptp(u[:, 0]) > 0.1
 
 
 def test_cli_simulate_and_time_domain_comfort_on_a_crg_road(tmp_path, capsys):
-    import json
-
     path = write_crg(str(tmp_path / "road.crg"), "banked", "KRBI")
     out = tmp_path / "resp.csv"
     code = main(["simulate", "--road", f"crg:{path}", "--duration", "2", "--dt", "0.005",
@@ -115,3 +121,189 @@ def test_missing_extra_and_unreadable_file(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "pip install 'ride-jax[crg]'" in err
     assert len(err.strip().splitlines()) == 1
+
+
+# --- the rest of the pipeline: simulate, design problems, optimise, sweep -----------------------
+
+
+def test_simulate_takes_the_vehicles_track(tmp_path):
+    """A CRG road built without half_track is driven at the vehicle's: the same response as with
+    the track given explicitly, and the wheel inputs are pycrg's surface at the tyres."""
+    path = write_crg(str(tmp_path / "banked.crg"), "banked", "KRBI")
+    run = dict(speed=12.0, duration=2.0, dt=0.01, channels=("seat_acc", "roll"))
+    free = rj.simulate(CAR, rj.crg_road(path), **run)
+    fixed = rj.simulate(CAR, rj.crg_road(path, half_track=CAR.half_track), **run)
+    np.testing.assert_array_equal(np.asarray(free.road), np.asarray(fixed.road))
+    np.testing.assert_array_equal(np.asarray(free["roll"]), np.asarray(fixed["roll"]))
+    expected = library_heights(path, CAR, 12.0, free.t)
+    np.testing.assert_allclose(np.asarray(free.road), expected, atol=1e-9, rtol=0)
+    assert np.ptp(np.asarray(free["roll"])) > 0  # the banking rolls the car
+    # An explicit half_track still wins over the vehicle's.
+    narrow = rj.simulate(CAR, rj.crg_road(path, half_track=0.6), **run)
+    expected = library_heights(path, CAR.replace(half_track=[0.6] * 4), 12.0, free.t)
+    np.testing.assert_allclose(np.asarray(narrow.road), expected, atol=1e-9, rtol=0)
+    # One road for a batch: designs with different tracks are refused, not driven at one.
+    batch = rj.sample(["half_track=0.6:0.8"], 2, method="grid", vehicle=CAR)
+    with pytest.raises(ValueError, match="different half_track"):
+        rj.simulate_metrics(batch, rj.crg_road(path), speed=12.0, duration=2.0, dt=0.01)
+
+
+def write_profile(path):
+    x = np.arange(0.0, 80.0, 0.05)
+    z = np.column_stack([0.006 * np.sin(2 * np.pi * x / 5.0), 0.004 * np.cos(2 * np.pi * x / 3.0)])
+    np.savetxt(path, np.column_stack([x, z]), delimiter=",", header="x,z_left,z_right", comments="")
+    return np.column_stack([x, z])
+
+
+PROBLEM_TOML = """domain = "time"
+[[variables]]
+name = "c_susp"
+lower = 300.0
+upper = 3000.0
+[[scenarios]]
+road = "crg:roads/a.crg"
+speed_kmh = 36.0
+duration = 2.0
+dt = 0.01
+t_start = 0.5
+[[scenarios]]
+road = "profile:roads/b.csv"
+speed_kmh = 54.0
+duration = 2.0
+dt = 0.01
+"""
+
+
+def test_problem_file_holds_crg_and_profile_roads(tmp_path, monkeypatch):
+    """road = "crg:FILE" / "profile:FILE" in a time-domain problem file: read from the file's
+    folder, the roads are the files' (pycrg's surface, the CSV's heights), and the problem
+    round-trips through to_dict, TOML and JSON saved in another folder."""
+    (tmp_path / "roads").mkdir()
+    crg = write_crg(str(tmp_path / "roads" / "a.crg"), "sloped", "LDFI")
+    table = write_profile(tmp_path / "roads" / "b.csv")
+    (tmp_path / "p.toml").write_text(PROBLEM_TOML)
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "moved").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")  # paths belong to the problem file, not the cwd
+    problem = rj.load_problem(tmp_path / "p.toml")
+    on_crg, on_profile = problem.scenarios
+    assert isinstance(on_crg.road, rj.CRGRoad) and on_crg.road.half_track is None
+    assert on_crg.label == "a.crg 36 km/h" and on_profile.label == "b.csv 54 km/h"
+    t = np.linspace(0.0, 2.0, 201)
+    u = rj.wheel_inputs(on_crg.road, CAR, speed=10.0, t=t)
+    np.testing.assert_allclose(u, library_heights(crg, CAR, 10.0, t), atol=1e-9, rtol=0)
+    u = np.asarray(rj.wheel_inputs(on_profile.road, CAR, speed=15.0, t=t))
+    front = 15.0 * t + float(CAR.wheelbase)
+    np.testing.assert_allclose(u[:, 0], np.interp(front, table[:, 0], table[:, 1]), atol=1e-15)
+    np.testing.assert_allclose(u[:, 2], np.interp(15.0 * t, table[:, 0], table[:, 2]), atol=1e-15)
+
+    assert rj.DesignProblem.from_dict(problem.to_dict()) == problem
+    for name in ("moved/q.toml", "moved/q.json"):
+        rj.save_problem(problem, tmp_path / name)
+        text = (tmp_path / name).read_text()
+        assert '"crg:../roads/a.crg"' in text and '"profile:../roads/b.csv"' in text
+        again = rj.load_problem(tmp_path / name)
+        assert again == problem and again.scenarios[1].t_start == 1.0
+    # A profile made from arrays has no file to name.
+    arrays = rj.Condition(road=rj.profile_road(table[:, 0], table[:, 1]), speed=10.0)
+    with pytest.raises(ValueError, match="cannot hold this ProfileRoad"):
+        arrays.to_dict()
+
+
+def test_frequency_domain_refuses_a_crg_road(tmp_path, capsys):
+    path = write_crg(str(tmp_path / "a.crg"), "straight", "KRBI")
+    with pytest.raises(ValueError, match=r"road crg:.*a\.crg is a deterministic road.*time domain"):
+        rj.DesignProblem(
+            variables=(rj.Parameter("c_susp", 300.0, 3000.0),),
+            scenarios=(rj.Condition.from_spec(f"crg:{path}", 36.0),),
+        )
+    problem = tmp_path / "p.toml"
+    frequency = PROBLEM_TOML.replace('domain = "time"\n', "").replace("roads/", "")
+    problem.write_text(frequency.split('[[scenarios]]\nroad = "profile')[0])
+    for argv, needle in (
+        (["--problem", str(problem)], "road crg:"),
+        (["--road", f"crg:{path}"], "need --domain time"),
+        (["--road", f"crg:{path}", "--duration", "2"], "need --domain time"),
+    ):
+        code = main(["optimise", *argv, "--out", str(tmp_path / "o")])
+        err = capsys.readouterr().err
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1, err
+    code = main(["sweep", "--road", f"crg:{path}", "--vary", "half_track=0.6:0.8", "--n", "2",
+                 "--duration", "2", "--out", str(tmp_path / "s.csv"), "--quiet"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "different half_track" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists() and not (tmp_path / "s.csv").exists()
+
+
+RUN = dict(duration=1.0, dt=0.01, t_start=0.2)  # 1 s at 36 km/h: 10 m + wheelbase of road
+
+
+@pytest.fixture(scope="module")
+def crg_problem(tmp_path_factory):
+    """The problem `ride-jax optimise --domain time --road crg:FILE --vary half_track,c_susp`
+    builds (the standard problem's limits; the track's bounds [0.5, 2] x the base 0.5 m), and its
+    objective and constraints as one jitted value-and-gradient of ``f + sum(g)`` with ``(f, g)``
+    beside it. The track moves the tyres across the CRG grid: its derivative runs through the
+    surface interpolation."""
+    path = write_crg(str(tmp_path_factory.mktemp("crg") / "road.crg"), "banked", "KRBI")
+    problem = rj.DesignProblem(
+        variables=(rj.Parameter("half_track", 0.25, 1.0), rj.Parameter("c_susp", 200.0, 6000.0)),
+        scenarios=(rj.Condition.from_spec(f"crg:{path}", 36.0, **RUN),),
+        domain="time",
+    )
+
+    def total(x):
+        f, g = problem.evaluate(problem.vehicle_from_design(x))
+        return f + jnp.sum(g), (f, g)
+
+    return path, problem, jax.jit(jax.value_and_grad(total, has_aux=True))
+
+
+def test_time_domain_gradient_on_a_crg_road(crg_problem):
+    """d/d(half_track, c_susp) of a time-domain objective plus constraints on a CRG road,
+    through the surface and the simulation: central differences (step sqrt(eps) x the value) to
+    rel 1e-6. The tyres (v = +-0.7 m) lie between long sections, where the surface is smooth."""
+    _, problem, value_and_grad = crg_problem
+    x0 = np.array([0.7, 1500.0])
+    grad = np.asarray(value_and_grad(x0)[1])
+    for i in range(2):
+        h = np.sqrt(np.finfo(float).eps) * x0[i]
+        e = np.eye(2)[i] * h
+        fd = (float(value_and_grad(x0 + e)[0][0]) - float(value_and_grad(x0 - e)[0][0])) / (2 * h)
+        assert abs(fd) > 0
+        assert grad[i] == pytest.approx(fd, rel=1e-6), i
+
+
+def test_cli_optimise_and_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
+    """`ride-jax optimise --domain time --road crg:FILE` improves the objective (both ends
+    re-evaluated outside the optimiser's program), and `ride-jax sweep --road crg:FILE` gives the r.m.s. of the
+    simulated histories."""
+    path, problem, value_and_grad = crg_problem
+    out = tmp_path / "opt"
+    code = main(["optimise", "--road", f"crg:{path}", "--domain", "time", "--speed-kmh", "36",
+                 "--duration", "1", "--dt", "0.01", "--t-start", "0.2", "--vary",
+                 "half_track,c_susp", "--starts", "1", "--out", str(out), "--quiet"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    result = json.loads((out / "result.json").read_text())
+    assert rj.DesignProblem.from_dict(result["problem"]) == problem
+    x0 = np.array([result["design_initial"][n] for n in problem.variable_names])
+    x1 = np.array([result["design"][n] for n in problem.variable_names])
+    f0 = float(value_and_grad(x0)[0][1][0])
+    f1 = float(value_and_grad(x1)[0][1][0])
+    assert f0 == pytest.approx(result["objective_initial"], rel=1e-9)
+    assert f1 == pytest.approx(result["objective"], rel=1e-9)
+    assert f1 < 0.95 * f0
+    capsys.readouterr()
+
+    table_path = tmp_path / "sweep.csv"
+    code = main(["sweep", "--road", f"crg:{path}", "--vary", "c_susp=500:3000", "--n", "2",
+                 "--method", "grid", "--speed-kmh", "36", "--duration", "1", "--dt", "0.01",
+                 "--t-start", "0.2", "--out", str(table_path), "--quiet"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    table = np.genfromtxt(table_path, delimiter=",", names=True)
+    designs = rj.paper_vehicle().replace(c_susp=np.repeat(table["c_susp"][:, None], 4, axis=1))
+    resp = rj.simulate(designs, rj.crg_road(path), speed=10.0, duration=1.0, dt=0.01)
+    kept = resp.t >= 0.2 - 1e-12
+    for name in ("seat_acc", "head_acc"):
+        rms = np.sqrt(np.mean(np.asarray(resp[name])[:, kept] ** 2, axis=1))
+        np.testing.assert_allclose(table[f"{name}_rms"], rms, rtol=1e-9)
