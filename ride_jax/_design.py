@@ -544,7 +544,8 @@ class Condition:
         """A condition from a road SPEC (:func:`ride_jax.parse_road_spec`) and a speed in km/h.
 
         Arguments:
-            road: ``iso8608:CLASS[:SEED]``, ``sine:...``, ``bump:...``, ``profile:FILE`` ...
+            road: ``iso8608:CLASS[:SEED]``, ``sine:...``, ``bump:...``, ``profile:FILE``,
+                ``crg:FILE`` ...
             speed_kmh: km/h (> 0).
             tracks: left/right tracks of a random road (:data:`ride_jax._road.TRACKS`).
             kwargs: other :class:`Condition` attributes (``weight``, ``duration`` ...).

@@ -39,7 +39,9 @@ Time domain (``domain="time"``): every scenario is simulated by the nonlinear so
 (:func:`ride_jax.time_metrics`: bump and rebound stops, tyre lift-off, damper tables, semi-active
 damping; a linear vehicle by the same solver) over ``duration`` at step ``dt``, statistics from
 ``t_start``, on any road: a seeded ISO 8608 road (``seed``: the same realisation for every design
-and every iteration, common random numbers) or an event (``bump:0.06:0.5``). The metrics then
+and every iteration, common random numbers), an event (``bump:0.06:0.5``), a measured profile
+(``profile:FILE``) or an OpenCRG surface (``crg:FILE``, driven at each design's ``half_track``;
+in a problem file a relative path is read from the file's folder). The metrics then
 carry the same names as the frequency domain's (``seat_aw``, ``susp_defl_rms``,
 ``tyre_load_ratio`` ...), so ``"comfort"`` and the limits above read the simulation, and add
 the event quantities: the objective ``"minimise"`` (or ``"target_band"``) can minimise
@@ -233,8 +235,9 @@ class DesignProblem:
     Attributes:
         variables: the design variables (tuple of :class:`~ride_jax.Parameter`; ``DesignVariable``
             is an alias), in design-vector order.
-        scenarios: one or more :class:`~ride_jax.Condition` on ISO 8608 roads (tuple;
-            ``Scenario`` builds one), averaged with their weights.
+        scenarios: one or more :class:`~ride_jax.Condition` (tuple; ``Scenario`` builds one),
+            averaged with their weights: ISO 8608 roads in the frequency domain, any road in the
+            time domain.
         vehicle: the base vehicle; fields that are not design variables keep its values.
         objective: ``"comfort"``, ``"target_band"`` or ``"minimise"`` (minimise ``minimise``
             under the limits alone).

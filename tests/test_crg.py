@@ -276,8 +276,8 @@ def test_time_domain_gradient_on_a_crg_road(crg_problem):
 
 def test_cli_optimise_and_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
     """`ride-jax optimise --domain time --road crg:FILE` improves the objective (both ends
-    re-evaluated outside the optimiser's program), and `ride-jax sweep --road crg:FILE` gives the r.m.s. of the
-    simulated histories."""
+    re-evaluated outside the optimiser's program), and `ride-jax sweep --road crg:FILE` gives
+    the r.m.s. of the simulated histories."""
     path, problem, value_and_grad = crg_problem
     out = tmp_path / "opt"
     code = main(["optimise", "--road", f"crg:{path}", "--domain", "time", "--speed-kmh", "36",
