@@ -240,14 +240,14 @@ RUN = dict(duration=1.0, dt=0.01, t_start=0.2)  # 1 s at 36 km/h: 10 m + wheelba
 
 @pytest.fixture(scope="module")
 def crg_problem(tmp_path_factory):
-    """The problem `ride-jax optimise --domain time --road crg:FILE --vary half_track,c_susp`
+    """The problem `ride-jax optimise --domain time --road crg:FILE --vary half_track,k_susp`
     builds (the standard problem's limits; the track's bounds [0.5, 2] x the base 0.5 m), and its
     objective and constraints as one jitted value-and-gradient of ``f + sum(g)`` with ``(f, g)``
     beside it. The track moves the tyres across the CRG grid: its derivative runs through the
     surface interpolation."""
     path = write_crg(str(tmp_path_factory.mktemp("crg") / "road.crg"), "banked", "KRBI")
     problem = rj.DesignProblem(
-        variables=(rj.Parameter("half_track", 0.25, 1.0), rj.Parameter("c_susp", 200.0, 6000.0)),
+        variables=(rj.Parameter("half_track", 0.25, 1.0), rj.Parameter("k_susp", 1e4, 6e4)),
         scenarios=(rj.Condition.from_spec(f"crg:{path}", 36.0, **RUN),),
         domain="time",
     )
@@ -260,11 +260,11 @@ def crg_problem(tmp_path_factory):
 
 
 def test_time_domain_gradient_on_a_crg_road(crg_problem):
-    """d/d(half_track, c_susp) of a time-domain objective plus constraints on a CRG road,
+    """d/d(half_track, k_susp) of a time-domain objective plus constraints on a CRG road,
     through the surface and the simulation: central differences (step sqrt(eps) x the value) to
     rel 1e-6. The tyres (v = +-0.7 m) lie between long sections, where the surface is smooth."""
     _, problem, value_and_grad = crg_problem
-    x0 = np.array([0.7, 1500.0])
+    x0 = np.array([0.7, 22000.0])
     grad = np.asarray(value_and_grad(x0)[1])
     for i in range(2):
         h = np.sqrt(np.finfo(float).eps) * x0[i]
@@ -276,13 +276,12 @@ def test_time_domain_gradient_on_a_crg_road(crg_problem):
 
 def test_cli_optimise_and_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
     """`ride-jax optimise --domain time --road crg:FILE` improves the objective (both ends
-    re-evaluated outside the optimiser's program), and `ride-jax sweep --road crg:FILE` gives
-    the r.m.s. of the simulated histories."""
+    re-evaluated outside the optimiser's program)."""
     path, problem, value_and_grad = crg_problem
     out = tmp_path / "opt"
     code = main(["optimise", "--road", f"crg:{path}", "--domain", "time", "--speed-kmh", "36",
                  "--duration", "1", "--dt", "0.01", "--t-start", "0.2", "--vary",
-                 "half_track,c_susp", "--starts", "1", "--out", str(out), "--quiet"])  # fmt: skip
+                 "half_track,k_susp", "--starts", "1", "--out", str(out), "--quiet"])  # fmt: skip
     assert code == 0, capsys.readouterr().err
     result = json.loads((out / "result.json").read_text())
     assert rj.DesignProblem.from_dict(result["problem"]) == problem
@@ -293,8 +292,12 @@ def test_cli_optimise_and_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
     assert f0 == pytest.approx(result["objective_initial"], rel=1e-9)
     assert f1 == pytest.approx(result["objective"], rel=1e-9)
     assert f1 < 0.95 * f0
-    capsys.readouterr()
 
+
+def test_cli_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
+    """`ride-jax sweep --road crg:FILE` (streaming metrics of the linear model, the default
+    columns on a deterministic road) gives the r.m.s. of the simulated histories."""
+    path = crg_problem[0]
     table_path = tmp_path / "sweep.csv"
     code = main(["sweep", "--road", f"crg:{path}", "--vary", "c_susp=500:3000", "--n", "2",
                  "--method", "grid", "--speed-kmh", "36", "--duration", "1", "--dt", "0.01",
@@ -302,8 +305,11 @@ def test_cli_optimise_and_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     table = np.genfromtxt(table_path, delimiter=",", names=True)
     designs = rj.paper_vehicle().replace(c_susp=np.repeat(table["c_susp"][:, None], 4, axis=1))
-    resp = rj.simulate(designs, rj.crg_road(path), speed=10.0, duration=1.0, dt=0.01)
+    channels = ("seat_acc", "head_acc")
+    resp = rj.simulate(
+        designs, rj.crg_road(path), speed=10.0, duration=1.0, dt=0.01, channels=channels
+    )
     kept = resp.t >= 0.2 - 1e-12
-    for name in ("seat_acc", "head_acc"):
+    for name in channels:
         rms = np.sqrt(np.mean(np.asarray(resp[name])[:, kept] ** 2, axis=1))
         np.testing.assert_allclose(table[f"{name}_rms"], rms, rtol=1e-9)
