@@ -126,22 +126,25 @@ def test_missing_extra_and_unreadable_file(tmp_path, monkeypatch, capsys):
 # --- the rest of the pipeline: simulate, design problems, optimise, sweep -----------------------
 
 
-def test_simulate_takes_the_vehicles_track(tmp_path):
+def test_simulate_takes_the_vehicles_track(crg_problem):
     """A CRG road built without half_track is driven at the vehicle's: the same response as with
-    the track given explicitly, and the wheel inputs are pycrg's surface at the tyres."""
-    path = write_crg(str(tmp_path / "banked.crg"), "banked", "KRBI")
-    run = dict(speed=12.0, duration=2.0, dt=0.01, channels=("seat_acc", "roll"))
-    free = rj.simulate(CAR, rj.crg_road(path), **run)
-    fixed = rj.simulate(CAR, rj.crg_road(path, half_track=CAR.half_track), **run)
+    the track given explicitly, and the wheel inputs are pycrg's surface at the tyres. (Two
+    designs on the fixture's banked file: the program test_cli_sweep_on_a_crg_road reuses.)"""
+    path = crg_problem[0]
+    designs = CAR.replace(c_susp=np.repeat([[900.0], [1500.0]], 4, axis=1))
+    run = dict(speed=10.0, duration=RUN["duration"], dt=RUN["dt"], channels=SWEPT)
+    free = rj.simulate(designs, rj.crg_road(path), **run)
+    fixed = rj.simulate(designs, rj.crg_road(path, half_track=CAR.half_track), **run)
     np.testing.assert_array_equal(np.asarray(free.road), np.asarray(fixed.road))
-    np.testing.assert_array_equal(np.asarray(free["roll"]), np.asarray(fixed["roll"]))
-    expected = library_heights(path, CAR, 12.0, free.t)
-    np.testing.assert_allclose(np.asarray(free.road), expected, atol=1e-9, rtol=0)
-    assert np.ptp(np.asarray(free["roll"])) > 0  # the banking rolls the car
+    np.testing.assert_array_equal(np.asarray(free["seat_acc"]), np.asarray(fixed["seat_acc"]))
+    expected = library_heights(path, CAR, 10.0, free.t)
+    for i in range(2):
+        np.testing.assert_allclose(np.asarray(free.road[i]), expected, atol=1e-9, rtol=0)
+    assert np.ptp(expected[:, 0] - expected[:, 1]) > 1e-3  # left and right differ (banking)
     # An explicit half_track still wins over the vehicle's.
-    narrow = rj.simulate(CAR, rj.crg_road(path, half_track=0.6), **run)
-    expected = library_heights(path, CAR.replace(half_track=[0.6] * 4), 12.0, free.t)
-    np.testing.assert_allclose(np.asarray(narrow.road), expected, atol=1e-9, rtol=0)
+    narrow = rj.simulate(designs, rj.crg_road(path, half_track=0.6), **run)
+    expected = library_heights(path, CAR.replace(half_track=[0.6] * 4), 10.0, free.t)
+    np.testing.assert_allclose(np.asarray(narrow.road[0]), expected, atol=1e-9, rtol=0)
     # One road for a batch: designs with different tracks are refused, not driven at one.
     batch = rj.sample(["half_track=0.6:0.8"], 2, method="grid", vehicle=CAR)
     with pytest.raises(ValueError, match="different half_track"):
@@ -235,7 +238,8 @@ def test_frequency_domain_refuses_a_crg_road(tmp_path, capsys):
     assert not (tmp_path / "o").exists() and not (tmp_path / "s.csv").exists()
 
 
-RUN = dict(duration=1.0, dt=0.01, t_start=0.2)  # 1 s at 36 km/h: 10 m + wheelbase of road
+RUN = dict(duration=0.6, dt=0.005, t_start=0.1)  # 6 m of road + a wheelbase at 36 km/h
+SWEPT = ("seat_acc", "head_acc")
 
 
 @pytest.fixture(scope="module")
@@ -280,7 +284,7 @@ def test_cli_optimise_and_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
     path, problem, value_and_grad = crg_problem
     out = tmp_path / "opt"
     code = main(["optimise", "--road", f"crg:{path}", "--domain", "time", "--speed-kmh", "36",
-                 "--duration", "1", "--dt", "0.01", "--t-start", "0.2", "--vary",
+                 "--duration", "0.6", "--dt", "0.005", "--t-start", "0.1", "--vary",
                  "half_track,k_susp", "--starts", "1", "--out", str(out), "--quiet"])  # fmt: skip
     assert code == 0, capsys.readouterr().err
     result = json.loads((out / "result.json").read_text())
@@ -300,16 +304,14 @@ def test_cli_sweep_on_a_crg_road(crg_problem, tmp_path, capsys):
     path = crg_problem[0]
     table_path = tmp_path / "sweep.csv"
     code = main(["sweep", "--road", f"crg:{path}", "--vary", "c_susp=500:3000", "--n", "2",
-                 "--method", "grid", "--speed-kmh", "36", "--duration", "1", "--dt", "0.01",
-                 "--t-start", "0.2", "--out", str(table_path), "--quiet"])  # fmt: skip
+                 "--method", "grid", "--speed-kmh", "36", "--duration", "0.6", "--dt", "0.005",
+                 "--t-start", "0.1", "--out", str(table_path), "--quiet"])  # fmt: skip
     assert code == 0, capsys.readouterr().err
     table = np.genfromtxt(table_path, delimiter=",", names=True)
     designs = rj.paper_vehicle().replace(c_susp=np.repeat(table["c_susp"][:, None], 4, axis=1))
-    channels = ("seat_acc", "head_acc")
-    resp = rj.simulate(
-        designs, rj.crg_road(path), speed=10.0, duration=1.0, dt=0.01, channels=channels
-    )
-    kept = resp.t >= 0.2 - 1e-12
-    for name in channels:
+    run = dict(speed=10.0, duration=RUN["duration"], dt=RUN["dt"], channels=SWEPT)
+    resp = rj.simulate(designs, rj.crg_road(path), **run)
+    kept = resp.t >= RUN["t_start"] - 1e-12
+    for name in SWEPT:
         rms = np.sqrt(np.mean(np.asarray(resp[name])[:, kept] ** 2, axis=1))
         np.testing.assert_allclose(table[f"{name}_rms"], rms, rtol=1e-9)
