@@ -151,6 +151,19 @@ def test_simulate_takes_the_vehicles_track(crg_problem):
         rj.simulate_metrics(batch, rj.crg_road(path), speed=12.0, duration=2.0, dt=0.01)
 
 
+def test_traced_batch_with_different_tracks_gets_nan(tmp_path):
+    """Inside jit a batch's tracks cannot be compared before tracing: one road for designs with
+    different tracks is NaN (never another design's numbers); equal tracks pass through."""
+    from ride_jax._crg import crg_for_vehicle
+
+    road = rj.crg_road(write_crg(str(tmp_path / "a.crg"), "straight", "KRBI"))
+    bind = jax.jit(lambda v: crg_for_vehicle(road, v).half_track)
+    differ = rj.sample(["half_track=0.6:0.8"], 2, method="grid", vehicle=CAR)
+    assert np.all(np.isnan(np.asarray(bind(differ))))
+    same = CAR.replace(c_susp=np.repeat([[900.0], [1500.0]], 4, axis=1))
+    np.testing.assert_array_equal(np.asarray(bind(same)), np.asarray(CAR.half_track))
+
+
 def write_profile(path):
     x = np.arange(0.0, 80.0, 0.05)
     z = np.column_stack([0.006 * np.sin(2 * np.pi * x / 5.0), 0.004 * np.cos(2 * np.pi * x / 3.0)])
