@@ -49,6 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import MAX_HISTORY_BYTES, check_channels, check_history_bytes, check_scalar
+from ._crg import crg_for_vehicle
 from ._model import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
 from ._road import Road
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle, has_nonlinear
@@ -465,6 +466,7 @@ def simulate_nonlinear(
         ValueError: for dt, duration, max_step or speed <= 0, an unknown channel, a missing key,
             a profile shorter than the run or a history over ``max_bytes``.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     channels = _check_channels(channels)
     dt, n, flat, shape, grid, key, substeps = _prepare(
         vehicle, road, speed, duration, dt, key, max_step
@@ -511,6 +513,7 @@ def simulate_metrics_nonlinear(
     Raises:
         ValueError: as :func:`simulate_nonlinear`, and for ``t_start`` outside the run.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     channels = _check_channels(channels)
     dt, n, flat, shape, grid, key, substeps = _prepare(
         vehicle, road, speed, duration, dt, key, max_step

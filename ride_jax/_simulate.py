@@ -42,6 +42,7 @@ from ._checks import (
     check_scalar,
     is_concrete,
 )
+from ._crg import crg_for_vehicle
 from ._model import CHANNELS, Model, as_model, assemble
 from ._nonlinear import is_nonlinear, simulate_metrics_nonlinear, simulate_nonlinear
 from ._road import EventRoad, ISO8608Road, Road, SineRoad
@@ -323,8 +324,9 @@ def simulate(
     Arguments:
         vehicle: a :class:`Vehicle`, or a batch of them (leading axes on every leaf; the
             response gets the same leading axes).
-        road: :class:`SineRoad`, :class:`ISO8608Road`, :class:`EventRoad` or
-            :class:`ProfileRoad`.
+        road: :class:`SineRoad`, :class:`ISO8608Road`, :class:`EventRoad`,
+            :class:`ProfileRoad` or :class:`CRGRoad` (one without ``half_track`` is driven at
+            the vehicle's; a batch must share one).
         speed: forward speed, m/s (> 0).
         duration: simulated time, s (> 0); samples ``t_k = k dt`` up to ``duration``.
         dt: time step, s (> 0).
@@ -346,6 +348,7 @@ def simulate(
     Compiles once per (batch size, number of samples, channels, road type); ``jax.vmap`` and
     ``jax.grad`` compose with it.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # bump/rebound stops, lift-off, damper tables, semi-active
         t, ys, u = simulate_nonlinear(
             vehicle,
@@ -587,6 +590,7 @@ def simulate_metrics(
     Raises:
         ValueError: as :func:`simulate`, and for ``t_start`` outside ``[0, duration]``.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # see simulate(); ``method`` applies to the linear path only
         rms, peak = simulate_metrics_nonlinear(
             vehicle,
