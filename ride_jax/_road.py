@@ -208,10 +208,13 @@ class ProfileRoad:
             (the front wheels one wheelbase ahead), so a run needs ``speed * duration +
             wheelbase`` metres.
         z: (N, 2) heights of the left and right tracks, m.
+        source: static; the file it was read from (:func:`load_profile`), or None for arrays
+            (:func:`profile_road`); a design problem file holds it as ``profile:FILE``.
     """
 
     x: jax.Array
     z: jax.Array
+    source: str | None = dataclasses.field(default=None, metadata=dict(static=True))
 
 
 Road = SineRoad | ISO8608Road | EventRoad | ProfileRoad  # and _crg.CRGRoad
@@ -328,17 +331,15 @@ def for_vehicle(road, vehicle):
 
     An isotropic :class:`ISO8608Road` without ``track_width`` gets the vehicle's
     (:func:`vehicle_track_width`, of the first design of a batch); a CRG road without lateral
-    wheel positions gets the vehicle's ``half_track``. Other roads are returned unchanged.
+    wheel positions gets the vehicle's ``half_track`` (one for the whole batch: see
+    :func:`ride_jax._crg.crg_for_vehicle`). Other roads are returned unchanged.
     """
     if isinstance(road, ISO8608Road) and road.tracks == "isotropic" and road.track_width is None:
         width = jnp.reshape(vehicle_track_width(vehicle), (-1,))[0]
         return dataclasses.replace(road, track_width=width)
-    from ._crg import CRGRoad
+    from ._crg import crg_for_vehicle
 
-    if isinstance(road, CRGRoad) and road.half_track is None:
-        ht = jnp.reshape(jnp.asarray(vehicle.half_track, dtype=float), (-1, 4))[0]
-        return dataclasses.replace(road, half_track=ht)
-    return road
+    return crg_for_vehicle(road, vehicle)
 
 
 def parse_road_spec(
@@ -453,7 +454,7 @@ def load_profile(path: str) -> ProfileRoad:
         raise ValueError(f"profile {path!r} cannot be read: {err}") from None
     except KeyError as err:
         raise ValueError(f"profile {path!r} lacks array {err}; needs x and z") from None
-    return profile_road(x, z, source=str(path))
+    return dataclasses.replace(profile_road(x, z, source=str(path)), source=str(path))
 
 
 def _header_lines(p) -> int:

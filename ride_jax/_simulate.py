@@ -34,7 +34,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_channels, check_positive, check_scalar, is_concrete
+from ._checks import (
+    MAX_HISTORY_BYTES,
+    check_channels,
+    check_history_bytes,
+    check_positive,
+    check_scalar,
+    is_concrete,
+)
+from ._crg import crg_for_vehicle
 from ._model import Model, as_model, assemble, channel_names, layout
 from ._nonlinear import is_nonlinear, simulate_metrics_nonlinear, simulate_nonlinear
 from ._road import EventRoad, ISO8608Road, Road, SineRoad
@@ -59,7 +67,7 @@ __all__ = [
 
 N_STATE = 20
 N_WHEEL = 4
-DEFAULT_MAX_BYTES = 2 * 1024**3  # 2 GiB of stored history before simulate() refuses
+DEFAULT_MAX_BYTES = MAX_HISTORY_BYTES  # the historical name
 METHODS = ("dense", "modal")
 # Scaling-and-squaring limit of discretise's matrix exponential (JAX's default is 16). Balancing
 # removes the omega^2-versus-omega scale of positions and velocities, but not a large diagonal:
@@ -324,8 +332,9 @@ def simulate(
     Arguments:
         vehicle: a :class:`Vehicle`, or a batch of them (leading axes on every leaf; the
             response gets the same leading axes).
-        road: :class:`SineRoad`, :class:`ISO8608Road`, :class:`EventRoad` or
-            :class:`ProfileRoad`.
+        road: :class:`SineRoad`, :class:`ISO8608Road`, :class:`EventRoad`,
+            :class:`ProfileRoad` or :class:`CRGRoad` (one without ``half_track`` is driven at
+            the vehicle's; a batch must share one).
         speed: forward speed, m/s (> 0).
         duration: simulated time, s (> 0); samples ``t_k = k dt`` up to ``duration``.
         dt: time step, s (> 0).
@@ -347,6 +356,7 @@ def simulate(
     Compiles once per (batch size, number of samples, channels, road type); ``jax.vmap`` and
     ``jax.grad`` compose with it.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # bump/rebound stops, lift-off, damper tables, semi-active
         t, ys, u = simulate_nonlinear(
             vehicle,
@@ -365,13 +375,13 @@ def simulate(
     size = flat.m_sprung.shape[0]
     itemsize = jnp.zeros((), dtype=float).dtype.itemsize
     need = size * n * (len(channels) + 2 * N_WHEEL + 2 * layout(vehicle).n_dof) * itemsize
-    if need > max_bytes:
-        raise ValueError(
-            f"the stored history would take {need / 1e9:.3g} GB (batch {size} x {n} samples x "
-            f"{len(channels)} channels), over max_bytes={max_bytes / 1e9:.3g} GB; use "
-            "ride_jax.simulate_metrics for streaming r.m.s. and peak values, fewer channels, "
-            "a shorter duration, a larger dt, or raise max_bytes"
-        )
+    check_history_bytes(
+        need,
+        max_bytes,
+        f"batch {size} x {n} samples x {len(channels)} channels",
+        "use ride_jax.simulate_metrics for streaming r.m.s. and peak values, fewer channels, "
+        "a shorter duration, a larger dt, or raise max_bytes",
+    )
     grid = road_grid(road, flat.wheelbase, speed, (n - 1) * dt, dt)
     key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
     t, Y, U = _simulate_jit(
@@ -588,6 +598,7 @@ def simulate_metrics(
     Raises:
         ValueError: as :func:`simulate`, and for ``t_start`` outside ``[0, duration]``.
     """
+    road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # see simulate(); ``method`` applies to the linear path only
         rms, peak = simulate_metrics_nonlinear(
             vehicle,
