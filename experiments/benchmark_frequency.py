@@ -1,7 +1,7 @@
 """Benchmark: seat and head Wk-weighted a_w on an ISO 8608 road for many designs.
 
-ride_jax (``jax.jit(jax.vmap(ride_jax.stationary_rms))``: sparse complex-symmetric solve on a
-design-adapted 172-node grid) against a straightforward per-design numpy implementation of the
+ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``: sparse
+complex-symmetric solve in real arithmetic on the design-adapted grid of ``ride_jax.GRID``) against a straightforward per-design numpy implementation of the
 same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j w C`` vectorised over frequencies on a
 plain log grid, Simpson's rule in ln f. "Same accuracy": the numpy grid is the smallest of a list
 of sizes whose worst error on a validation sample (lightly damped designs included) is no larger
@@ -9,7 +9,11 @@ than ride_jax's worst error on that sample, both against a 20 000-node numpy ref
 its M, C, K for free (assembled beforehand by ride_jax), which favours numpy.
 
 Also reports the cost of the gradient of (seat a_w + head a_w) with respect to every vehicle field
-relative to the forward value, both vmapped over the same designs.
+relative to the forward value, both vmapped over the same designs; the compile time of each
+(first call minus the best warm call); XLA's own flop count of the compiled forward program per
+design (``cost_analysis``) and the flop rate that makes, against the machine's peak from
+``/proc/cpuinfo`` (cores x GHz x double flops per cycle of its widest FMA, two FMA units
+assumed).
 
 Usage::
 
@@ -120,6 +124,21 @@ def _take(tree, i):
     return jax.tree.map(lambda a: a[i], tree)
 
 
+def _peak_gflops() -> tuple[float | None, str]:
+    """Double-precision peak of this machine from /proc/cpuinfo, GFLOP/s, and the CPU model."""
+    try:
+        text = open("/proc/cpuinfo").read()
+    except OSError:
+        return None, "unknown"
+    model = next((ln.split(":", 1)[1].strip() for ln in text.splitlines() if "model name" in ln), "")
+    flags = next((ln for ln in text.splitlines() if ln.startswith("flags")), "").split()
+    ghz = float(model.rsplit("@", 1)[1].strip().rstrip("GHz")) if "GHz" in model else None
+    lanes = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
+    if ghz is None:
+        return None, model
+    return os.cpu_count() * ghz * lanes * 2 * 2, model  # 2 flops per FMA, 2 FMA units
+
+
 def _timed(fn) -> tuple[float, float]:
     """(wall-clock, process CPU time) of one call, s."""
     w0, c0 = time.perf_counter(), time.process_time()
@@ -197,8 +216,16 @@ def main(argv=None) -> int:
     else:
         fwd = jax.jit(jax.vmap(aw))
         grad = jax.jit(jax.vmap(jax.grad(total_aw)))
-    jax.block_until_ready(fwd(batch))
-    jax.block_until_ready(grad(batch))
+    first = {}
+    for name, fn in (("fwd", fwd), ("grad", grad)):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(batch))
+        first[name] = time.perf_counter() - t0
+    # XLA's flop count of one chunk's program (recomputation included), per design.
+    one_chunk = _take(batch, np.arange(args.chunk or args.designs))
+    cost = jax.jit(jax.vmap(aw)).lower(one_chunk).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    flops_per_design = float(cost.get("flops", np.nan)) / (args.chunk or args.designs)
 
     # --- numpy loop -------------------------------------------------------------------------------
     sub = _take(batch, np.arange(args.numpy_designs))
@@ -225,6 +252,7 @@ def main(argv=None) -> int:
     check = np.array(loop())
     agree = float(np.max(np.abs(check / np.asarray(fwd(batch))[: args.numpy_designs] - 1)))
 
+    peak, cpu_model = _peak_gflops()
     result = {
         "designs": args.designs,
         "ride_jax_designs_per_s": args.designs / t_fwd,
@@ -233,6 +261,13 @@ def main(argv=None) -> int:
         "grad_over_forward": t_grad / t_fwd,
         "ratio_vs_numpy_cpu_time": (c_np / args.numpy_designs) / (c_fwd / args.designs),
         "grad_over_forward_cpu_time": best["grad"][1] / c_fwd,
+        "compile_s_forward": first["fwd"] - t_fwd,
+        "compile_s_gradient": first["grad"] - t_grad,
+        "xla_flops_per_design": flops_per_design,
+        "achieved_gflops": flops_per_design * args.designs / t_fwd / 1e9,
+        "peak_gflops": peak,
+        "cpu_model": cpu_model,
+        "load_average_1min": os.getloadavg()[0],
         "ride_jax_nodes": rj.GRID.n_nodes,
         "numpy_nodes": n_np,
         "worst_error_ride_jax": err_jax,

@@ -112,91 +112,35 @@ class Grid:
 GRID = Grid()
 
 
-
-@jax.tree_util.register_pytree_node_class
-class _Cx:
-    """A complex array held as its real and imaginary parts.
-
-    XLA:CPU vectorises real arithmetic across the (design, frequency) axes; on complex arrays it
-    emits scalar code. The elimination below is written with these operators, so it runs on either.
-    """
-
-    __slots__ = ("re", "im")
-
-    def __init__(self, re, im):
-        self.re, self.im = re, im
-
-    def tree_flatten(self):
-        return (self.re, self.im), None
-
-    @classmethod
-    def tree_unflatten(cls, _, children):
-        return cls(*children)
-
-    def __add__(self, o):
-        if isinstance(o, _Cx):
-            return _Cx(self.re + o.re, self.im + o.im)
-        return _Cx(self.re + o, self.im)
-
-    __radd__ = __add__
-
-    def __neg__(self):
-        return _Cx(-self.re, -self.im)
-
-    def __sub__(self, o):
-        return self + (-o)
-
-    def __rsub__(self, o):
-        return (-self) + o
-
-    def __mul__(self, o):
-        if isinstance(o, _Cx):
-            return _Cx(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
-        return _Cx(self.re * o, self.im * o)
-
-    __rmul__ = __mul__
-
-    def __truediv__(self, o):
-        den = o.re * o.re + o.im * o.im
-        num = self * _Cx(o.re, -o.im)
-        return _Cx(num.re / den, num.im / den)
-
-    def __rtruediv__(self, o):  # o real
-        den = self.re * self.re + self.im * self.im
-        return _Cx(o * self.re / den, -o * self.im / den)
-
-    def __getitem__(self, index):
-        return _Cx(self.re[index], self.im[index])
-
-    @property
-    def shape(self):
-        return self.re.shape
-
-    def abs2(self):
-        return self.re * self.re + self.im * self.im
-
-    def complex(self):
-        return jax.lax.complex(self.re, self.im)
-
-
 # --- sparse complex-symmetric solve ------------------------------------------------------------
 
 
 @functools.cache
+def _structure() -> tuple[np.ndarray, ...]:
+    """M, C, K, K_road, C_road and the output rows [C D] of a vehicle with every field nonzero and
+    generic, as numpy arrays: their nonzeros are the model's structural nonzeros.
+
+    One compiled call of :func:`assemble` (op-by-op evaluation compiled each of its few hundred
+    operations separately: about 10 s before the first stationary response of a process).
+    """
+    rng = np.random.default_rng(0)
+    generic = Vehicle(
+        **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
+    )
+    with jax.ensure_compile_time_eval():
+        model = jax.jit(assemble)(generic)
+        out = (*model.matrices, model.state_space.C, model.state_space.D)
+        return tuple(np.asarray(a) for a in out)
+
+
+@functools.cache
 def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]]:
-    """Structural nonzeros of the model, from a vehicle with every field nonzero and generic.
+    """Structural nonzeros of the model.
 
     Returns ``(pairs (i <= j) of Z, (row, wheel) pairs of the road forcing, nonzero columns of
     each output row in [q, q', u, u'])``.
     """
-    with jax.ensure_compile_time_eval():
-        rng = np.random.default_rng(0)
-        generic = Vehicle(
-            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
-        )
-        model = assemble(generic)
-        m, c, k, kr, cr = (np.asarray(a) for a in model.matrices)
-        c_out, d_out = np.asarray(model.state_space.C), np.asarray(model.state_space.D)
+    m, c, k, kr, cr, c_out, d_out = _structure()
     z = (m != 0) | (c != 0) | (k != 0)
     pairs = frozenset((i, j) for i in range(N_DOF) for j in range(i, N_DOF) if z[i, j])
     road = tuple((int(i), int(j)) for i, j in zip(*np.nonzero((kr != 0) | (cr != 0)), strict=True))
@@ -208,13 +152,7 @@ def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]
 @functools.cache
 def _matrix_patterns() -> tuple[frozenset, frozenset]:
     """Structural nonzero pairs (i <= j) of M and of C."""
-    with jax.ensure_compile_time_eval():
-        rng = np.random.default_rng(0)
-        generic = Vehicle(
-            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
-        )
-        mats = assemble(generic).matrices
-        m, c = np.asarray(mats.M), np.asarray(mats.C)
+    m, c = _structure()[:2]
     pick = lambda a: frozenset(  # noqa: E731
         (i, j) for i in range(N_DOF) for j in range(i, N_DOF) if a[i, j] != 0
     )
@@ -280,7 +218,7 @@ def _substitute(
             r.update(step)
     x: dict = {}
     for k in reversed(_ORDER):
-        acc = r[k] if k in r else _Cx(jnp.zeros(shape), jnp.zeros(shape))
+        acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
         for j in sched[k]:
             acc = acc - a[_key(k, j)][..., None] * x[j]
         x[k] = acc / a[(k, k)][..., None] if divide else acc * pivots[k][..., None]
@@ -343,14 +281,15 @@ def _gather(matrix: jax.Array, index: list[tuple[int, int]]) -> list[jax.Array]:
 
 
 def _response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...]):
-    """Outputs ``idx`` at ``omega`` (n_f,) rad/s for road inputs ``road_in``: a tuple of 4
-    :class:`_Cx` (n_f, n_rhs), the displacement under each wheel.
+    """Outputs ``idx`` at ``omega`` (n_f,) rad/s for road inputs ``road_in``: a tuple of 4 arrays
+    (n_f, n_rhs), the displacement under each wheel.
 
-    Returns a list of len(idx) :class:`_Cx` (n_f, n_rhs).
+    Returns complex (n_f, len(idx), n_rhs).
     """
     pairs, road, cols = _patterns()
     m_pairs, c_pairs = _matrix_patterns()
     M, C, K, K_road, C_road = model.matrices
+    jw = 1j * omega
     w2 = omega**2
     pairs = sorted(pairs)
     # M is diagonal; skip the structural zeros of M and C (c_tyre etc. count as nonzero).
@@ -359,36 +298,31 @@ def _response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ..
     m_ij = dict(zip(sorted(m_pairs), _gather(M, sorted(m_pairs)), strict=True))
     z = {}
     for p in pairs:
-        re = k_ij[p] - w2 * m_ij[p] if p in m_pairs else k_ij[p] + 0 * omega
-        im = omega * c_ij[p] if p in c_pairs else 0 * omega
-        z[p] = _Cx(re, im)
+        zij = k_ij[p] + jw * c_ij[p] if p in c_pairs else k_ij[p] + 0j * jw
+        z[p] = zij - w2 * m_ij[p] if p in m_pairs else zij
     kr, cr = _gather(K_road, list(road)), _gather(C_road, list(road))
     force: dict = {}
     for (i, j), k_, c_ in zip(road, kr, cr, strict=True):
-        term = _Cx(k_ + 0 * omega, omega * c_)[:, None] * road_in[j]
+        term = (k_ + jw * c_)[:, None] * road_in[j]
         force[i] = force[i] + term if i in force else term
     q = _ldl_solve(z, force)
     full = jnp.concatenate([model.state_space.C, model.state_space.D], axis=1)
-    jw = lambda x: _Cx(-omega[:, None] * x.im, omega[:, None] * x.re)  # noqa: E731
     # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
-    terms = [*(q[i] for i in range(N_DOF)), *(jw(q[i]) for i in range(N_DOF))]
-    terms += [*road_in, *(jw(u) for u in road_in)]
+    terms = [*(q[i] for i in range(N_DOF)), *(jw[:, None] * q[i] for i in range(N_DOF))]
+    terms += [*road_in, *(jw[:, None] * u for u in road_in)]
     # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system);
     # other channels use the state-space output rows.
     general = [ch for ch in idx if CHANNELS[ch] not in _ACC_DOF]
     entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
-    outs = []
-    for ch in idx:
-        if CHANNELS[ch] in _ACC_DOF:
-            outs.append(-w2[:, None] * q[_ACC_DOF[CHANNELS[ch]]])
-        else:
-            acc = None
-            for col in cols[ch]:
-                t = coef[(ch, col)] * terms[col]
-                acc = t if acc is None else acc + t
-            outs.append(acc)
-    return outs
+    zero = jnp.zeros((omega.shape[0], road_in[0].shape[-1]), dtype=complex)
+    outs = [
+        -w2[:, None] * q[_ACC_DOF[CHANNELS[ch]]]
+        if CHANNELS[ch] in _ACC_DOF
+        else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
+        for ch in idx
+    ]
+    return jnp.stack(outs, axis=1)
 
 
 # Acceleration channels and their DOF (see ride_jax._model.CHANNELS and DOF_NAMES).
@@ -410,10 +344,9 @@ def _check_speed(speed) -> None:
 @functools.partial(jax.jit, static_argnames=("idx",))
 def _frequency_response_jit(vehicle, freq_hz, idx):
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
-    eye = np.eye(N_ROAD)
-    zero = jnp.zeros((f.shape[0], N_ROAD))
-    unit = tuple(_Cx(jnp.broadcast_to(eye[i], zero.shape), zero) for i in range(N_ROAD))
-    h = _stack(_response(as_model(vehicle), 2 * jnp.pi * f, unit, idx))
+    eye = np.eye(N_ROAD, dtype=complex)
+    unit = tuple(jnp.broadcast_to(jnp.asarray(eye[i]), (f.shape[0], N_ROAD)) for i in range(N_ROAD))
+    h = _response(as_model(vehicle), 2 * jnp.pi * f, unit, idx)
     return h.reshape((*jnp.shape(freq_hz), len(idx), N_ROAD))
 
 
@@ -441,22 +374,15 @@ def frequency_response(
 
 
 def _track_inputs(omega, delay, n_tracks: int) -> tuple:
-    """Displacement under each wheel, 4 :class:`_Cx` (n_f, n_tracks): the left and right tracks
-    (one column for identical tracks), the rear wheels delayed by ``delay`` s."""
-    phase = omega * delay
-    e = _Cx(jnp.cos(phase)[:, None], -jnp.sin(phase)[:, None])
-    one = _Cx(jnp.ones_like(e.re), jnp.zeros_like(e.re))
+    """Displacement under each wheel, 4 arrays (n_f, n_tracks): the left and right tracks (one
+    column for identical tracks), the rear wheels delayed by ``delay`` s."""
+    e = jnp.exp(-1j * omega * delay)[:, None]
+    one = jnp.ones_like(e)
     if n_tracks == 1:
         return one, one, e, e
-    zero = jnp.zeros_like(e.re)
-    cat = lambda a, b: _Cx(jnp.concatenate([a.re, b.re], 1), jnp.concatenate([a.im, b.im], 1))  # noqa: E731
-    z = _Cx(zero, zero)
-    return cat(one, z), cat(z, one), cat(z, e), cat(e, z)
-
-
-def _stack(outs: list) -> jax.Array:
-    """Complex (n_f, len(outs), n_rhs) from a list of :class:`_Cx` (n_f, n_rhs)."""
-    return jax.lax.complex(jnp.stack([o.re for o in outs], 1), jnp.stack([o.im for o in outs], 1))
+    zero = jnp.zeros_like(e)
+    left, right = jnp.concatenate([one, zero], 1), jnp.concatenate([zero, one], 1)
+    return left, right, jnp.concatenate([zero, e], 1), jnp.concatenate([e, zero], 1)
 
 
 @functools.partial(jax.jit, static_argnames=("idx", "n_tracks"))
@@ -465,7 +391,7 @@ def _track_response_jit(vehicle, freq_hz, speed, idx, n_tracks):
     omega = 2 * jnp.pi * f
     model = as_model(vehicle)
     u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
-    h = _stack(_response(model, omega, u, idx))
+    h = _response(model, omega, u, idx)
     return h.reshape((*jnp.shape(freq_hz), len(idx), n_tracks))
 
 
@@ -640,22 +566,15 @@ def _output_psd(model: Model, road, speed, f, idx, weightings):
     n_tracks = 1 if road.tracks == "identical" else 2
     omega = 2 * jnp.pi * f
     u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
-    h = _response(model, omega, u, idx)  # len(idx) x (n_f, n_tracks)
+    h = _response(model, omega, u, idx)  # (n_f, n_ch, n_tracks)
     n = f / speed
     g = iso8608_psd(road, n) / speed  # m^2/Hz
     if n_tracks == 1:
-        s = jnp.stack([o.abs2()[:, 0] for o in h], 1)
+        s = jnp.abs(h[..., 0]) ** 2
     else:
-        gamma = track_coherence(road, n, track_width=model.track_width)
-        s = jnp.stack(
-            [
-                o.abs2()[:, 0]
-                + o.abs2()[:, 1]
-                + 2 * gamma * (o.re[:, 0] * o.re[:, 1] + o.im[:, 0] * o.im[:, 1])
-                for o in h
-            ],
-            1,
-        )
+        gamma = track_coherence(road, n, track_width=model.track_width)[:, None]
+        a, b = h[..., 0], h[..., 1]
+        s = jnp.abs(a) ** 2 + jnp.abs(b) ** 2 + 2 * gamma * jnp.real(a * jnp.conj(b))
     return g[:, None] * s * _weight_sq(weightings, f)
 
 
