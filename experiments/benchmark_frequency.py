@@ -1,8 +1,8 @@
 """Benchmark: seat and head Wk-weighted a_w on an ISO 8608 road for many designs.
 
 ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``: sparse
-complex-symmetric solve in real arithmetic on the design-adapted grid of ``ride_jax.GRID``) against a straightforward per-design numpy implementation of the
-same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j w C`` vectorised over frequencies on a
+complex-symmetric solve on the design-adapted grid of ``ride_jax.GRID``) against a straightforward
+per-design numpy implementation of the same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j w C`` vectorised over frequencies on a
 plain log grid, Simpson's rule in ln f. "Same accuracy": the numpy grid is the smallest of a list
 of sizes whose worst error on a validation sample (lightly damped designs included) is no larger
 than ride_jax's worst error on that sample, both against a 20 000-node numpy reference. numpy gets
@@ -130,8 +130,9 @@ def _peak_gflops() -> tuple[float | None, str]:
         text = open("/proc/cpuinfo").read()
     except OSError:
         return None, "unknown"
-    model = next((ln.split(":", 1)[1].strip() for ln in text.splitlines() if "model name" in ln), "")
-    flags = next((ln for ln in text.splitlines() if ln.startswith("flags")), "").split()
+    lines = text.splitlines()
+    model = next((ln.split(":", 1)[1].strip() for ln in lines if "model name" in ln), "")
+    flags = next((ln for ln in lines if ln.startswith("flags")), "").split()
     ghz = float(model.rsplit("@", 1)[1].strip().rstrip("GHz")) if "GHz" in model else None
     lanes = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
     if ghz is None:
