@@ -2,11 +2,12 @@
 
 ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``: sparse
 complex-symmetric solve on the design-adapted grid of ``ride_jax.GRID``) against a straightforward
-per-design numpy implementation of the same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j w C`` vectorised over frequencies on a
-plain log grid, Simpson's rule in ln f. "Same accuracy": the numpy grid is the smallest of a list
-of sizes whose worst error on a validation sample (lightly damped designs included) is no larger
-than ride_jax's worst error on that sample, both against a 20 000-node numpy reference. numpy gets
-its M, C, K for free (assembled beforehand by ride_jax), which favours numpy.
+per-design numpy implementation of the same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j
+w C`` vectorised over frequencies on a plain log grid, Simpson's rule in ln f. "Same accuracy": the
+numpy grid is the smallest of a list of sizes whose worst error on a validation sample (lightly
+damped designs included) is no larger than ride_jax's worst error on that sample, both against a 20
+000-node numpy reference. numpy gets its M, C, K for free (assembled beforehand by ride_jax), which
+favours numpy.
 
 Also reports the cost of the gradient of (seat a_w + head a_w) with respect to every vehicle field
 relative to the forward value, both vmapped over the same designs; the compile time of each
