@@ -124,13 +124,18 @@ def _structure() -> tuple[np.ndarray, ...]:
     operations separately: about 10 s before the first stationary response of a process).
     """
     rng = np.random.default_rng(0)
-    generic = Vehicle(
-        **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
-    )
-    with jax.ensure_compile_time_eval():
-        model = jax.jit(assemble)(generic)
-        out = (*model.matrices, model.state_space.C, model.state_space.D)
-        return tuple(np.asarray(a) for a in out)
+    with jax.ensure_compile_time_eval():  # concrete leaves even while a caller is being traced
+        generic = Vehicle(
+            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
+        )
+
+    # A compiled executable runs eagerly on concrete arguments, also inside an outer trace.
+    def structure(v):
+        model = assemble(v)
+        return (*model.matrices, model.state_space.C, model.state_space.D)
+
+    out = jax.jit(structure).lower(generic).compile()(generic)
+    return tuple(np.asarray(a) for a in out)
 
 
 @functools.cache
