@@ -117,20 +117,36 @@ GRID = Grid()
 
 
 @functools.cache
+def _structure() -> tuple[np.ndarray, ...]:
+    """M, C, K, K_road, C_road and the output rows [C D] of a vehicle with every field nonzero and
+    generic, as numpy arrays: their nonzeros are the model's structural nonzeros.
+
+    One compiled call of :func:`assemble` (op-by-op evaluation compiled each of its few hundred
+    operations separately: about 10 s before the first stationary response of a process).
+    """
+    rng = np.random.default_rng(0)
+    with jax.ensure_compile_time_eval():  # concrete leaves even while a caller is being traced
+        generic = Vehicle(
+            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
+        )
+
+    # A compiled executable runs eagerly on concrete arguments, also inside an outer trace.
+    def structure(v):
+        model = assemble(v)
+        return (*model.matrices, model.state_space.C, model.state_space.D)
+
+    out = jax.jit(structure).lower(generic).compile()(generic)
+    return tuple(np.asarray(a) for a in out)
+
+
+@functools.cache
 def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]]:
-    """Structural nonzeros of the model, from a vehicle with every field nonzero and generic.
+    """Structural nonzeros of the model.
 
     Returns ``(pairs (i <= j) of Z, (row, wheel) pairs of the road forcing, nonzero columns of
     each output row in [q, q', u, u'])``.
     """
-    with jax.ensure_compile_time_eval():
-        rng = np.random.default_rng(0)
-        generic = Vehicle(
-            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
-        )
-        model = assemble(generic)
-        m, c, k, kr, cr = (np.asarray(a) for a in model.matrices)
-        c_out, d_out = np.asarray(model.state_space.C), np.asarray(model.state_space.D)
+    m, c, k, kr, cr, c_out, d_out = _structure()
     z = (m != 0) | (c != 0) | (k != 0)
     pairs = frozenset((i, j) for i in range(N_DOF) for j in range(i, N_DOF) if z[i, j])
     road = tuple((int(i), int(j)) for i, j in zip(*np.nonzero((kr != 0) | (cr != 0)), strict=True))
@@ -142,13 +158,7 @@ def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]
 @functools.cache
 def _matrix_patterns() -> tuple[frozenset, frozenset]:
     """Structural nonzero pairs (i <= j) of M and of C."""
-    with jax.ensure_compile_time_eval():
-        rng = np.random.default_rng(0)
-        generic = Vehicle(
-            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
-        )
-        mats = assemble(generic).matrices
-        m, c = np.asarray(mats.M), np.asarray(mats.C)
+    m, c = _structure()[:2]
     pick = lambda a: frozenset(  # noqa: E731
         (i, j) for i in range(N_DOF) for j in range(i, N_DOF) if a[i, j] != 0
     )
