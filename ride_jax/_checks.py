@@ -25,6 +25,8 @@ import numpy as np
 
 __all__ = [
     "RULE_TEXT",
+    "array_module",
+    "as_jax_arrays",
     "check_finite",
     "check_nonnegative",
     "check_positive",
@@ -40,6 +42,29 @@ RULE_TEXT: dict[str, str] = {"pos": "> 0", "nonneg": ">= 0", "real": "finite"}
 def is_concrete(x: Any) -> bool:
     """False for tracers and for the placeholders JAX puts in trees while transforming them."""
     return not isinstance(x, jax.core.Tracer) and x is not None and type(x) is not object
+
+
+def array_module(*trees: Any):
+    """``numpy`` when every array leaf of ``trees`` is concrete, else ``jax.numpy``.
+
+    A single small design evaluated outside ``jit`` (the command line, a notebook cell) runs
+    faster as plain numpy than as dozens of one-operation XLA programs, each compiled on first
+    use; under ``jit``/``vmap``/``grad`` the leaves are tracers and the same code runs as jnp.
+    Functions that use it return the same values either way (to round-off).
+    """
+    for leaf in jax.tree.leaves(trees):
+        if isinstance(leaf, jax.core.Tracer):
+            return jnp
+    return np
+
+
+def as_jax_arrays(tree: Any) -> Any:
+    """``tree`` with every leaf a jax array: the way back from :func:`array_module`'s numpy.
+
+    A device transfer only; ``np.asarray`` first because ``jnp.asarray`` of a numpy or Python
+    scalar compiles a ``convert_element_type`` program.
+    """
+    return jax.tree.map(lambda a: jnp.asarray(np.asarray(a)), tree)
 
 
 def _message(name: str, rule: str, unit: str, shown: Any) -> str:
@@ -122,8 +147,9 @@ def check_scalar(name: str, value: Any, rule: str = "pos", unit: str = "") -> fl
 
 def holds(value: jax.Array, rule: str) -> jax.Array:
     """Traceable elementwise test of ``rule`` (``"pos"``, ``"nonneg"``, ``"real"``): bool array."""
-    value = jnp.asarray(value)
-    ok = jnp.isfinite(value)
+    xp = array_module(value)
+    value = xp.asarray(value)
+    ok = xp.isfinite(value)
     if rule == "pos":
         ok &= value > 0
     elif rule == "nonneg":

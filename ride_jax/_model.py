@@ -38,8 +38,9 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from ._checks import is_concrete
+from ._checks import array_module, as_jax_arrays, is_concrete
 from ._vehicle import FIELD_NAMES, Vehicle, check_field, is_valid
 
 __all__ = [
@@ -245,16 +246,18 @@ class Model(NamedTuple):
 
 def _corner_geometry(v: Vehicle) -> tuple[jax.Array, jax.Array]:
     """Paper-frame coordinates (x rearward, y right) of the four suspension attachment points."""
-    l_f = jnp.asarray(v.l_front)
-    l_r = jnp.asarray(v.l_rear)
-    x = jnp.stack([-l_f, -l_f, l_r, l_r], axis=-1)
-    sign = jnp.array([-1.0, 1.0, 1.0, -1.0])
+    xp = array_module(v)
+    l_f = xp.asarray(v.l_front)
+    l_r = xp.asarray(v.l_rear)
+    x = xp.stack([-l_f, -l_f, l_r, l_r], axis=-1)
+    sign = xp.array([-1.0, 1.0, 1.0, -1.0])
     y = sign * v.half_track
     return x, y
 
 
 def _elements(v: Vehicle, x: jax.Array, y: jax.Array) -> Elements:
-    eye = jnp.eye(N_DOF)
+    xp = array_module(v, x, y)
+    eye = xp.eye(N_DOF)
     wheel = eye[6:10]
     # Body point above each corner: z_s + x theta + y phi (docs/model.md, "Sign conventions").
     corner = eye[3][None, :] + x[:, None] * eye[4][None, :] + y[:, None] * eye[5][None, :]
@@ -270,39 +273,40 @@ def _elements(v: Vehicle, x: jax.Array, y: jax.Array) -> Elements:
         (susp[1] - susp[0]) / (y[1] - y[0]),  # front axle roll angle
         (susp[2] - susp[3]) / (y[2] - y[3]),  # rear axle roll angle
     ]
-    zeros4 = jnp.zeros((N_ROAD,))
-    road = [*([zeros4] * 7), *jnp.eye(N_ROAD), zeros4, zeros4]
-    k = jnp.stack(
+    zeros4 = xp.zeros((N_ROAD,))
+    road = [*([zeros4] * 7), *xp.eye(N_ROAD), zeros4, zeros4]
+    k = xp.stack(
         [
             v.k_head,
             v.k_body,
             v.k_seat,
-            *jnp.moveaxis(v.k_susp, -1, 0),
-            *jnp.moveaxis(v.k_tyre, -1, 0),
+            *xp.moveaxis(v.k_susp, -1, 0),
+            *xp.moveaxis(v.k_tyre, -1, 0),
             v.k_arb_front,
             v.k_arb_rear,
         ]
     )
-    c = jnp.stack(
+    c = xp.stack(
         [
             v.c_head,
             v.c_body,
             v.c_seat,
-            *jnp.moveaxis(v.c_susp, -1, 0),
-            *jnp.moveaxis(v.c_tyre, -1, 0),
-            jnp.zeros_like(v.k_arb_front),
-            jnp.zeros_like(v.k_arb_rear),
+            *xp.moveaxis(v.c_susp, -1, 0),
+            *xp.moveaxis(v.c_tyre, -1, 0),
+            xp.zeros_like(v.k_arb_front),
+            xp.zeros_like(v.k_arb_rear),
         ]
     )
-    return Elements(jnp.stack(rows), jnp.stack(road), k, c)
+    return Elements(xp.stack(rows), xp.stack(road), k, c)
 
 
 def _sum_elements(e: Elements, v: Vehicle) -> Matrices:
+    xp = array_module(e, v)
     K = e.r.T @ (e.k[:, None] * e.r)
     C = e.r.T @ (e.c[:, None] * e.r)
     K_road = e.r.T @ (e.k[:, None] * e.s)
     C_road = e.r.T @ (e.c[:, None] * e.s)
-    m = jnp.stack(
+    m = xp.stack(
         [
             v.m_head,
             v.m_body,
@@ -310,18 +314,19 @@ def _sum_elements(e: Elements, v: Vehicle) -> Matrices:
             v.m_sprung,
             v.I_pitch,
             v.I_roll,
-            *jnp.moveaxis(v.m_unsprung, -1, 0),
+            *xp.moveaxis(v.m_unsprung, -1, 0),
         ]
     )
-    return Matrices(jnp.diag(m), C, K, K_road, C_road)
+    return Matrices(xp.diag(m), C, K, K_road, C_road)
 
 
 def state_matrix(mats: Matrices) -> jax.Array:
     """The (20, 20) state matrix ``A`` of ``x = [q, q']`` from assembled matrices."""
+    xp = array_module(mats)
     M, C, K, _, _ = mats
-    m_inv = (1.0 / jnp.diag(M))[:, None]
-    zeros = jnp.zeros((N_DOF, N_DOF), dtype=K.dtype)
-    return jnp.block([[zeros, jnp.eye(N_DOF, dtype=K.dtype)], [-m_inv * K, -m_inv * C]])
+    m_inv = (1.0 / xp.diag(M))[:, None]
+    zeros = xp.zeros((N_DOF, N_DOF), dtype=K.dtype)
+    return xp.block([[zeros, xp.eye(N_DOF, dtype=K.dtype)], [-m_inv * K, -m_inv * C]])
 
 
 def _channel_rows(mats: Matrices, e: Elements, h_seat=0.0) -> tuple[jax.Array, jax.Array]:
@@ -329,19 +334,20 @@ def _channel_rows(mats: Matrices, e: Elements, h_seat=0.0) -> tuple[jax.Array, j
 
     ``h_seat`` (m) is the seat surface's height above the CG for ``seat_acc_x``/``seat_acc_y``.
     """
+    xp = array_module(mats, e, h_seat)
     M, C, K, K_road, C_road = mats
-    m_inv = 1.0 / jnp.diag(M)
+    m_inv = 1.0 / xp.diag(M)
     # q'' = M^-1 (-K q - C q' + K_road u + C_road u').
-    acc_x = jnp.concatenate([-m_inv[:, None] * K, -m_inv[:, None] * C], axis=1)
-    acc_w = jnp.concatenate([m_inv[:, None] * K_road, m_inv[:, None] * C_road], axis=1)
-    eye = jnp.eye(N_STATE)
-    none = lambda n: jnp.zeros((n, 2 * N_ROAD))  # noqa: E731
-    susp = e.r[jnp.array(SUSP_ELEMENTS)]
-    tyre = jnp.array(TYRE_ELEMENTS)
+    acc_x = xp.concatenate([-m_inv[:, None] * K, -m_inv[:, None] * C], axis=1)
+    acc_w = xp.concatenate([m_inv[:, None] * K_road, m_inv[:, None] * C_road], axis=1)
+    eye = xp.eye(N_STATE)
+    none = lambda n: xp.zeros((n, 2 * N_ROAD))  # noqa: E731
+    susp = e.r[xp.array(SUSP_ELEMENTS)]
+    tyre = xp.array(TYRE_ELEMENTS)
     kt, ct = e.k[tyre][:, None], e.c[tyre][:, None]
     # Dynamic tyre force (compression positive) = -(k e + c e'), e = r q - s u.
-    tyre_x = jnp.concatenate([-kt * e.r[tyre], -ct * e.r[tyre]], axis=1)
-    tyre_w = jnp.concatenate([kt * e.s[tyre], ct * e.s[tyre]], axis=1)
+    tyre_x = xp.concatenate([-kt * e.r[tyre], -ct * e.r[tyre]], axis=1)
+    tyre_w = xp.concatenate([kt * e.s[tyre], ct * e.s[tyre]], axis=1)
     # The seat attachment point ("floor") is minus the body part of the seat element's row
     # (e_seat = z_seat - floor point): its acceleration mixes bounce, pitch and roll.
     floor = -e.r[2, 3:6]
@@ -353,12 +359,12 @@ def _channel_rows(mats: Matrices, e: Elements, h_seat=0.0) -> tuple[jax.Array, j
         (eye[6:10], none(4)),  # z_wheel_1..4
         (acc_x[3:6], acc_w[3:6]),  # bounce_acc, pitch_acc, roll_acc
         (acc_x[6:10], acc_w[6:10]),  # wheel_acc_1..4
-        (jnp.concatenate([susp, jnp.zeros_like(susp)], axis=1), none(4)),  # susp_defl_1..4
+        (xp.concatenate([susp, xp.zeros_like(susp)], axis=1), none(4)),  # susp_defl_1..4
         (tyre_x, tyre_w),  # tyre_force_1..4
         (floor_x[None], floor_w[None]),  # floor_acc
         *_seat_axis_rows(acc_x, acc_w, eye, h_seat),  # seat_acc_x, seat_acc_y
     ]
-    return jnp.concatenate([r[0] for r in rows]), jnp.concatenate([r[1] for r in rows])
+    return xp.concatenate([r[0] for r in rows]), xp.concatenate([r[1] for r in rows])
 
 
 def _seat_axis_rows(acc_x, acc_w, eye, h):
@@ -378,12 +384,17 @@ def _seat_axis_rows(acc_x, acc_w, eye, h):
 
 
 def _static(mats: Matrices, e: Elements) -> tuple[StaticEquilibrium, jax.Array]:
+    xp = array_module(mats, e)
     # Gravity acts on the translational DOFs only (pitch and roll rows carry no weight).
-    on = jnp.array([1, 1, 1, 1, 0, 0, 1, 1, 1, 1.0])
-    q = jnp.linalg.solve(mats.K, -jnp.diag(mats.M) * on * GRAVITY)
+    on = xp.array([1, 1, 1, 1, 0, 0, 1, 1, 1, 1.0])
+    weight = -xp.diag(mats.M) * on * GRAVITY
+    try:
+        q = xp.linalg.solve(mats.K, weight)
+    except np.linalg.LinAlgError:  # numpy only (a concrete, exactly singular K): NaN as in jnp
+        q = xp.full_like(weight, xp.nan)
     elongation = e.r @ q
-    tyre_load = -e.k[jnp.array(TYRE_ELEMENTS)] * elongation[jnp.array(TYRE_ELEMENTS)]
-    susp_load = -e.k[jnp.array(SUSP_ELEMENTS)] * elongation[jnp.array(SUSP_ELEMENTS)]
+    tyre_load = -e.k[xp.array(TYRE_ELEMENTS)] * elongation[xp.array(TYRE_ELEMENTS)]
+    susp_load = -e.k[xp.array(SUSP_ELEMENTS)] * elongation[xp.array(SUSP_ELEMENTS)]
     return StaticEquilibrium(q, tyre_load, susp_load), elongation
 
 
@@ -409,22 +420,27 @@ def assemble(vehicle: Vehicle) -> Model:
         raise ValueError(
             f"assemble() takes a single vehicle, got batch shape {v.batch_shape}; use jax.vmap"
         )
+    # A concrete vehicle is assembled in numpy (then handed back as jax arrays): eagerly in jnp,
+    # each of its ~130 small operations would be a separate XLA program compiled on first use.
+    xp = array_module(v)
+    if xp is np:
+        v = jax.tree.map(np.asarray, v)
     valid = is_valid(v)
     if is_concrete(valid) and not bool(valid):
         # Outside tracing an invalid vehicle (built around the constructor, e.g. by
         # jax.tree.map) gets the constructor's error, naming the field.
         for name in FIELD_NAMES:
             check_field(name, getattr(v, name))
-    nan_if_invalid = lambda a: jnp.where(valid, a, jnp.nan)  # noqa: E731
+    nan_if_invalid = lambda a: xp.where(valid, a, xp.nan)  # noqa: E731
     x, y = _corner_geometry(v)
     e = jax.tree.map(nan_if_invalid, _elements(v, x, y))
     mats = jax.tree.map(nan_if_invalid, _sum_elements(e, v))
-    m_inv = (1.0 / jnp.diag(mats.M))[:, None]
+    m_inv = (1.0 / xp.diag(mats.M))[:, None]
     A = state_matrix(mats)
-    B = jnp.block([[jnp.zeros((N_DOF, 2 * N_ROAD))], [m_inv * mats.K_road, m_inv * mats.C_road]])
+    B = xp.block([[xp.zeros((N_DOF, 2 * N_ROAD))], [m_inv * mats.K_road, m_inv * mats.C_road]])
     C_out, D_out = _channel_rows(mats, e, v.h_seat)
     static, elongation = _static(mats, e)
-    return Model(
+    model = Model(
         matrices=mats,
         elements=e,
         # Poisoned too: the identity and selection rows would otherwise stay finite.
@@ -434,9 +450,10 @@ def assemble(vehicle: Vehicle) -> Model:
         corner_x=nan_if_invalid(x),
         corner_y=nan_if_invalid(y),
         wheelbase=nan_if_invalid(v.l_front + v.l_rear),
-        track_width=nan_if_invalid(2 * jnp.mean(v.half_track)),
+        track_width=nan_if_invalid(2 * xp.mean(v.half_track)),
         valid=valid,
     )
+    return model if xp is jnp else as_jax_arrays(model)
 
 
 def as_model(vehicle_or_model: Vehicle | Model) -> Model:
@@ -515,17 +532,19 @@ def design_check(vehicle: Vehicle | Model) -> DesignCheck:
         :class:`DesignCheck`; ``ok`` is what an optimiser or sweep should count as feasible.
     """
     model = as_model(vehicle)
+    xp = array_module(model)  # numpy for one concrete design: no eager XLA programs
+    if xp is np:
+        model = jax.tree.map(np.asarray, model)
     M, K = model.matrices.M, model.matrices.K
     # M is diagonal for this model; M^-1/2 K M^-1/2 is symmetric with eigenvalues omega^2.
-    inv_sqrt_m = 1.0 / jnp.sqrt(jnp.diagonal(M))
+    inv_sqrt_m = 1.0 / xp.sqrt(xp.diagonal(M))
     Kn = K * inv_sqrt_m[:, None] * inv_sqrt_m[None, :]
     Kn = 0.5 * (Kn + Kn.T)
-    finite_k = jnp.all(jnp.isfinite(Kn))
-    omega2 = jnp.linalg.eigvalsh(jnp.where(finite_k, Kn, jnp.eye(Kn.shape[0], dtype=Kn.dtype)))
-    f_min = jnp.sqrt(jnp.maximum(omega2[0], 0.0)) / (2 * jnp.pi)
-    f_min = jnp.where(finite_k & (omega2[0] > 0), f_min, 0.0)
+    finite_k = xp.all(xp.isfinite(Kn))
+    omega2 = xp.linalg.eigvalsh(xp.where(finite_k, Kn, xp.eye(Kn.shape[0], dtype=Kn.dtype)))
+    f_min = xp.sqrt(xp.maximum(omega2[0], 0.0)) / (2 * xp.pi)
+    f_min = xp.where(finite_k & (omega2[0] > 0), f_min, 0.0)
     load = model.static.tyre_load
-    ok = (
-        model.valid & jnp.all(jnp.isfinite(load) & (load > 0)) & (f_min >= MIN_NATURAL_FREQUENCY_HZ)
-    )
-    return DesignCheck(ok=ok, tyre_load=load, min_frequency_hz=f_min)
+    ok = model.valid & xp.all(xp.isfinite(load) & (load > 0)) & (f_min >= MIN_NATURAL_FREQUENCY_HZ)
+    check = DesignCheck(ok=ok, tyre_load=load, min_frequency_hz=f_min)
+    return check if xp is jnp else as_jax_arrays(check)

@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import RULE_TEXT, check_rule, holds, is_concrete
+from ._checks import RULE_TEXT, array_module, check_rule, holds, is_concrete
 from ._io import read_toml_or_json, write_text_atomic
 
 __all__ = [
@@ -149,11 +149,12 @@ def is_valid(vehicle: Vehicle) -> jax.Array:
     Returns:
         bool array of the vehicle's batch shape.
     """
-    ok = jnp.asarray(True)
+    xp = array_module(vehicle)  # numpy for a concrete vehicle: no one-op XLA programs
+    ok = xp.asarray(True)
     for name in FIELD_NAMES:
         field_ok = holds(getattr(vehicle, name), _FIELDS[name][1])
         if name in PER_CORNER:
-            field_ok = jnp.all(field_ok, axis=-1)
+            field_ok = xp.all(field_ok, axis=-1)
         ok = ok & field_ok
     return ok
 
@@ -163,14 +164,21 @@ def _as_field(name: str, value: Any) -> jax.Array:
     if isinstance(value, str | bytes) or value is None:
         raise ValueError(f"{name} must be a number, got {value!r}")
     try:
-        arr = jnp.asarray(value, dtype=jnp.result_type(float))
+        if is_concrete(value):  # via numpy: jnp.asarray(1.0) compiles a convert_element_type
+            arr = jnp.asarray(np.asarray(value, dtype=jnp.result_type(float)))
+        else:
+            arr = jnp.asarray(value, dtype=jnp.result_type(float))
     except (TypeError, ValueError) as err:
         raise ValueError(f"{name} must be a number, got {value!r}") from err
-    if is_concrete(arr):
+    concrete = is_concrete(arr)
+    if concrete:
         check_field(name, arr)
     if name in PER_CORNER:
         if arr.ndim == 0 or arr.shape[-1] == 1:
-            arr = jnp.broadcast_to(arr[..., None] if arr.ndim == 0 else arr, (*arr.shape[:-1], 4))
+            # numpy for a concrete value: an eager jnp.broadcast_to compiles a program.
+            xp, a = (np, np.asarray(arr)) if concrete else (jnp, arr)
+            a = xp.broadcast_to(a[..., None] if a.ndim == 0 else a, (*a.shape[:-1], 4))
+            arr = jnp.asarray(a)
         elif arr.shape[-1] != 4:
             raise ValueError(
                 f"{name} is per corner: give 1 or 4 values (front left, front right, "
