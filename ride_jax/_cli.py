@@ -518,12 +518,15 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
 # --- issue 16: the seat's three axes and daily exposure (kept apart from _cmd_comfort) ----------
 
 
-def _comfort_seat_axes(args, vehicle, road, speed, seat: dict, resp=None, keep=None) -> dict:
+def _comfort_seat_axes(
+    args, vehicle, road, speed, seat: dict, resp=None, keep=None, stationary=None
+) -> dict:
     """Add ``aw_x``, ``aw_y``, ``aw_z`` (= ``aw``) and ``total_value`` to ``seat``; return the
     ``exposure`` entry for the comfort output (EU 2002/44/EC, ISO 2631-1 Annex B and D).
 
     Frequency method: stationary Wd a_w of ``seat_acc_x``/``seat_acc_y`` and the Wf a_w of
-    ``seat_acc`` in one call; VDV is then the estimated VDV. Time method: the simulated axes,
+    ``seat_acc`` from ``stationary`` (:func:`ride_jax._occupant.stationary_comfort`'s values as
+    floats); VDV is then the estimated VDV. Time method: the simulated axes,
     weighted over the whole history and evaluated after ``--t-start``; VDV as measured.
     """
     import numpy as np
@@ -538,20 +541,10 @@ def _comfort_seat_axes(args, vehicle, road, speed, seat: dict, resp=None, keep=N
 
     hours = args.exposure_h
     if resp is None:
-        from ._frequency import stationary_rms
-
-        rms = np.asarray(
-            stationary_rms(
-                vehicle,
-                road,
-                speed=speed,
-                channels=SEAT_AXIS_CHANNELS,
-                weightings=(AXIS_WEIGHTINGS["x"], AXIS_WEIGHTINGS["y"], MOTION_SICKNESS_WEIGHTING),
-            ),
-            dtype=float,
-        )
-        aw = {"x": float(rms[0]), "y": float(rms[1]), "z": float(seat["aw"])}
-        aw_wf = float(rms[2])
+        # From the one stationary program of _cmd_comfort (ride_jax._occupant's
+        # stationary_comfort: Wd for x and y, Wf for motion sickness, as ISO 2631-1).
+        aw = {"x": stationary["seat_aw_x"], "y": stationary["seat_aw_y"], "z": float(seat["aw"])}
+        aw_wf = stationary["seat_aw_wf"]
         band_hz = [float(road.n_min) * speed, float(road.n_max) * speed]
         assessment = exposure_assessment(aw, hours, aw_wf=aw_wf).to_dict()
         wf_note = (
@@ -745,23 +738,27 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
     resp = keep = None  # the time method's response, for _comfort_seat_axes
+    stationary = None  # the frequency method's values, for _comfort_seat_axes
     if args.method == "frequency":
-        from ._frequency import ride_metrics
-        from ._seat import seat_metrics
+        from ._model import static_equilibrium
+        from ._occupant import stationary_comfort
 
         if not isinstance(road, ISO8608Road):
             raise ValueError(
                 f"--method frequency needs an ISO 8608 road (--road iso8608:CLASS), got "
                 f"{args.road!r}; use --method time for this road"
             )
-        m = ride_metrics(vehicle, road, speed=speed)
-        sm = seat_metrics(vehicle, road, speed=speed)
-        seat = {"aw": float(m.seat_aw)}
-        head = {"aw": float(m.head_aw)}
-        floor = {"aw": float(sm.floor_aw)}
-        defl = np.asarray(m.susp_defl_rms, dtype=float)
-        force = np.asarray(m.tyre_force_rms, dtype=float)
-        static = np.asarray(m.static_tyre_load, dtype=float)
+        # One compiled program for every stationary number (four before: ride_metrics,
+        # seat_metrics, the seat axes, seat_resonance); static loads come from numpy.
+        stationary = {
+            k: float(v) for k, v in stationary_comfort(vehicle, road, speed=speed).items()
+        }
+        seat = {"aw": stationary["seat_aw"]}
+        head = {"aw": stationary["head_aw"]}
+        floor = {"aw": stationary["floor_aw"]}
+        defl = np.array([stationary[f"susp_defl_rms_{i}"] for i in range(1, 5)])
+        force = np.array([stationary[f"tyre_force_rms_{i}"] for i in range(1, 5)])
+        static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
     else:
         import jax
 
@@ -823,10 +820,13 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
     head["band"] = None
     head["bands"] = None
     head["note"] = "body response, not an ISO 2631-1 evaluation position: no Annex C verdict"
-    whole_body = _comfort_seat_axes(args, vehicle, road, speed, seat, resp, keep)
+    whole_body = _comfort_seat_axes(args, vehicle, road, speed, seat, resp, keep, stationary)
     m_ = modes(vehicle)
     f_seat = float(np.asarray(m_.frequency_hz)[m_.labels.index("seat")])
-    f_res, t_peak = (float(x) for x in seat_resonance(vehicle))
+    if stationary is None:
+        f_res, t_peak = (float(x) for x in seat_resonance(vehicle))
+    else:
+        f_res, t_peak = stationary["resonance_hz"], stationary["transmissibility_peak"]
     seat.update(
         resonance_hz=f_res,
         transmissibility_peak=t_peak,

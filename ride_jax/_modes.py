@@ -163,7 +163,8 @@ def labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
     freq, shapes = undamped_modes(model)
     label_index, _ = label_modes(xp.diag(model.matrices.M), shapes)
     # Scatter by label: label_index is a permutation, so each label gets exactly one mode.
-    return as_jax_arrays(_set(xp.zeros_like(freq), label_index, freq))
+    by_label = _set(xp.zeros_like(freq), label_index, freq)
+    return by_label if xp is jnp else as_jax_arrays(by_label)
 
 
 # Old private names, imported by _problem and _batch until they use the public ones.

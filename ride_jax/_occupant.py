@@ -23,14 +23,28 @@ k_z^2 a_wz^2)`` with the comfort multipliers ``k = 1, 1, 1`` for a seated person
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._checks import check_positive, is_concrete
 from ._comfort import comfort_band, comfort_metrics, total_value
-from ._frequency import GRID, Grid, RideMetrics, ride_metrics, stationary_psd, stationary_rms
+from ._frequency import (
+    GRID,
+    Grid,
+    RideMetrics,
+    channel_index,
+    model_stationary_rms,
+    ride_metrics,
+    stationary_psd,
+    stationary_rms,
+)
+from ._model import as_model
+from ._road import ISO8608Road
+from ._seat import seat_resonance
 from ._weighting import weight_signal
 
 __all__ = [
@@ -44,6 +58,7 @@ __all__ = [
     "seat_axes_psd",
     "seat_axes_report",
     "seat_axes_time_report",
+    "stationary_comfort",
 ]
 
 SEAT_AXES: tuple[str, ...] = ("x", "y", "z")
@@ -155,6 +170,65 @@ def whole_body_metrics(vehicle, road, *, speed, grid: Grid = GRID) -> WholeBodyM
     total = jnp.sqrt(xy[0] ** 2 + xy[1] ** 2 + m.seat_aw**2)
     fields = {f.name: getattr(m, f.name) for f in dataclasses.fields(RideMetrics)}
     return WholeBodyMetrics(**fields, seat_aw_x=xy[0], seat_aw_y=xy[1], seat_total_value=total)
+
+
+# What `ride-jax comfort --method frequency` reports, as (key, channel, weighting) rows: ISO 2631-1
+# Wk for the vertical seat, head and floor, Wd for the seat's x and y axes, Wf (motion sickness)
+# for the vertical seat; suspension deflection and dynamic tyre force unweighted.
+_COMFORT_ROWS: tuple[tuple[str, str, str | None], ...] = (
+    ("seat_aw", "seat_acc", "Wk"),
+    ("head_aw", "head_acc", "Wk"),
+    ("floor_aw", "floor_acc", "Wk"),
+    ("seat_aw_x", "seat_acc_x", "Wd"),
+    ("seat_aw_y", "seat_acc_y", "Wd"),
+    ("seat_aw_wf", "seat_acc", "Wf"),
+    *((f"susp_defl_rms_{i}", f"susp_defl_{i}", None) for i in range(1, 5)),
+    *((f"tyre_force_rms_{i}", f"tyre_force_{i}", None) for i in range(1, 5)),
+)
+
+
+@functools.partial(jax.jit, static_argnames=("grid",))
+def _stationary_comfort_jit(vehicle, road, speed, grid):
+    # One program, one model, one frequency kernel for every channel (the quadrature nodes
+    # depend on the design only), and the seat resonance beside it: compiled (or loaded from
+    # the persistent cache) once per command instead of once per metric.
+    model = as_model(vehicle)
+    idx = channel_index(tuple(r[1] for r in _COMFORT_ROWS))
+    rms = model_stationary_rms(model, road, speed, idx, tuple(r[2] for r in _COMFORT_ROWS), grid)
+    out = {key: rms[i] for i, (key, _, _) in enumerate(_COMFORT_ROWS)}
+    out["resonance_hz"], out["transmissibility_peak"] = seat_resonance(model)
+    return out
+
+
+def stationary_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> dict[str, jax.Array]:
+    """Every stationary number of a comfort report on an ISO 8608 road, in one compiled call.
+
+    The values of :func:`ride_jax.ride_metrics`, :func:`ride_jax.seat_metrics`,
+    :func:`seat_axes_aw` (and the Wf-weighted seat acceleration of motion sickness) and
+    :func:`ride_jax.seat_resonance`, from one program instead of four (what ``ride-jax comfort``
+    reads); jit-able, vmappable, differentiable.
+
+    Arguments:
+        vehicle: a single :class:`~ride_jax.Vehicle` or its :class:`~ride_jax.Model`.
+        road: :class:`~ride_jax.ISO8608Road`.
+        speed: forward speed, m/s (> 0).
+        grid: quadrature :class:`~ride_jax.Grid` (static).
+
+    Returns:
+        dict of scalars: ``seat_aw``, ``head_aw``, ``floor_aw`` (Wk), ``seat_aw_x``,
+        ``seat_aw_y`` (Wd), ``seat_aw_wf`` (Wf), m/s^2; ``susp_defl_rms_1..4`` (m) and
+        ``tyre_force_rms_1..4`` (N, dynamic), unweighted r.m.s.; ``resonance_hz`` (Hz) and
+        ``transmissibility_peak`` of the occupied seat.
+
+    Raises:
+        ValueError: for a non-ISO-8608 road or a bad speed.
+    """
+    if not isinstance(road, ISO8608Road):
+        raise ValueError(f"stationary_comfort needs an ISO8608Road, got {type(road).__name__}")
+    check_positive("speed", speed, "m/s")
+    if is_concrete(speed):  # jnp.asarray of a Python float compiles a convert_element_type
+        speed = np.asarray(speed, dtype=float)
+    return _stationary_comfort_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid)
 
 
 def axis_keys(aw: Mapping[str, float]) -> dict:

@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import is_concrete
+from ._checks import array_module, as_jax_arrays, is_concrete
 
 __all__ = [
     "ISO8608_CLASSES",
@@ -240,7 +240,8 @@ def iso8608_psd(road: ISO8608Road, n: jax.Array) -> jax.Array:
 def vehicle_track_width(vehicle) -> jax.Array:
     """Track width of a vehicle, m: the mean of its front and rear tracks
     (``sum(half_track) / 2`` over the four corners); leading batch axes are kept."""
-    return jnp.sum(jnp.asarray(vehicle.half_track), axis=-1) / 2.0
+    xp = array_module(vehicle.half_track)  # numpy for a concrete vehicle: no XLA program
+    return xp.sum(xp.asarray(vehicle.half_track), axis=-1) / 2.0
 
 
 _K_PANELS = 96
@@ -331,8 +332,10 @@ def for_vehicle(road, vehicle):
     wheel positions gets the vehicle's ``half_track``. Other roads are returned unchanged.
     """
     if isinstance(road, ISO8608Road) and road.tracks == "isotropic" and road.track_width is None:
-        width = jnp.reshape(vehicle_track_width(vehicle), (-1,))[0]
-        return dataclasses.replace(road, track_width=width)
+        width = vehicle_track_width(vehicle)
+        xp = array_module(width)
+        width = xp.reshape(width, (-1,))[0]
+        return dataclasses.replace(road, track_width=width if xp is jnp else as_jax_arrays(width))
     from ._crg import CRGRoad
 
     if isinstance(road, CRGRoad) and road.half_track is None:
