@@ -710,8 +710,9 @@ def solve(
             every ``g <= 0``.
         objective_tol: outer convergence, relative change of ``f`` between outer iterations.
         rho0: initial penalty parameter (the objective is scaled to about 1 at the starts).
-        progress: called once at the end with a summary line (the optimisation runs as one
-            program: there is nothing to report between its iterations).
+        progress: called with a line when the program starts and with a summary line at the end
+            (the optimisation runs as one program: there is nothing to report between its
+            iterations).
 
     Returns:
         :class:`SolveResult`.
@@ -736,6 +737,14 @@ def solve(
         aux_b = jnp.zeros(n_starts)
     else:
         wrapped, aux_b = evaluator, _batched_aux(aux, n_starts)
+    if progress is not None:
+        # The whole optimisation is one program: nothing can be reported from inside it (a host
+        # callback would keep it out of the persistent compilation cache), so say what is coming.
+        progress(
+            f"[{time.perf_counter() - t_start:6.1f} s] optimising {n_starts} starts of "
+            f"{x0.shape[1]} variables as one compiled program (compiled on a problem's first "
+            "run, then loaded from the compilation cache)..."
+        )
     out = _solve_program(
         jnp.asarray(x0),
         aux_b,
@@ -963,7 +972,8 @@ def optimise(
             vehicle's design clipped into the bounds.
         seed: seed of the random starts.
         max_outer, max_inner: iteration limits (see :func:`solve`).
-        progress: called with a summary line when the (one-program) optimisation ends.
+        progress: called with a line when the (one-program) optimisation starts and with a
+            summary line when it ends.
 
     Returns:
         :class:`OptimiseResult` (status ``"infeasible"`` with the least-violating design when no
