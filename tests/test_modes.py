@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg
-from helpers import central_difference, reference_matrices
+from helpers import reference_matrices
 
 import ride_jax as rj
 from ride_jax import _paper
@@ -151,7 +151,10 @@ def test_labelled_frequencies_table3_gradient_and_vmap():
     def g(k):
         return rj.labelled_frequencies(v.replace(k_susp=k))[pitch]
 
-    fd = central_difference(lambda k: float(g(k)), 15000.0)
+    # A step well above eps^(1/3), as in test_frequency_gradient_matches_central_differences:
+    # eigh's round-off scales with the largest eigenvalue, so a sqrt(eps) step measures noise.
+    h = 1e-4 * 15000.0
+    fd = (float(g(15000.0 + h)) - float(g(15000.0 - h))) / (2 * h)
     assert float(jax.grad(g)(15000.0)) == pytest.approx(fd, rel=1e-6)
     batch = jax.tree.map(lambda *x: jnp.stack(x), *LABEL_DESIGNS)
     batched = jax.jit(jax.vmap(rj.labelled_frequencies))(batch)
