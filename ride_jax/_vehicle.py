@@ -164,7 +164,7 @@ def _as_field(name: str, value: Any) -> jax.Array:
     if isinstance(value, str | bytes) or value is None:
         raise ValueError(f"{name} must be a number, got {value!r}")
     try:
-        if is_concrete(value):  # via numpy: jnp.asarray(1.0) compiles a convert_element_type
+        if array_module(value) is np:  # numpy first: jnp.asarray(1.0) compiles a program
             arr = jnp.asarray(np.asarray(value, dtype=jnp.result_type(float)))
         else:
             arr = jnp.asarray(value, dtype=jnp.result_type(float))
