@@ -40,7 +40,6 @@ import numpy as np
 import optax
 
 from ._design import from_design, to_design, unit_to_value
-from ._model import assemble
 from ._problem import DesignProblem, comfort_value
 from ._vehicle import Vehicle
 
@@ -96,10 +95,6 @@ def problem_evaluator(problem: DesignProblem) -> Evaluator:
 
     def evaluate(x, _aux):
         vehicle = problem.vehicle_from_design(x)
-        if problem.domain == "frequency":
-            # Assembled once for every scenario and the design check (each would assemble it
-            # again in the traced program, and under jacfwd each copy is differentiated).
-            vehicle = assemble(vehicle)
         metrics = problem.scenario_metrics(vehicle)
         return (*problem.evaluate_metrics(vehicle, metrics), metrics)
 

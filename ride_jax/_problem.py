@@ -79,7 +79,6 @@ from ._design import (
 from ._frequency import ride_metrics
 from ._io import read_toml_or_json, write_text_atomic
 from ._lift_off import lift_off_probability, travel_exceedance_probability
-from ._model import as_model
 from ._modes import MODE_LABELS, labelled_frequencies
 from ._road import ISO8608Road
 from ._vehicle import FIELD_NAMES, Vehicle, has_nonlinear, paper_vehicle, vehicle_from_mapping
@@ -502,8 +501,7 @@ class DesignProblem:
     def scenario_metrics(self, vehicle: Vehicle) -> tuple[Any, ...]:
         """Metrics of ``vehicle`` in every scenario (a tuple): :func:`ride_jax.ride_metrics`, or
         in the time domain :func:`ride_jax.time_metrics` (each scenario's road realisation is
-        fixed by its ``seed``: common random numbers across designs and iterations). A frequency
-        problem also takes the vehicle's :class:`~ride_jax.Model` (assemble once, pass down)."""
+        fixed by its ``seed``: common random numbers across designs and iterations)."""
         if self.domain == "frequency":
             if self.objective_kind == "seat_total_value":  # the seat's x and y axes too
                 from ._occupant import whole_body_metrics
@@ -603,8 +601,6 @@ class DesignProblem:
             ``(objective (), constraints (n_constraints,))``, as :meth:`objective` and
             :meth:`constraint_values`.
         """
-        if self.domain == "frequency":
-            vehicle = as_model(vehicle)  # assembled once for every scenario and the checks
         return self.evaluate_metrics(vehicle, self.scenario_metrics(vehicle))
 
     def evaluate_metrics(self, vehicle: Vehicle, metrics: Sequence[Any]) -> tuple:
