@@ -587,7 +587,7 @@ def stationary_status(vehicle: Vehicle | Model) -> str | None:
 
 def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
     """|W|^2 per channel, (n_f, n_channels)."""
-    sq = {w: weighting_squared(w, f) for w in set(weightings) if w is not None}
+    sq = {w: weighting_squared(w, f) for w in dict.fromkeys(weightings) if w is not None}
     cols = [jnp.ones_like(f) if w is None else sq[w] for w in weightings]
     return jnp.stack(cols, axis=-1)
 
