@@ -262,10 +262,15 @@ def _uniform_wheelbase(flat: Vehicle) -> bool:
 # --- road samples ----------------------------------------------------------------------------
 
 
+def _road_samples_ext(road: Road, wheelbase, speed, dt, n: int):
+    """(n + 2, 4) road heights at t_k, k = -1..n (held at the t = 0 value before 0)."""
+    t_ext = (jnp.arange(n + 2) - 1.0) * dt
+    return sample_wheel_inputs(road, wheelbase, speed, t_ext)
+
+
 def _road_samples(road: Road, wheelbase, speed, dt, n: int):
     """``(U, U')``: (n, 4) heights at t_k and central-difference velocities (held before 0)."""
-    t_ext = (jnp.arange(n + 2) - 1.0) * dt
-    U_ext = sample_wheel_inputs(road, wheelbase, speed, t_ext)
+    U_ext = _road_samples_ext(road, wheelbase, speed, dt, n)
     return U_ext[1:-1], (U_ext[2:] - U_ext[:-2]) / (2 * dt)
 
 
@@ -416,14 +421,14 @@ def _real_modal_basis(A: jax.Array) -> jax.Array:
 
 
 class _Modal(NamedTuple):
-    """Per-design modal coefficients, batch axis last (see :func:`_modal_coefficients`)."""
+    """Per-design modal coefficients (see :func:`_modal_one`); a batch adds a leading axis."""
 
-    P: jax.Array  # (4, 10, B): p, q, r, s of each 2x2 block
-    H: jax.Array  # (2, 10, 4, B): input gains of the shifted state, block coordinates a and b
-    Cm: jax.Array  # (2, n_ch, 10, B): output gains on the two block coordinates
-    E: jax.Array  # (n_ch, 4, B): output gain on u_k
-    Dv: jax.Array  # (n_ch, 4, B): output gain on u'_k
-    xi0: jax.Array  # (2, 10, B): initial shifted state
+    P: jax.Array  # (nh, 2, 2): the 2 x 2 blocks of Phi in the modal basis
+    H: jax.Array  # (nh, 2, m): input gain of the shifted state on u_k
+    Cm: jax.Array  # (n_ch, nh, 2): output gains on the shifted state
+    E: jax.Array  # (n_ch, m): output gain on u_k
+    Dv: jax.Array  # (n_ch, m): output gain on u'_k
+    s0: jax.Array  # (nh, 2): initial shifted state
 
 
 def _modal_one(vehicle: Vehicle, dt, channels, u0):
@@ -434,47 +439,129 @@ def _modal_one(vehicle: Vehicle, dt, channels, u0):
     """
     model = assemble(vehicle)
     d = discretise(model, dt, channels)
+    n = d.Phi.shape[0]
+    nh = n // 2
     T = _real_modal_basis(model.state_space.A)
     T_inv = jnp.linalg.inv(T)
     P_full = T_inv @ d.Phi @ T
-    nb = N_STATE // 2
-    blocks = jnp.stack([P_full[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(nb)])
+    blocks = jnp.stack([P_full[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(nh)])
     H0, H1 = T_inv @ d.G0, T_inv @ d.G1
-    H = jnp.einsum("bij,bjk->bik", blocks, H1.reshape(nb, 2, -1)).reshape(H1.shape) + H0
+    m = H1.shape[1]
+    H = jnp.einsum("bij,bjk->bik", blocks, H1.reshape(nh, 2, m)) + H0.reshape(nh, 2, m)
     CT = d.C @ T
     E = CT @ H1 + d.D_u
     s0 = T_inv @ _static_state(model, u0) - H1 @ u0
-    P4 = jnp.stack([blocks[:, 0, 0], blocks[:, 0, 1], blocks[:, 1, 0], blocks[:, 1, 1]])
-    H2 = jnp.stack([H[0::2], H[1::2]])  # (2, 10, 4)
-    C2 = jnp.stack([CT[:, 0::2], CT[:, 1::2]])  # (2, n_ch, 10)
-    return _Modal(P4, H2, C2, E, d.D_v, jnp.stack([s0[0::2], s0[1::2]]))
+    return _Modal(blocks, H, CT.reshape(-1, nh, 2), E, d.D_v, s0.reshape(nh, 2))
 
 
-def _modal_scan(m: _Modal, inputs, mask, unroll: int):
-    """Run the block recursion; ``inputs`` yields (u_k, u'_k) as (4, 1) or (4, B) per step."""
-    p, q, r, s = m.P
-    Ha, Hb = m.H
-    Ca, Cb = m.Cm
-    n_ch, B = m.E.shape[0], m.E.shape[-1]
+# --- block kernel: L steps at a time as matrix products ---------------------------------------
+#
+# With S_j the shifted modal state at step jL and u_{jL-1..jL+L} the block's road samples,
+#
+#     y_{jL+i} = Cm P^i S_j + sum_{l<i} Cm P^(i-1-l) H u_{jL+l} + E u_{jL+i}
+#                + Dv (u_{jL+i+1} - u_{jL+i-1}) / (2 dt),
+#     S_{j+1}  = P^L S_j + sum_{l<L} P^(L-1-l) H u_{jL+l}.
+#
+# The road is the same for every design, so the input-driven terms of all designs and all blocks
+# of a chunk are one matrix product (designs x outputs x L rows, (L + 2) m columns, times the
+# chunk's road samples). What is left per step is the free response O S_j (a batched product)
+# and a scan over blocks with the block-diagonal P^L. P^i is formed by repeated 2 x 2 products
+# (the damped modes keep |P^i| <= 1, so nothing grows; round-off grows like i eps).
 
-    def step(carry, inp):
-        a, b, ss, pk = carry
-        u, ud, w = inp
-        y = (
-            jnp.sum(Ca * a[None] + Cb * b[None], axis=1)
-            + jnp.sum(m.E * u[None], axis=1)
-            + jnp.sum(m.Dv * ud[None], axis=1)
-        )
-        ss = ss + w * y * y
-        pk = jnp.maximum(pk, w * jnp.abs(y))
-        a1 = p * a + q * b + jnp.sum(Ha * u[None], axis=1)
-        b1 = r * a + s * b + jnp.sum(Hb * u[None], axis=1)
-        return (a1, b1, ss, pk), None
+BLOCK_STEPS = 16  # L: steps per block (the Toeplitz part costs 2 n_ch (L + 2) m flops a step)
+CHUNK_BLOCKS = 32  # blocks per chunk of the outer scan (bounds the memory to ~ B L x chunk)
 
-    zeros = jnp.zeros((n_ch, B), dtype=m.E.dtype)
-    carry0 = (m.xi0[0], m.xi0[1], zeros, zeros)
-    (_, _, ss, pk), _ = jax.lax.scan(step, carry0, (*inputs, mask), unroll=unroll)
-    return ss.T, pk.T  # (B, n_ch)
+
+class _Blocks(NamedTuple):
+    """Block coefficients of a batch of designs (leading axis B)."""
+
+    PL: jax.Array  # (B, nh, 2, 2): P^L
+    O: jax.Array  # (B, n_ch L, n): y rows of the free response, Cm P^i
+    T: jax.Array  # (B, n_ch L, (L + 2) m): y rows on the block's road samples u_{jL-1..jL+L}
+    Gam: jax.Array  # (B, n, L m): state after the block on u_{jL..jL+L-1}
+
+
+def _block_coefficients(m: _Modal, dt, L: int) -> _Blocks:
+    B, nh = m.P.shape[:2]
+    n_ch, n_in = m.E.shape[1:]
+    eye = jnp.broadcast_to(jnp.eye(2, dtype=m.P.dtype), m.P.shape)
+
+    def power(Pi, _):
+        return jnp.einsum("bhij,bhjk->bhik", m.P, Pi), Pi
+
+    PL, Ps = jax.lax.scan(power, eye, None, length=L)  # Ps[i] = P^i, i < L; PL = P^L
+    O = jnp.einsum("bchi,lbhij->bclhj", m.Cm, Ps)  # (B, n_ch, L, nh, 2)
+    markov = jnp.einsum("bclhj,bhjk->bclk", O, m.H)  # Cm P^l H, (B, n_ch, L, m)
+    gam = jnp.einsum("lbhij,bhjk->bhilk", Ps[::-1], m.H)  # P^(L-1-l) H, (B, nh, 2, L, m)
+    # Toeplitz rows: column r holds u_{jL+q}, q = r - 1 in [-1, L].
+    i = np.arange(L)[:, None]
+    q = np.arange(L + 2)[None, :] - 1
+    lag = i - 1 - q
+    causal = ((lag >= 0) & (q >= 0)).astype(np.float64)
+    T = jnp.take(markov, np.clip(lag, 0, L - 1), axis=2) * causal[None, None, :, :, None]
+    dv = m.Dv / (2 * dt)
+    T = (
+        T
+        + m.E[:, :, None, None, :] * (q == i)[None, None, :, :, None]
+        + dv[:, :, None, None, :] * ((q == i + 1).astype(np.float64) - (q == i - 1))[..., None]
+    )
+    return _Blocks(
+        PL,
+        O.reshape(B, n_ch * L, 2 * nh),
+        T.reshape(B, n_ch * L, (L + 2) * n_in),
+        gam.reshape(B, 2 * nh, L * n_in),
+    )
+
+
+def _block_metrics(m: _Modal, U_ext, mask, dt, L: int = BLOCK_STEPS, G: int = CHUNK_BLOCKS):
+    """Sum of squares and peak |y| (B, n_ch) of the modal recursion, L steps per product.
+
+    ``U_ext``: road samples u_{-1..n} (the ends held as sampled), shape (n + 2, m) when one
+    road serves every design or (B, n + 2, m); ``mask`` (n,) weights the statistics.
+    """
+    blocks = _block_coefficients(m, dt, L)
+    B, nh = m.P.shape[:2]
+    n_ch, n_in = m.E.shape[1:]
+    n = mask.shape[0]
+    shared = U_ext.ndim == 2
+    n_chunks = -(-n // (L * G))
+    n_pad = n_chunks * G * L
+    # Pad the road by holding its last sample (finite, and masked out of the statistics).
+    pad = [(0, n_pad - n)] + [(0, 0)]
+    U_ext = jnp.pad(U_ext, pad if shared else [(0, 0), *pad], mode="edge")
+    rows = np.arange(n_pad // L)[:, None] * L + np.arange(L + 2)[None, :]  # (n_blocks, L + 2)
+    Ub = jnp.take(U_ext, rows, axis=-2)  # (..., n_blocks, L + 2, m)
+    Ub = Ub.reshape(*Ub.shape[:-3], n_chunks, G, L + 2, n_in)
+    Ub = jnp.moveaxis(Ub, -4, 0)  # (n_chunks, ..., G, L + 2, m)
+    w = jnp.pad(mask, (0, n_pad - n)).reshape(n_chunks, G, L)
+    w = jnp.swapaxes(w, 1, 2)  # (n_chunks, L, G)
+
+    def chunk(carry, inp):
+        S, ss, pk = carry  # S: (B, nh, 2)
+        ub, wc = inp
+        u_state = ub[..., 1 : L + 1, :].reshape(*ub.shape[:-2], L * n_in)
+        u_out = ub.reshape(*ub.shape[:-2], (L + 2) * n_in)
+        if shared:
+            F = jnp.einsum("gk,bnk->gbn", u_state, blocks.Gam)
+            Yf = jnp.einsum("bxr,gr->bxg", blocks.T, u_out)
+        else:
+            F = jnp.einsum("bgk,bnk->gbn", u_state, blocks.Gam)
+            Yf = jnp.einsum("bxr,bgr->bxg", blocks.T, u_out)
+        F = F.reshape(G, B, nh, 2)
+
+        def step(S, f):
+            return jnp.einsum("bhij,bhj->bhi", blocks.PL, S) + f, S
+
+        S_next, Ss = jax.lax.scan(step, S, F)  # Ss[g]: state at the start of block g
+        Y = Yf + jnp.einsum("bxn,gbn->bxg", blocks.O, Ss.reshape(G, B, 2 * nh))
+        Y = Y.reshape(B, n_ch, L, G)
+        ss = ss + jnp.sum(wc * Y * Y, axis=(2, 3))
+        pk = jnp.maximum(pk, jnp.max(wc * jnp.abs(Y), axis=(2, 3)))
+        return (S_next, ss, pk), None
+
+    zeros = jnp.zeros((B, n_ch), dtype=m.E.dtype)
+    (_, ss, pk), _ = jax.lax.scan(chunk, (m.s0, zeros, zeros), (Ub, w))
+    return ss, pk
 
 
 def _metrics_dense(flat, road, speed, dt, t_start, n, channels, unroll):
@@ -487,29 +574,18 @@ def _metrics_modal_fwd_impl(flat, road, speed, dt, t_start, n, channels, unroll,
     shared, paired = layout
     t = jnp.arange(n) * dt
     mask = (t >= t_start - 1e-9 * dt).astype(t.dtype)
-    if shared:  # one road for every design: sample it once
-        U, Ud = _road_samples(road, flat.wheelbase[0], speed, dt, n)
-        u0 = U[0]
+    if shared:  # one road for every design: sample it once, shape (n + 2, 4)
+        U_ext = _road_samples_ext(road, flat.wheelbase[0], speed, dt, n)
+        u0 = U_ext[1]
         modal = jax.vmap(lambda v: _modal_one(v, dt, channels, u0))(flat)
-        inputs = (U[:, :, None], Ud[:, :, None])
-    else:  # the wheelbase differs: sample each design's road, shape (n, 4, B)
-        U, Ud = jax.vmap(lambda wb: _road_samples(road, wb, speed, dt, n), out_axes=-1)(
-            flat.wheelbase
-        )
-        modal = jax.vmap(lambda v, u0: _modal_one(v, dt, channels, u0))(flat, U[0].T)
-        inputs = (U, Ud)
-    modal = jax.tree.map(lambda x: jnp.moveaxis(x, 0, -1), modal)
+    else:  # the wheelbase differs: sample each design's road, shape (B, n + 2, 4)
+        U_ext = jax.vmap(lambda wb: _road_samples_ext(road, wb, speed, dt, n))(flat.wheelbase)
+        modal = jax.vmap(lambda v, u0: _modal_one(v, dt, channels, u0))(flat, U_ext[:, 1])
     if paired:  # left and right wheels see the same road: two inputs instead of four
-        pair = lambda x, axis: jnp.stack(  # noqa: E731
-            [
-                jnp.take(x, 0, axis) + jnp.take(x, 1, axis),
-                jnp.take(x, 2, axis) + jnp.take(x, 3, axis),
-            ],
-            axis=axis,
-        )
-        modal = modal._replace(H=pair(modal.H, 2), E=pair(modal.E, 1), Dv=pair(modal.Dv, 1))
-        inputs = tuple(x[:, 0::2] for x in inputs)  # corners 1 and 3 (= 2 and 4)
-    return _modal_scan(modal, inputs, mask, unroll)
+        pair = lambda x: x[..., 0::2] + x[..., 1::2]  # noqa: E731  (corners 1+2 and 3+4)
+        modal = modal._replace(H=pair(modal.H), E=pair(modal.E), Dv=pair(modal.Dv))
+        U_ext = U_ext[..., 0::2]  # corners 1 and 3 (= 2 and 4)
+    return _block_metrics(modal, U_ext, mask, dt)
 
 
 @partial(jax.custom_vjp, nondiff_argnums=(5, 6, 7, 8))
