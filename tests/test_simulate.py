@@ -304,3 +304,50 @@ def test_cli_simulate_bad_input_exits_2(argv, match, tmp_path, capsys):
     argv = ["--out", str(tmp_path / "r.csv"), *argv]
     assert main(["simulate", *argv]) == 2
     assert match in capsys.readouterr().err
+
+
+def lsim_metrics(car, road, t, t_start=0.0):
+    """R.m.s. and peak of seat and head acceleration over t >= t_start by scipy.signal.lsim."""
+    U = np.asarray(rj.wheel_inputs(road, car, speed=SPEED, t=t))
+    y = lsim_reference(car, t, U, ACC)[t >= t_start - 1e-12]
+    return np.sqrt(np.mean(y**2, axis=0)), np.max(np.abs(y), axis=0)
+
+
+@pytest.mark.parametrize("n", [3, 75, 1001], ids=["shorter-than-a-block", "75", "1001"])
+def test_block_kernel_matches_lsim_for_lengths_off_the_block(n):
+    # The modal path steps _simulate.BLOCK_STEPS samples per matrix product in chunks of
+    # CHUNK_BLOCKS blocks; none of these lengths is a multiple of either, so the padded tail
+    # must drop out. Designs: the paper's car, a per-design wheelbase (its own road), and
+    # overdamped modes (real eigenvalue pairs).
+    cars = DESIGNS[:3]
+    assert n % _simulate.BLOCK_STEPS and n % (_simulate.BLOCK_STEPS * _simulate.CHUNK_BLOCKS)
+    dt = RUN["dt"]
+    t = np.arange(n) * dt
+    t_start = 0.0 if n < 100 else 0.5
+    road = rj.SineRoad()
+    m = rj.simulate_metrics(
+        batch_of(*cars), road, speed=SPEED, duration=(n - 1) * dt, dt=dt, t_start=t_start
+    )
+    for b, car in enumerate(cars):
+        rms, peak = lsim_metrics(car, road, t, t_start)
+        for i, c in enumerate(ACC):
+            assert float(m.rms[c][b]) == pytest.approx(rms[i], rel=1e-10), (b, c)
+            assert float(m.peak[c][b]) == pytest.approx(peak[i], rel=1e-10), (b, c)
+
+
+def test_block_kernel_error_bounded_for_a_lightly_damped_design():
+    # Almost no damping: the block transition P^L of the slowest-decaying mode has modulus
+    # within 1e-4 of 1, so a round-off error in it would grow over the 1250 blocks of this run
+    # instead of decaying. 40 s at 4 ms against lsim.
+    car = CAR.replace(c_susp=0.5, c_seat=0.5)
+    dt, duration = 4e-3, 40.0
+    A = np.asarray(rj.state_space(car).A)
+    decay = np.exp(np.max(np.linalg.eigvals(A).real) * _simulate.BLOCK_STEPS * dt)
+    assert 1 - 1e-4 < decay < 1
+    t = np.arange(10001) * dt
+    road = rj.EventRoad(height=0.02, length=0.5, position=1.0)
+    m = rj.simulate_metrics(car, road, speed=SPEED, duration=duration, dt=dt)
+    rms, peak = lsim_metrics(car, road, t)
+    for i, c in enumerate(ACC):
+        assert float(m.rms[c]) == pytest.approx(rms[i], rel=1e-10), c
+        assert float(m.peak[c]) == pytest.approx(peak[i], rel=1e-10), c
