@@ -1,7 +1,7 @@
 """Benchmark: time-domain r.m.s. seat and head acceleration of many designs on the paper's road.
 
 The paper's road test (80 km/h, 1 mm, 0.8 Hz sine) for 20 s at dt = 1 ms, float64, for a batch of
-random designs: ride_jax.simulate_metrics (modal stepper, batch innermost) against
+random designs: ride_jax.simulate_metrics (modal path: blocks of steps as matrix products) against
 scipy.signal.lsim and python-control forced_response called in a Python loop, measured in the
 same run. Also: compile time, single-design latency, agreement with lsim, and float32 speed and
 accuracy (in a subprocess, since x64 is a process-wide switch).

@@ -15,9 +15,10 @@ Two steppers give the same numbers to round-off:
 - ``"dense"``: the 20 x 20 recursion above. Differentiable with ``jax.grad`` in every vehicle
   field; the reference path.
 - ``"modal"``: the same recursion in the real block-diagonal (2 x 2 blocks) eigenbasis of ``A``,
-  with the batch of designs on the innermost axis, about 3x fewer operations per step. Used by
-  :func:`simulate_metrics` for batches; its gradient is the dense path's (a custom VJP), so it
-  never differentiates eigenvectors.
+  taken ``BLOCK_STEPS`` steps at a time as matrix products (see :func:`_block_metrics`): the
+  road is the same for every design, so the input-driven part of all designs and blocks is one
+  GEMM, and only a short scan over blocks carries the state. Used by :func:`simulate_metrics`;
+  its gradient is the dense path's (a custom VJP), so it never differentiates eigenvectors.
 
 The vehicle starts in static equilibrium on the road height under its wheels at ``t = 0``.
 """
@@ -405,7 +406,7 @@ def _dense_metrics_one(vehicle, road, speed, dt, t_start, n, channels, unroll):
 
 
 def _real_modal_basis(A: jax.Array) -> jax.Array:
-    """Real basis T (20, 20) in which A is block diagonal with 2 x 2 blocks.
+    """Real basis T (n, n) in which A is block diagonal with 2 x 2 blocks.
 
     LAPACK returns complex eigenvalues as consecutive conjugate pairs; a stable sort moves the
     real ones (overdamped modes, an even number) to the end, where they pair up.
@@ -639,7 +640,9 @@ def simulate_metrics(
 ) -> Metrics:
     """R.m.s. and peak of chosen channels, accumulated inside the scan (no history stored).
 
-    Memory is that of the designs' coefficients and one road, so 10 000 designs x 30 s fit.
+    Memory is that of the designs' block coefficients (about 20 kB a design for two channels on
+    identical tracks, 40 kB on four independent wheels) and one chunk of outputs, whatever the
+    run's length, so 10 000 designs x 30 s fit.
 
     Arguments:
         vehicle: a :class:`Vehicle` or a batch (leading axes on every leaf).
@@ -648,7 +651,8 @@ def simulate_metrics(
         t_start: statistics over ``t >= t_start``, s (skip the start transient).
         method: ``"modal"`` (fast, batch innermost) or ``"dense"``; equal to round-off, and
             both differentiable (the modal path's gradient is the dense path's).
-        unroll: time steps per ``lax.scan`` iteration (speed only).
+        unroll: time steps per ``lax.scan`` iteration of the dense stepper and of the
+            gradient (speed only; the modal path steps ``BLOCK_STEPS`` samples per product).
 
     Returns:
         :class:`Metrics`; ``rms[c]`` and ``peak[c]`` have the vehicle's batch shape.
