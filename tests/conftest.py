@@ -1,8 +1,59 @@
-"""Test configuration: float64 everywhere, as the command line uses.
+"""Test configuration: float64 everywhere, as the command line uses; how the suite shares a machine.
 
 The suite runs the runtime users run: jax's default CPU threading and async dispatch.
+
+``python -m pytest`` runs the tests in pytest-xdist workers (``addopts`` in pyproject.toml):
+
+- A test file runs whole in one worker, so its module fixtures and the programs its tests compile
+  are built once, as in one process. Files marked ``xdist_group`` per test (the notebooks, each in
+  its own kernel) are the exception.
+- Each worker keeps its compiled programs in its own persistent-cache folder,
+  ``$RIDE_JAX_CACHE_DIR/pytest-<worker>``, or one under pytest's temporary folder when the
+  variable is unset (the suite never writes to the user's cache). The folder is shared by the
+  worker process (an in-process ``ride_jax._cli.main`` switches the cache on for the rest of the
+  process) and the commands it starts. JAX writes an entry in place, not atomically: with one
+  shared folder a process of one worker could read an entry the other is still writing.
 """
 
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
 import jax
+import pytest
 
 jax.config.update("jax_enable_x64", True)
+
+_CACHE_VAR = "RIDE_JAX_CACHE_DIR"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _compilation_cache_per_worker(tmp_path_factory):
+    """``$RIDE_JAX_CACHE_DIR/pytest-<worker>``, or a folder under pytest's (per-worker) basetemp."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+    configured = os.environ.get(_CACHE_VAR)
+    with pytest.MonkeyPatch.context() as patch:
+        if configured is None:
+            folder = tmp_path_factory.getbasetemp() / "jax-cache"
+            patch.setenv(_CACHE_VAR, str(folder))
+        elif configured:  # an empty value switches the cache off: it stays off
+            patch.setenv(_CACHE_VAR, str(Path(configured).expanduser() / f"pytest-{worker}"))
+        yield
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
+    """``-n auto``: one worker per core, at most 4 (the longest file bounds the run beyond that,
+    and each worker holds a jax runtime of its own); PYTEST_XDIST_AUTO_NUM_WORKERS overrides."""
+    if "PYTEST_XDIST_AUTO_NUM_WORKERS" in os.environ:
+        return None  # pytest-xdist's own reading of it
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(4, cores or 1))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    # --dist loadgroup hands out a test without an xdist_group mark on its own: its file's group.
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))

@@ -38,8 +38,9 @@ def _example() -> str:
 
 
 def _free_port() -> int:
+    # The coordinator listens on every interface ([::]:port), not only on 127.0.0.1.
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
+        s.bind(("", 0))
         return s.getsockname()[1]
 
 
@@ -56,31 +57,41 @@ def _env(num_hosts: int, host_id: int, port: int, devices: int) -> dict[str, str
 
 
 def _run_hosts(code: str, folders: list[Path], devices: int) -> list[str]:
-    """Start one process per folder, wait for all (bounded), return their stdouts."""
-    port = _free_port()
-    procs = [
-        subprocess.Popen(
-            [sys.executable, "-c", code],
-            cwd=folder,
-            env=_env(len(folders), i, port, devices),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        for i, folder in enumerate(folders)
-    ]
-    outputs = []
-    try:
-        for proc in procs:
-            out, err = proc.communicate(timeout=TIMEOUT_S)
-            assert proc.returncode == 0, err[-3000:]
-            outputs.append(out)
-    finally:
-        for proc in procs:  # a process whose partner failed waits for it: stop it
-            if proc.poll() is None:
-                proc.kill()
-                proc.communicate()
-    return outputs
+    """Start one process per folder, wait for all (bounded), return their stdouts.
+
+    The port is free when chosen but another process (a test in the other pytest-xdist worker,
+    a notebook kernel) may take it before the coordinator binds it: then process 0 fails at once
+    with "Failed to start RPC server" and the run is repeated on a new port (three tries).
+    """
+    for attempt in range(3):
+        port = _free_port()
+        procs = [
+            subprocess.Popen(
+                [sys.executable, "-c", code],
+                cwd=folder,
+                env=_env(len(folders), i, port, devices),
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            for i, folder in enumerate(folders)
+        ]
+        outputs = []
+        try:
+            for proc in procs:
+                out, err = proc.communicate(timeout=TIMEOUT_S)
+                if proc.returncode != 0 and "Failed to start RPC server" in err and attempt < 2:
+                    break  # the port was taken: try again on another
+                assert proc.returncode == 0, err[-3000:]
+                outputs.append(out)
+            else:
+                return outputs
+        finally:
+            for proc in procs:  # a process whose partner failed waits for it: stop it
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
+    raise AssertionError("unreachable")
 
 
 def test_readme_several_hosts_example_as_two_processes_equals_one(tmp_path):

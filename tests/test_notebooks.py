@@ -40,7 +40,12 @@ def test_notebook_is_stored_without_outputs(path):
             )
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+# Each notebook runs in its own kernel: any pytest-xdist worker may take it (tests/conftest.py).
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.xdist_group(f"notebook-{p.stem}")) for p in NOTEBOOKS],
+    ids=lambda p: p.stem,
+)
 def test_notebook_executes(path, monkeypatch):
     # The kernel inherits this environment: small sizes, and the inline backend (not a forced Agg)
     monkeypatch.setenv("RIDE_JAX_NOTEBOOK_SMALL", "1")
