@@ -52,8 +52,22 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
     return max(1, min(4, cores or 1))
 
 
+# The files that take longest, longest first: handed out first (``--no-loadscope-reorder`` keeps
+# this order), so that no long file starts when the other workers are nearly done. Only the order
+# of the files changes, never the order of the tests in a file.
+SLOW_FIRST = (
+    "tests/test_readme.py",
+    "tests/test_notebooks.py",
+    "tests/test_optimise.py",
+    "tests/test_mujoco.py",
+    "tests/test_distributed.py",
+)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     # --dist loadgroup hands out a test without an xdist_group mark on its own: its file's group.
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    rank = {path: i for i, path in enumerate(SLOW_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
