@@ -5,8 +5,8 @@ The suite runs the runtime users run: jax's default CPU threading and async disp
 ``python -m pytest`` runs the tests in pytest-xdist workers (``addopts`` in pyproject.toml):
 
 - A test file runs whole in one worker, so its module fixtures and the programs its tests compile
-  are built once, as in one process. Files marked ``xdist_group`` per test (the notebooks, each in
-  its own kernel) are the exception.
+  are built once, as in one process; a test marked ``xdist_group`` of its own (each notebook, run
+  in its own kernel) may go to any worker. The slowest files are handed out first.
 - Each worker keeps its compiled programs in its own persistent-cache folder,
   ``$RIDE_JAX_CACHE_DIR/pytest-<worker>``, or one under pytest's temporary folder when the
   variable is unset (the suite never writes to the user's cache). The folder is shared by the
