@@ -190,6 +190,13 @@ _TIME_COLUMNS = (
 
 def _leaf_names(vehicle: Vehicle) -> list[str]:
     """Field names of a vehicle's leaves, in leaf order (nonlinear fields where set)."""
+    if vehicle.occupants:
+        names = ", ".join(o.name for o in vehicle.occupants)
+        raise ValueError(
+            f"batch evaluation (sweep, evaluate, sensitivities) takes vehicles without extra "
+            f"occupants, got occupants {names}; evaluate such designs one at a time with "
+            "ride_jax.occupant_comfort"
+        )
     return [path[0].name for path, _ in jax.tree_util.tree_flatten_with_path(vehicle)[0]]
 
 

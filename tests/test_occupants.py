@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 
+import jax
 import numpy as np
 import pytest
 import scipy.signal
@@ -380,3 +381,11 @@ def test_comfort_cli_reports_each_occupant(tmp_path, capsys, method):
     assert occ["seat"]["band"] == data["seat"]["band"]
     if method == "time":
         assert occ["seat"]["vdv"] == pytest.approx(data["seat"]["vdv"], rel=1e-9)
+
+
+def test_batch_evaluation_refuses_extra_occupants_by_name():
+    with pytest.raises(ValueError, match="occupants passenger, rear"):
+        rj.sample([rj.Parameter("k_seat", 1e4, 3e4)], 3, vehicle=TWO)
+    designs = jax.tree.map(lambda x: np.broadcast_to(x, (3, *np.shape(x))), TWO)
+    with pytest.raises(ValueError, match="occupants passenger, rear"):
+        rj.evaluate(designs, metrics=("seat_aw",))
