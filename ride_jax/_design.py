@@ -398,7 +398,8 @@ def unit_to_value(u: jax.Array, lower, upper, log_scale) -> jax.Array:
     xp = array_module(u, lower, upper, log_scale)
     a, b, log_scale = _ends(lower, upper, log_scale, xp)
     t = a + (b - a) * u
-    return xp.where(log_scale, xp.exp(t), t)
+    with np.errstate(over="ignore"):  # numpy: an overflow is inf, as in jnp, and is checked later
+        return xp.where(log_scale, xp.exp(t), t)
 
 
 def value_to_unit(x: jax.Array, lower, upper, log_scale) -> jax.Array:

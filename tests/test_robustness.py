@@ -366,7 +366,7 @@ def _ride_jax(*argv):
 def test_warm_cache_command_has_clean_stderr(tmp_path):
     # Started as from a process that has imported jax, which sets TF_CPP_MIN_LOG_LEVEL=1.
     env = _env(RIDE_JAX_CACHE_DIR=str(tmp_path / "cache"), TF_CPP_MIN_LOG_LEVEL="1")
-    argv = _ride_jax("modes")
+    argv = _ride_jax("comfort")  # modes compiles nothing (numpy for one design)
     first = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
     assert any((tmp_path / "cache").iterdir())  # the cache was filled

@@ -111,10 +111,10 @@ def test_public_names_all_resolve():
 def test_repeated_command_loads_its_programs_from_the_cache(tmp_path):
     cache = tmp_path / "cache"
     env = _env(tmp_path, str(cache))
-    first, out1 = _run(["modes", "--json"], env)
+    first, out1 = _run(["comfort", "--json"], env)  # modes compiles nothing (numpy)
     entries = _files(cache)
     assert first["status"] == 0 and first["misses"] > 0 and len(entries) > 0
-    second, out2 = _run(["modes", "--json"], env)
+    second, out2 = _run(["comfort", "--json"], env)
     # Everything the second run needs was compiled by the first: all hits, nothing written.
     # (The first run has a few hits too: the same program built twice in one process.)
     assert second["misses"] == 0 and second["hits"] == first["hits"] + first["misses"]
