@@ -102,7 +102,7 @@ def _check_design(vehicle) -> None:
     """One line when a legal design is physically impossible (ride_jax._model.design_check)."""
     import numpy as np
 
-    from ._model import MIN_NATURAL_FREQUENCY_HZ, design_check
+    from ._model import MAX_NATURAL_FREQUENCY_HZ, MIN_NATURAL_FREQUENCY_HZ, design_check
 
     if not hasattr(vehicle, "m_sprung") or np.ndim(vehicle.m_sprung) != 0:
         return
@@ -120,6 +120,12 @@ def _check_design(vehicle) -> None:
             f"this design's lowest natural frequency is {f_min:.3g} Hz, must be >= "
             f"{MIN_NATURAL_FREQUENCY_HZ} Hz: a stiffness too small or a mass out of proportion "
             "leaves a mechanism (its damping ratio and damped frequency would be round-off)"
+        )
+    f_max = float(check.max_frequency_hz)
+    if not f_max <= MAX_NATURAL_FREQUENCY_HZ:
+        raise ValueError(
+            f"this design's highest natural frequency is {f_max:.3g} Hz, must be <= "
+            f"{MAX_NATURAL_FREQUENCY_HZ:.0f} Hz: a mass too small or a stiffness out of proportion"
         )
 
 

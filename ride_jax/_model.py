@@ -71,6 +71,7 @@ __all__ = [
     "DesignCheck",
     "design_check",
     "MIN_NATURAL_FREQUENCY_HZ",
+    "MAX_NATURAL_FREQUENCY_HZ",
 ]
 
 DOF_NAMES: tuple[str, ...] = (
@@ -683,6 +684,9 @@ def _output_rows(vehicle: Vehicle, mats: Matrices | None = None) -> tuple[jax.Ar
 # --- physical consistency ------------------------------------------------------------------------
 
 MIN_NATURAL_FREQUENCY_HZ = 0.01  # a mode slower than 100 s is no suspension: a mechanism
+# A mode faster than 10 kHz is no vehicle: a mass out of scale (a 1e-30 kg body), whose time
+# step no simulation resolves and whose eigenvalues are round-off next to the others.
+MAX_NATURAL_FREQUENCY_HZ = 1.0e4
 
 
 class DesignCheck(NamedTuple):
@@ -695,6 +699,7 @@ class DesignCheck(NamedTuple):
     ok: jax.Array
     tyre_load: jax.Array
     min_frequency_hz: jax.Array
+    max_frequency_hz: jax.Array
 
 
 def design_check(vehicle: Vehicle | Model) -> DesignCheck:
@@ -727,7 +732,9 @@ def design_check(vehicle: Vehicle | Model) -> DesignCheck:
     omega2 = xp.linalg.eigvalsh(xp.where(finite_k, Kn, xp.eye(Kn.shape[0], dtype=Kn.dtype)))
     f_min = xp.sqrt(xp.maximum(omega2[0], 0.0)) / (2 * xp.pi)
     f_min = xp.where(finite_k & (omega2[0] > 0), f_min, 0.0)
+    f_max = xp.where(finite_k, xp.sqrt(xp.maximum(omega2[-1], 0.0)) / (2 * xp.pi), xp.inf)
     load = model.static.tyre_load
     ok = model.valid & xp.all(xp.isfinite(load) & (load > 0)) & (f_min >= MIN_NATURAL_FREQUENCY_HZ)
-    check = DesignCheck(ok=ok, tyre_load=load, min_frequency_hz=f_min)
+    ok = ok & (f_max <= MAX_NATURAL_FREQUENCY_HZ)
+    check = DesignCheck(ok=ok, tyre_load=load, min_frequency_hz=f_min, max_frequency_hz=f_max)
     return check if xp is jnp else as_jax_arrays(check)

@@ -128,7 +128,7 @@ def test_simulate_hopeless_design_is_an_error_with_no_file(tmp_path, capsys):
         capsys, "simulate", "--set", "m_seat=1e-300", "--duration", "0.1", "--out", out
     )
     assert code == 2
-    assert "lowest natural frequency" in one_error_line(err, "simulate")
+    assert "natural frequency" in one_error_line(err, "simulate")
     assert listing(tmp_path) == []
 
 
