@@ -684,9 +684,9 @@ def _output_rows(vehicle: Vehicle, mats: Matrices | None = None) -> tuple[jax.Ar
 # --- physical consistency ------------------------------------------------------------------------
 
 MIN_NATURAL_FREQUENCY_HZ = 0.01  # a mode slower than 100 s is no suspension: a mechanism
-# A mode faster than 10 kHz is no vehicle: a mass out of scale (a 1e-30 kg body), whose time
-# step no simulation resolves and whose eigenvalues are round-off next to the others.
-MAX_NATURAL_FREQUENCY_HZ = 1.0e4
+# A mode faster than 1 MHz is no vehicle: a mass out of scale (a 1e-30 kg body), whose
+# eigenvalues are round-off next to the others. A stiff real design (1 mg seat: 18 kHz) passes.
+MAX_NATURAL_FREQUENCY_HZ = 1.0e6
 
 
 class DesignCheck(NamedTuple):
