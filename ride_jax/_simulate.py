@@ -63,12 +63,10 @@ __all__ = [
     "discretise",
     "simulate",
     "simulate_metrics",
-    "DEFAULT_MAX_BYTES",
 ]
 
 N_STATE = 20
 N_WHEEL = 4
-DEFAULT_MAX_BYTES = MAX_HISTORY_BYTES  # the historical name
 METHODS = ("dense", "modal")
 # Scaling-and-squaring limit of discretise's matrix exponential (JAX's default is 16). Balancing
 # removes the omega^2-versus-omega scale of positions and velocities, but not a large diagonal:
@@ -330,7 +328,7 @@ def simulate(
     dt: float,
     key: jax.Array | None = None,
     channels: Sequence[str] | None = None,
-    max_bytes: float = DEFAULT_MAX_BYTES,
+    max_bytes: float = MAX_HISTORY_BYTES,
     unroll: int = 4,
 ) -> Response:
     """Simulate the vehicle on a road and return the time histories.
