@@ -104,14 +104,11 @@ def numpy_aw(mats, rows, wheelbase, speed, gd_n0, n_nodes):
 
 
 def _numpy_inputs(batch: rj.Vehicle):
-    from ride_jax._model import _output_rows
-
     idx = [rj.CHANNELS.index(c) for c in CHANNELS]
 
     def one(v):
-        mats = rj.matrices(v)
-        c_out, d_out = _output_rows(v, mats)
-        return mats, (c_out[jnp.array(idx)], d_out[jnp.array(idx)])
+        mats, ss = rj.matrices(v), rj.state_space(v)
+        return mats, (ss.C[jnp.array(idx)], ss.D[jnp.array(idx)])
 
     mats, rows = jax.jit(jax.vmap(one))(batch)
     return (

@@ -113,7 +113,7 @@ TYRE_ELEMENTS: tuple[int, ...] = (7, 8, 9, 10)
 
 # Output channels of the state-space model (unit in brackets), in this order. The first six are
 # the paper's figures; per-corner channels follow the corner numbering. New channels are appended
-# here and in _output_rows (one place), never inserted, so indices stay stable.
+# here (one place), never inserted, so indices stay stable.
 CHANNELS: tuple[str, ...] = (
     "head_acc",
     "body_acc",
@@ -673,12 +673,6 @@ def state_space(vehicle: Vehicle | Model) -> StateSpace:
 def static_equilibrium(vehicle: Vehicle | Model) -> StaticEquilibrium:
     """Deflections and loads of one vehicle standing on a flat road under gravity (GRAVITY)."""
     return as_model(vehicle).static
-
-
-def _output_rows(vehicle: Vehicle, mats: Matrices | None = None) -> tuple[jax.Array, jax.Array]:
-    """Old private helper kept for experiments/benchmark_frequency.py: ``state_space(v).C, .D``."""
-    ss = assemble(vehicle).state_space
-    return ss.C, ss.D
 
 
 # --- physical consistency ------------------------------------------------------------------------
