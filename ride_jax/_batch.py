@@ -489,7 +489,7 @@ def _seat_axis_columns(vehicle, road, speed, metrics) -> dict[str, jax.Array]:
     """Columns of :data:`SEAT_AXIS_METRICS` (one stationary solve of the three seat axes)."""
     if not any(m in metrics for m in SEAT_AXIS_METRICS):
         return {}
-    from ._occupant import seat_axes_aw, seat_total_value
+    from ._whole_body import seat_axes_aw, seat_total_value
 
     aw = seat_axes_aw(vehicle, road, speed=speed)
     values = {"seat_aw_x": aw[0], "seat_aw_y": aw[1], "seat_aw_z": aw[2]}

@@ -543,7 +543,7 @@ def _comfort_seat_axes(
     ``exposure`` entry for the comfort output (EU 2002/44/EC, ISO 2631-1 Annex B and D).
 
     Frequency method: stationary Wd a_w of ``seat_acc_x``/``seat_acc_y`` and the Wf a_w of
-    ``seat_acc`` from ``stationary`` (:func:`ride_jax._occupant.stationary_comfort`'s values as
+    ``seat_acc`` from ``stationary`` (:func:`ride_jax._whole_body.stationary_comfort`'s values as
     floats); VDV is then the estimated VDV. Time method: the simulated axes,
     weighted over the whole history and evaluated after ``--t-start``; VDV as measured.
     """
@@ -555,11 +555,11 @@ def _comfort_seat_axes(
         exponential_mtvv,
         exposure_assessment,
     )
-    from ._occupant import SEAT_AXIS_CHANNELS, seat_axes_time_report
+    from ._whole_body import SEAT_AXIS_CHANNELS, seat_axes_time_report
 
     hours = args.exposure_h
     if resp is None:
-        # From the one stationary program of _cmd_comfort (ride_jax._occupant's
+        # From the one stationary program of _cmd_comfort (ride_jax._whole_body's
         # stationary_comfort: Wd for x and y, Wf for motion sickness, as ISO 2631-1).
         aw = {"x": stationary["seat_aw_x"], "y": stationary["seat_aw_y"], "z": float(seat["aw"])}
         aw_wf = stationary["seat_aw_wf"]
@@ -618,7 +618,7 @@ def _comfort_plot(args, vehicle, road, speed, out: dict, resp=None, keep=None) -
     """``comfort --seat-card FILE.png``: per-axis weighted seat PSD and the seat-comfort card."""
     import numpy as np
 
-    from ._occupant import SEAT_AXES, SEAT_AXIS_CHANNELS, SEAT_AXIS_WEIGHTINGS, seat_axes_psd
+    from ._whole_body import SEAT_AXES, SEAT_AXIS_CHANNELS, SEAT_AXIS_WEIGHTINGS, seat_axes_psd
     from ._plot import plot_seat_comfort
 
     if resp is None:
@@ -659,7 +659,7 @@ def _check_exposure_h(value: float) -> None:
 
 def _axis_dict(aw: dict) -> dict:
     """aw_x, aw_y, aw_z, total value and its Annex C band from the three axis values."""
-    from ._occupant import axis_keys
+    from ._whole_body import axis_keys
 
     return axis_keys(aw)
 
@@ -759,7 +759,7 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
     stationary = None  # the frequency method's values, for _comfort_seat_axes
     if args.method == "frequency":
         from ._model import static_equilibrium
-        from ._occupant import stationary_comfort
+        from ._whole_body import stationary_comfort
 
         if not isinstance(road, ISO8608Road):
             raise ValueError(
@@ -896,7 +896,7 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
         )
     out.update(whole_body)
     if vehicle.occupants:  # issue 16 item 3: comfort of each extra occupant
-        from ._occupant import occupant_comfort, occupant_comfort_time
+        from ._whole_body import occupant_comfort, occupant_comfort_time
 
         if args.method == "frequency":
             out["occupants"] = occupant_comfort(vehicle, road, speed=speed)

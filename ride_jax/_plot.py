@@ -889,7 +889,7 @@ def plot_seat_axes_psd(
 
     Arguments:
         psd: ``(freq_hz (n,), {"x": (n,), "y": (n,), "z": (n,)})`` weighted one-sided PSDs,
-            (m/s^2)^2/Hz (:func:`ride_jax._occupant.seat_axes_psd` for a stationary road, or a
+            (m/s^2)^2/Hz (:func:`ride_jax._whole_body.seat_axes_psd` for a stationary road, or a
             Welch estimate of weighted time signals).
         aw: optional ``{"x": a_wx, "y": a_wy, "z": a_wz}`` m/s^2 for the legend.
         title: axis title.

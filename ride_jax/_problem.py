@@ -519,7 +519,7 @@ class DesignProblem:
         fixed by its ``seed``: common random numbers across designs and iterations)."""
         if self.domain == "frequency":
             if self.objective_kind == "seat_total_value":  # the seat's x and y axes too
-                from ._occupant import whole_body_metrics
+                from ._whole_body import whole_body_metrics
 
                 return tuple(
                     whole_body_metrics(vehicle, s.road, speed=s.speed) for s in self.scenarios

@@ -10,7 +10,7 @@ from scipy.integrate import simpson
 
 import ride_jax as rj
 from ride_jax._cli import main
-from ride_jax._occupant import seat_axes_aw, seat_total_value
+from ride_jax._whole_body import seat_axes_aw, seat_total_value
 
 # Lively pitch and roll (soft rear, seat high above the CG) so both terms of each axis matter.
 CAR = rj.paper_vehicle().replace(h_seat=0.35, c_susp=[900.0, 900.0, 700.0, 700.0], c_tyre=80.0)
