@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import array_module, as_jax_arrays, is_concrete
+from ._crg import CRGRoad, crg_for_vehicle, crg_road
 
 __all__ = [
     "ISO8608_CLASSES",
@@ -217,7 +218,7 @@ class ProfileRoad:
     source: str | None = dataclasses.field(default=None, metadata=dict(static=True))
 
 
-Road = SineRoad | ISO8608Road | EventRoad | ProfileRoad  # and _crg.CRGRoad
+Road = SineRoad | ISO8608Road | EventRoad | ProfileRoad | CRGRoad
 
 
 def iso8608_road(road_class: str = "C", **kwargs) -> ISO8608Road:
@@ -340,8 +341,6 @@ def for_vehicle(road, vehicle):
         xp = array_module(width)
         width = xp.reshape(width, (-1,))[0]
         return dataclasses.replace(road, track_width=width if xp is jnp else as_jax_arrays(width))
-    from ._crg import crg_for_vehicle
-
     return crg_for_vehicle(road, vehicle)
 
 
@@ -412,8 +411,6 @@ def parse_road_spec(
     if kind == "crg":
         if not rest:
             raise ValueError(f"--road {spec!r}: crg takes FILE")
-        from ._crg import crg_road
-
         return crg_road(rest), 0
     raise ValueError(
         f"--road {spec!r}: unknown road kind {kind!r}; valid: sine, iso8608, bump, pothole, "
