@@ -108,16 +108,6 @@ from ._nonlinear import damper_force as damper_force
 from ._nonlinear import nonlinear_objectives as nonlinear_objectives
 from ._nonlinear import semi_active_force as semi_active_force
 from ._nonlinear import time_metrics as time_metrics
-from ._whole_body import SEAT_AXIS_CHANNELS as SEAT_AXIS_CHANNELS
-from ._whole_body import SEAT_AXIS_WEIGHTINGS as SEAT_AXIS_WEIGHTINGS
-from ._whole_body import WholeBodyMetrics as WholeBodyMetrics
-from ._whole_body import occupant_axis_channels as occupant_axis_channels
-from ._whole_body import occupant_comfort as occupant_comfort
-from ._whole_body import occupant_comfort_time as occupant_comfort_time
-from ._whole_body import seat_axes_aw as seat_axes_aw
-from ._whole_body import seat_axes_psd as seat_axes_psd
-from ._whole_body import seat_total_value as seat_total_value
-from ._whole_body import whole_body_metrics as whole_body_metrics
 from ._occupants import BODY_MODELS as BODY_MODELS
 from ._occupants import OCCUPANT_CHANNELS as OCCUPANT_CHANNELS
 from ._occupants import BodyModel as BodyModel
@@ -192,5 +182,15 @@ from ._weighting import weighting_state_space as weighting_state_space
 from ._wheel_inputs import iso8608_profile as iso8608_profile
 from ._wheel_inputs import line_amplitudes as line_amplitudes
 from ._wheel_inputs import wheel_inputs as wheel_inputs
+from ._whole_body import SEAT_AXIS_CHANNELS as SEAT_AXIS_CHANNELS
+from ._whole_body import SEAT_AXIS_WEIGHTINGS as SEAT_AXIS_WEIGHTINGS
+from ._whole_body import WholeBodyMetrics as WholeBodyMetrics
+from ._whole_body import occupant_axis_channels as occupant_axis_channels
+from ._whole_body import occupant_comfort as occupant_comfort
+from ._whole_body import occupant_comfort_time as occupant_comfort_time
+from ._whole_body import seat_axes_aw as seat_axes_aw
+from ._whole_body import seat_axes_psd as seat_axes_psd
+from ._whole_body import seat_total_value as seat_total_value
+from ._whole_body import whole_body_metrics as whole_body_metrics
 
 __version__: str

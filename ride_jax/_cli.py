@@ -618,8 +618,8 @@ def _comfort_plot(args, vehicle, road, speed, out: dict, resp=None, keep=None) -
     """``comfort --seat-card FILE.png``: per-axis weighted seat PSD and the seat-comfort card."""
     import numpy as np
 
-    from ._whole_body import SEAT_AXES, SEAT_AXIS_CHANNELS, SEAT_AXIS_WEIGHTINGS, seat_axes_psd
     from ._plot import plot_seat_comfort
+    from ._whole_body import SEAT_AXES, SEAT_AXIS_CHANNELS, SEAT_AXIS_WEIGHTINGS, seat_axes_psd
 
     if resp is None:
         lo = max(0.1, float(road.n_min) * speed)
