@@ -42,6 +42,7 @@ from ._frequency import (
     stationary_psd,
     stationary_rms,
 )
+from ._jit import jit
 from ._model import as_model
 from ._road import ISO8608Road
 from ._seat import seat_resonance
@@ -190,7 +191,7 @@ _COMFORT_ROWS: tuple[tuple[str, str, str | None], ...] = (
 )
 
 
-@functools.partial(jax.jit, static_argnames=("grid",))
+@functools.partial(jit, static_argnames=("grid",))
 def _stationary_comfort_jit(vehicle, road, speed, grid):
     # One program, one model, one frequency kernel for every channel (the quadrature nodes
     # depend on the design only), and the seat resonance beside it: compiled (or loaded from
