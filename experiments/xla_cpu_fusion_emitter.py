@@ -6,7 +6,9 @@ stationary response (an unrolled sparse complex LDL solve of many small fusions)
 under ``jacfwd`` x ``vmap``, the optimiser's program. This script compiles the ride metrics of
 the paper's car (value, and the forward-mode Jacobian over 8 designs) with and without
 ``xla_cpu_use_fusion_emitters`` and prints compile and run times and the largest difference in
-the results. ride_jax sets the option for jaxlib 0.9 in one place, ``ride_jax/_jit.py``.
+the results. ride_jax sets the option for jaxlib 0.9 in one place, ``ride_jax/_xla_cpu.py``;
+this script names it as ``true`` in ``XLA_FLAGS`` so that the per-program option decides.
+jaxlib 0.9 only (later jaxlibs have no such option).
 
     python experiments/xla_cpu_fusion_emitter.py [--json]
 """
@@ -15,12 +17,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 
-import jax
-import jax.numpy as jnp
-import numpy as np
+# Both variants are chosen per program below; the process-wide default is the emitter on.
+_flags = os.environ.get("XLA_FLAGS", "")
+os.environ["XLA_FLAGS"] = f"{_flags} --xla_cpu_use_fusion_emitters=true".strip()
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

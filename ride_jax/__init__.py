@@ -12,6 +12,8 @@ import importlib
 import importlib.metadata
 from pathlib import Path
 
+from ._xla_cpu import set_xla_cpu_flags
+
 
 def _public_names() -> dict[str, tuple[str, str]]:
     """``{public name: (module, name in module)}`` from the ``from ._m import x as x`` lines."""
@@ -23,6 +25,8 @@ def _public_names() -> dict[str, tuple[str, str]]:
         for alias in node.names
     }
 
+
+set_xla_cpu_flags()  # before jax's backend starts (see _xla_cpu.py)
 
 _PUBLIC = _public_names()
 __all__ = sorted(_PUBLIC)

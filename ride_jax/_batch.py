@@ -95,7 +95,6 @@ from ._design import (
     parameters as design_space,
 )
 from ._io import atomic_path, check_writable_dir
-from ._jit import jit
 from ._lift_off import lift_off_probability
 from ._model import CHANNELS, static_equilibrium
 from ._modes import MODE_LABELS, labelled_frequencies
@@ -547,7 +546,7 @@ def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], p
             return f(zero), jax.jacfwd(f)(zero)
 
     per_chunk = jax.vmap(one, in_axes=(0, None, None))
-    return jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
+    return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
 
 
 def _check_devices(devices) -> tuple:

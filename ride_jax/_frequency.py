@@ -51,7 +51,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_positive
-from ._jit import jit
 from ._model import CHANNELS, N_DOF, N_ROAD, Model, as_model, assemble, channel_names
 from ._road import ISO8608Road, iso8608_psd, track_coherence
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
@@ -136,7 +135,7 @@ def _structure() -> tuple[np.ndarray, ...]:
         model = assemble(v)
         return (*model.matrices, model.state_space.C, model.state_space.D)
 
-    out = jit(structure).lower(generic).compile()(generic)
+    out = jax.jit(structure).lower(generic).compile()(generic)
     return tuple(np.asarray(a) for a in out)
 
 
@@ -372,7 +371,7 @@ def _check_speed(speed) -> None:
     check_positive("speed", speed, "m/s")
 
 
-@functools.partial(jit, static_argnames=("idx",))
+@functools.partial(jax.jit, static_argnames=("idx",))
 def _frequency_response_jit(vehicle, freq_hz, idx):
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
     eye = np.eye(N_ROAD, dtype=complex)
@@ -417,7 +416,7 @@ def _track_inputs(omega, delay, n_tracks: int) -> tuple:
     return left, right, jnp.concatenate([zero, e], 1), jnp.concatenate([e, zero], 1)
 
 
-@functools.partial(jit, static_argnames=("idx", "n_tracks"))
+@functools.partial(jax.jit, static_argnames=("idx", "n_tracks"))
 def _track_response_jit(vehicle, freq_hz, speed, idx, n_tracks):
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
     omega = 2 * jnp.pi * f
@@ -620,12 +619,12 @@ def model_stationary_rms(model: Model, road, speed, idx, weightings, grid):
     return jnp.where(status == 0, rms, jnp.where(status == 1, jnp.inf, jnp.nan))
 
 
-@functools.partial(jit, static_argnames=("idx", "weightings", "grid"))
+@functools.partial(jax.jit, static_argnames=("idx", "weightings", "grid"))
 def _stationary_rms_jit(vehicle, road, speed, idx, weightings, grid):
     return model_stationary_rms(as_model(vehicle), road, speed, idx, weightings, grid)
 
 
-@functools.partial(jit, static_argnames=("idx", "weightings"))
+@functools.partial(jax.jit, static_argnames=("idx", "weightings"))
 def _stationary_psd_jit(vehicle, road, speed, f, idx, weightings):
     return _output_psd(as_model(vehicle), road, speed, f, idx, weightings)
 
@@ -748,7 +747,7 @@ _METRIC_CHANNELS = (
 _METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
 
 
-@functools.partial(jit, static_argnames=("grid",))
+@functools.partial(jax.jit, static_argnames=("grid",))
 def _ride_metrics_jit(vehicle, road, speed, grid):
     model = as_model(vehicle)  # assembled once for the grid, the response and the static loads
     idx = tuple(CHANNELS.index(c) for c in _METRIC_CHANNELS)

@@ -50,7 +50,6 @@ import numpy as np
 
 from ._checks import MAX_HISTORY_BYTES, check_channels, check_history_bytes, check_scalar
 from ._crg import crg_for_vehicle
-from ._jit import jit
 from ._model import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
 from ._road import Road
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle, has_nonlinear
@@ -422,7 +421,7 @@ def _prepare(vehicle, road, speed, duration, dt, key, max_step):
     return dt, n, flat, shape, grid, key, substeps
 
 
-@partial(jit, static_argnames=("n", "index", "grid", "substeps"))
+@partial(jax.jit, static_argnames=("n", "index", "grid", "substeps"))
 def _histories_jit(flat, road, key, speed, dt, *, n, index, grid, substeps):
     road = prepare_road(road, key, grid)
     idx = np.array(index)
@@ -430,7 +429,7 @@ def _histories_jit(flat, road, key, speed, dt, *, n, index, grid, substeps):
     return jnp.arange(n) * dt, Y, U
 
 
-@partial(jit, static_argnames=("n", "index", "grid", "substeps"))
+@partial(jax.jit, static_argnames=("n", "index", "grid", "substeps"))
 def _metrics_jit(flat, road, key, speed, dt, k_start, *, n, index, grid, substeps):
     road = prepare_road(road, key, grid)
     idx = np.array(index)

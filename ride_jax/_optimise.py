@@ -40,7 +40,6 @@ import numpy as np
 import optax
 
 from ._design import from_design, to_design, unit_to_value
-from ._jit import jit
 from ._problem import DesignProblem, comfort_value
 from ._vehicle import Vehicle
 
@@ -106,7 +105,7 @@ def _split(out):
     return out[0], out[1], (out[2] if len(out) > 2 else None)
 
 
-@functools.partial(jit, static_argnums=(0,))
+@functools.partial(jax.jit, static_argnums=(0,))
 def _parts_jit(evaluator: Evaluator, x: jax.Array, aux: Any):
     def parts(xi, ai):
         def values(xx):
@@ -119,7 +118,7 @@ def _parts_jit(evaluator: Evaluator, x: jax.Array, aux: Any):
     return jax.vmap(parts)(x, aux)
 
 
-@functools.partial(jit, static_argnums=(0,))
+@functools.partial(jax.jit, static_argnums=(0,))
 def _values_jit(evaluator: Evaluator, x: jax.Array, aux: Any):
     return jax.vmap(lambda xi, ai: _split(evaluator(xi, ai)))(x, aux)
 
@@ -385,7 +384,7 @@ class _Carry(NamedTuple):
 
 
 @functools.partial(
-    jit,
+    jax.jit,
     static_argnames=("evaluator", "method", "max_outer", "max_inner", "max_linesearch_steps"),
 )
 def _solve_program(

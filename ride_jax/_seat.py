@@ -27,7 +27,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._frequency import GRID, Grid, stationary_rms
-from ._jit import jit
 from ._model import Model, as_model, layout
 from ._road import ISO8608Road
 from ._vehicle import Vehicle
@@ -66,7 +65,7 @@ def _chain_response(model: Model, freq_hz: jax.Array, occupant: str = "driver") 
     return (k + 1j * w[..., 0, 0] * c) * col[..., seat]
 
 
-@functools.partial(jit, static_argnames=("occupant",))
+@functools.partial(jax.jit, static_argnames=("occupant",))
 def _transmissibility_jit(vehicle, freq_hz, occupant="driver"):
     return jnp.abs(_chain_response(as_model(vehicle), freq_hz, occupant))
 
@@ -94,7 +93,7 @@ def seat_transmissibility(
     return _transmissibility_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
 
 
-@functools.partial(jit, static_argnames=("occupant",))
+@functools.partial(jax.jit, static_argnames=("occupant",))
 def _apparent_mass_jit(vehicle, freq_hz, occupant="driver"):
     model = as_model(vehicle)
     chain = model.layout.chain(occupant)
@@ -160,7 +159,7 @@ def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.A
     return f, jnp.abs(_chain_response(model, f, occupant))
 
 
-@functools.partial(jit, static_argnames=("occupant",))
+@functools.partial(jax.jit, static_argnames=("occupant",))
 def resonance_jit(vehicle, occupant="driver"):
     return _resonance(as_model(vehicle), occupant)
 
@@ -248,7 +247,7 @@ def _seat_metrics(model: Model, road, speed, grid) -> SeatMetrics:
     return SeatMetrics(f, peak, aw[0], aw[1], aw[0] / aw[1])
 
 
-@functools.partial(jit, static_argnames=("grid",))
+@functools.partial(jax.jit, static_argnames=("grid",))
 def _seat_metrics_jit(vehicle, road, speed, grid):
     return _seat_metrics(as_model(vehicle), road, speed, grid)
 

@@ -44,7 +44,6 @@ from ._checks import (
     is_concrete,
 )
 from ._crg import crg_for_vehicle
-from ._jit import jit
 from ._model import Model, as_model, assemble, channel_names, layout
 from ._nonlinear import is_nonlinear, simulate_metrics_nonlinear, simulate_nonlinear
 from ._road import EventRoad, ISO8608Road, Road, SineRoad
@@ -313,7 +312,7 @@ def _simulate_one(vehicle, road, speed, dt, n, channels, unroll):
     return Y, U
 
 
-@partial(jit, static_argnames=("n", "channels", "grid", "unroll"))
+@partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll"))
 def _simulate_jit(flat_vehicle, road, key, speed, dt, *, n, channels, grid, unroll):
     road = prepare_road(road, key, grid)
     Y, U = jax.vmap(lambda v: _simulate_one(v, road, speed, dt, n, channels, unroll))(flat_vehicle)
@@ -626,7 +625,7 @@ def _metrics_modal_bwd(n, channels, unroll, layout, res, g):
 _metrics_modal.defvjp(_metrics_modal_fwd, _metrics_modal_bwd)
 
 
-@partial(jit, static_argnames=("n", "channels", "grid", "unroll", "method", "shared"))
+@partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll", "method", "shared"))
 def _metrics_jit(flat, road, key, speed, dt, t_start, *, n, channels, grid, unroll, method, shared):
     paired = isinstance(road, SineRoad | EventRoad) or (
         isinstance(road, ISO8608Road) and road.tracks == "identical"

@@ -42,7 +42,6 @@ from ._frequency import (
     stationary_psd,
     stationary_rms,
 )
-from ._jit import jit
 from ._model import as_model
 from ._road import ISO8608Road
 from ._seat import seat_resonance
@@ -191,7 +190,7 @@ _COMFORT_ROWS: tuple[tuple[str, str, str | None], ...] = (
 )
 
 
-@functools.partial(jit, static_argnames=("grid",))
+@functools.partial(jax.jit, static_argnames=("grid",))
 def _stationary_comfort_jit(vehicle, road, speed, grid):
     # One program, one model, one frequency kernel for every channel (the quadrature nodes
     # depend on the design only), and the seat resonance beside it: compiled (or loaded from

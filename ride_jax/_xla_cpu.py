@@ -1,0 +1,41 @@
+"""An XLA:CPU option for jaxlib 0.9, set when ride_jax is imported, before jax's CPU backend starts.
+
+**The tiled fusion emitter** (openxla/xla#41173; downstream jax-ml/jax#35646 and #35958). From
+jaxlib 0.9.1 XLA:CPU emits fusions through its tiled fusion emitter, whose symbolic tile
+analysis is slow to compile. ride_jax's stationary response (an unrolled sparse complex LDL
+solve, many small fusions) is hit hardest under ``jacfwd`` x ``vmap``, the optimiser's program.
+``--xla_cpu_use_fusion_emitters=false`` (the code generation of jaxlib 0.9.0) cuts XLA's compile
+of the ride metrics' Jacobian over 8 designs from 18.3 s to 9.7 s and its run time from 32 to
+22 ms, and the backend compile of a whole ``ride-jax optimise`` from 33 s to 21 s, results equal
+to 7e-13 (2-core VM; ``experiments/xla_cpu_fusion_emitter.py`` reproduces it).
+
+XLA reads ``XLA_FLAGS`` once, when jax's backend starts (its first computation), so the option
+is added to the environment when ``ride_jax`` is imported: for the ``ride-jax`` command line,
+the tests and a notebook that imports ride_jax before computing anything. It then holds for the
+whole process. It is added only for jaxlib 0.9 (the version Python 3.11 resolves to): jaxlib
+0.11.1+ has no such flag and would stop at an unknown one. An ``XLA_FLAGS`` that already names
+the option is the user's choice and is left as it is.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+
+FLAG = "--xla_cpu_use_fusion_emitters=false"
+
+
+def _jaxlib_version() -> tuple[int, int] | None:
+    try:
+        major, minor = (int(p) for p in importlib.metadata.version("jaxlib").split(".")[:2])
+    except (importlib.metadata.PackageNotFoundError, ValueError):
+        return None
+    return major, minor
+
+
+def set_xla_cpu_flags() -> None:
+    """Add :data:`FLAG` to ``XLA_FLAGS`` on jaxlib 0.9, unless the variable names the option."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" in flags or _jaxlib_version() != (0, 9):
+        return
+    os.environ["XLA_FLAGS"] = f"{flags} {FLAG}".strip()
