@@ -198,3 +198,32 @@ def test_batched_lapack_kernels_finish_and_agree_with_numpy():
     result = json.loads(run.stdout.strip().splitlines()[-1])
     assert result["err_h"] < 1e-12
     assert result["err_e"] < 1e-8  # eigenvalues of random non-symmetric 10 x 10 matrices
+
+
+@pytest.mark.parametrize("inherited", [None, "--xla_force_host_platform_device_count=2"])
+def test_import_sets_the_xla_cpu_option_on_jaxlib_0_9_only(monkeypatch, inherited):
+    """openxla/xla#41173 (ride_jax/_xla_cpu.py): on jaxlib 0.9 the tiled fusion emitter is off,
+    other flags are kept; other jaxlibs (which have no such flag) get nothing."""
+    from importlib.metadata import version
+
+    from ride_jax import _xla_cpu
+
+    if inherited is None:
+        monkeypatch.delenv("XLA_FLAGS", raising=False)
+    else:
+        monkeypatch.setenv("XLA_FLAGS", inherited)
+    _xla_cpu.set_xla_cpu_flags()
+    flags = os.environ.get("XLA_FLAGS", "").split()
+    kept = [] if inherited is None else [inherited]
+    on_0_9 = version("jaxlib").split(".")[:2] == ["0", "9"]
+    assert flags == kept + (["--xla_cpu_use_fusion_emitters=false"] if on_0_9 else [])
+    _xla_cpu.set_xla_cpu_flags()  # twice: not added again
+    assert os.environ.get("XLA_FLAGS", "").split() == flags
+
+
+def test_an_xla_flags_naming_the_fusion_emitter_option_is_left_alone(monkeypatch):
+    from ride_jax import _xla_cpu
+
+    monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=true")
+    _xla_cpu.set_xla_cpu_flags()
+    assert os.environ["XLA_FLAGS"] == "--xla_cpu_use_fusion_emitters=true"
