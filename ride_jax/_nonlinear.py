@@ -43,7 +43,6 @@ from collections.abc import Sequence
 from functools import partial
 from typing import NamedTuple
 
-import diffrax
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -258,6 +257,10 @@ def _outputs(v: Vehicle, rows: _Rows, x, u, ud) -> jax.Array:
 
 def _interval_step(v: Vehicle, rows: _Rows, dt, substeps: int):
     """One sample interval: ``x_k, u_k, u_{k+1} -> x_{k+1}`` with ``substeps`` Tsit5 steps."""
+    # Imported here: diffrax (with equinox and optimistix) takes about as long to import as jax,
+    # and only a nonlinear simulation needs it; every linear command is spared the wait.
+    import diffrax
+
     solver = diffrax.Tsit5()
 
     def field(s, x, args):
