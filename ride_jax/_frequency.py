@@ -121,21 +121,16 @@ def _structure() -> tuple[np.ndarray, ...]:
     """M, C, K, K_road, C_road and the output rows [C D] of a vehicle with every field nonzero and
     generic, as numpy arrays: their nonzeros are the model's structural nonzeros.
 
-    One compiled call of :func:`assemble` (op-by-op evaluation compiled each of its few hundred
-    operations separately: about 10 s before the first stationary response of a process).
+    :func:`assemble` of a concrete vehicle runs in numpy: no program is compiled (a compiled
+    ``assemble`` cost 1.4 s before the first stationary response of a process).
     """
     rng = np.random.default_rng(0)
     with jax.ensure_compile_time_eval():  # concrete leaves even while a caller is being traced
         generic = Vehicle(
             **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
         )
-
-    # A compiled executable runs eagerly on concrete arguments, also inside an outer trace.
-    def structure(v):
-        model = assemble(v)
-        return (*model.matrices, model.state_space.C, model.state_space.D)
-
-    out = jax.jit(structure).lower(generic).compile()(generic)
+        model = assemble(generic)
+    out = (*model.matrices, model.state_space.C, model.state_space.D)
     return tuple(np.asarray(a) for a in out)
 
 
