@@ -5,9 +5,10 @@ jaxlib 0.9.1 XLA:CPU emits fusions through its tiled fusion emitter, whose symbo
 analysis is slow to compile. ride_jax's stationary response (an unrolled sparse complex LDL
 solve, many small fusions) is hit hardest under ``jacfwd`` x ``vmap``, the optimiser's program.
 ``--xla_cpu_use_fusion_emitters=false`` (the code generation of jaxlib 0.9.0) cuts XLA's compile
-of the ride metrics' Jacobian over 8 designs from 18.3 s to 9.7 s and its run time from 32 to
-22 ms, and the backend compile of a whole ``ride-jax optimise`` from 33 s to 21 s, results equal
-to 7e-13 (2-core VM; ``experiments/xla_cpu_fusion_emitter.py`` reproduces it).
+of the ride metrics' Jacobian over 8 designs from 13.0 s to 7.6 s (their value: 4.1 s to 2.5 s)
+and the whole test suite's CPU time by 28 %; run times move by up to 30 % either way from run to
+run, results agree to 7e-13 (quiet 2-core VM; ``experiments/xla_cpu_fusion_emitter.py``
+reproduces it, BENCHMARKS.md has the figures).
 
 XLA reads ``XLA_FLAGS`` once, when jax's backend starts (its first computation), so the option
 is added to the environment when ``ride_jax`` is imported: for the ``ride-jax`` command line,
