@@ -8,7 +8,9 @@ solve, many small fusions) is hit hardest under ``jacfwd`` x ``vmap``, the optim
 of the ride metrics' Jacobian over 8 designs from 13.0 s to 7.6 s (their value: 4.1 s to 2.5 s)
 and the whole test suite's CPU time by 28 %; run times move by up to 30 % either way from run to
 run, results agree to 7e-13 (quiet 2-core VM; ``experiments/xla_cpu_fusion_emitter.py``
-reproduces it, BENCHMARKS.md has the figures).
+reproduces it, BENCHMARKS.md has the figures). One program compiles slower with it: the
+reverse-mode gradient of a batched ``stationary_rms`` (``benchmark_frequency.py``: 39.5 s
+against 22.7 s); the optimiser, the command line and the suite use forward mode or none.
 
 XLA reads ``XLA_FLAGS`` once, when jax's backend starts (its first computation), so the option
 is added to the environment when ``ride_jax`` is imported: for the ``ride-jax`` command line,
