@@ -102,7 +102,7 @@ def has_gpu() -> bool:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1_000_000, help="designs (default 1 000 000)")
-    parser.add_argument("--chunk", type=int, default=8192, help="designs per chunk")
+    parser.add_argument("--chunk", type=int, default=2048, help="designs per chunk")
     parser.add_argument(
         "--devices",
         type=int,

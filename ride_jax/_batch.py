@@ -639,7 +639,7 @@ def evaluate(
     metrics: Sequence[str] | str = DEFAULT_METRICS,
     problem: Any = None,
     parameters: Sequence[str] = (),
-    chunk: int = 8192,
+    chunk: int = 2048,
     devices: Sequence[Any] | None = None,
     progress: bool = True,
     out: str | os.PathLike | None = None,
@@ -658,7 +658,9 @@ def evaluate(
         problem: a :class:`ride_jax.DesignProblem`, needed for ``"feasible"``.
         parameters: parameter labels (``ParameterRange.name``) to put first in the table, each
             the field's value (mean over its corners), in its unit.
-        chunk: designs per chunk (rounded up to a multiple of the device count; at most n).
+        chunk: designs per chunk (rounded up to a multiple of the device count; at most n). The
+            default 2048 peaks at about half the memory of 8192 at the same throughput on CPU
+            (BENCHMARKS.md); on a GPU a larger chunk may fill the device better.
         devices: jax devices to shard over; default ``jax.devices()`` (every host's under
             ``jax.distributed``).
         progress: draw a progress bar on stderr.

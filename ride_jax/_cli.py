@@ -1153,7 +1153,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=10.0, help="time-domain run, s")
     p.add_argument("--dt", type=float, default=0.002, help="time-domain step, s")
     p.add_argument("--t-start", type=float, default=1.0, help="time-domain statistics from, s")
-    p.add_argument("--chunk", type=int, default=8192, help="designs per chunk (default 8192)")
+    p.add_argument("--chunk", type=int, default=2048, help="designs per chunk (default 2048)")
     p.add_argument("--out", default="sweep.csv", metavar="FILE", help=".csv or .npz")
     p.add_argument("--plot", action="store_true", help="also write FILE.png (comfort vs grip)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 GUIDE = ROOT / "docs" / "guides" / "sweeps.md"
 N_DESIGNS = 37  # not a multiple of the chunk or the device count: the last chunk is padded
 # The guide's sizes -> small ones (each must be found exactly once: the test follows the guide).
-SMALL = ((r"\b100_000\b", str(N_DESIGNS)), (r"chunk=8192\b", "chunk=8"))
+SMALL = ((r"\b100_000\b", str(N_DESIGNS)), (r"chunk=2048\b", "chunk=8"))
 TIMEOUT_S = 300
 
 
