@@ -17,7 +17,9 @@ is added to the environment when ``ride_jax`` is imported: for the ``ride-jax`` 
 the tests and a notebook that imports ride_jax before computing anything. It then holds for the
 whole process. It is added only for jaxlib 0.9 (the version Python 3.11 resolves to): jaxlib
 0.11.1+ has no such flag and would stop at an unknown one. An ``XLA_FLAGS`` that already names
-the option is the user's choice and is left as it is.
+the option is the user's choice and is left as it is. Processes started afterwards inherit the
+variable: harmless with the same jaxlib, but a Python of another environment with jaxlib 0.11.1+
+would stop at the unknown flag (clear ``XLA_FLAGS`` for such a child).
 """
 
 from __future__ import annotations
