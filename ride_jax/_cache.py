@@ -12,6 +12,8 @@ import os
 import sys
 from pathlib import Path
 
+from ._xla_cpu import jaxlib_version
+
 __all__ = ["compilation_cache_dir", "enable_compilation_cache", "quiet_cache_load_log"]
 
 ENV_VAR = "RIDE_JAX_CACHE_DIR"
@@ -43,17 +45,12 @@ def quiet_cache_load_log() -> None:
     sets exactly that (``os.environ.setdefault``), so every ``ride-jax`` started from a Python
     process that has imported jax (a notebook, a test) inherits it and printed the lines again.
     """
-    import importlib.metadata
-
     if os.environ.get("RIDE_JAX_XLA_LOGS") == "1" or "jax" in sys.modules:
         return
     if os.environ.get("TF_CPP_MIN_LOG_LEVEL", "1") not in ("0", "1"):
         return  # already quieter (2: errors only, 3: nothing)
-    try:
-        major, minor = (int(p) for p in importlib.metadata.version("jaxlib").split(".")[:2])
-    except (importlib.metadata.PackageNotFoundError, ValueError):
-        return
-    if (major, minor) < (0, 12):
+    version = jaxlib_version()
+    if version is not None and version < (0, 12):
         os.environ["TF_CPP_MIN_LOG_LEVEL"] = "3"
 
 

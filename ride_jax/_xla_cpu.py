@@ -8,9 +8,9 @@ solve, many small fusions) is hit hardest under ``jacfwd`` x ``vmap``, the optim
 of the ride metrics' Jacobian over 8 designs from 13.0 s to 7.6 s (their value: 4.1 s to 2.5 s)
 and the whole test suite's CPU time by 28 %; run times move by up to 30 % either way from run to
 run, results agree to 7e-13 (quiet 2-core VM; ``experiments/xla_cpu_fusion_emitter.py``
-reproduces it, BENCHMARKS.md has the figures). One program compiles slower with it: the
-reverse-mode gradient of a batched ``stationary_rms`` (``benchmark_frequency.py``: 39.5 s
-against 22.7 s); the optimiser, the command line and the suite use forward mode or none.
+reproduces it, BENCHMARKS.md has the figures). Of the programs measured, one compiles slower
+with it: the reverse-mode gradient of a batched ``stationary_rms`` (``benchmark_frequency.py``:
+39.5 s against 22.7 s); the optimiser, the command line and the suite use forward mode or none.
 
 XLA reads ``XLA_FLAGS`` once, when jax's backend starts (its first computation), so the option
 is added to the environment when ``ride_jax`` is imported: for the ``ride-jax`` command line,
@@ -30,7 +30,8 @@ import os
 FLAG = "--xla_cpu_use_fusion_emitters=false"
 
 
-def _jaxlib_version() -> tuple[int, int] | None:
+def jaxlib_version() -> tuple[int, int] | None:
+    """jaxlib's (major, minor) from its installed metadata (jax not imported), or None."""
     try:
         major, minor = (int(p) for p in importlib.metadata.version("jaxlib").split(".")[:2])
     except (importlib.metadata.PackageNotFoundError, ValueError):
@@ -41,6 +42,6 @@ def _jaxlib_version() -> tuple[int, int] | None:
 def set_xla_cpu_flags() -> None:
     """Add :data:`FLAG` to ``XLA_FLAGS`` on jaxlib 0.9, unless the variable names the option."""
     flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" in flags or _jaxlib_version() != (0, 9):
+    if "xla_cpu_use_fusion_emitters" in flags or jaxlib_version() != (0, 9):
         return
     os.environ["XLA_FLAGS"] = f"{flags} {FLAG}".strip()
