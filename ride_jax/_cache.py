@@ -1,20 +1,39 @@
-"""JAX's persistent compilation cache in the user's cache folder.
+"""JAX's persistent compilation cache in the user's cache folder, and traced programs beside it.
 
 A ``ride-jax`` command compiles the same few programs every time it runs; with this cache a
 repeated command loads them from disk instead. JAX keys every entry by the program, the jax and
 jaxlib versions, the backend and the compile options, so one folder is safe to share between
 versions, and deleting it only costs the next run its compile time.
+
+The compilation cache skips XLA's compile, not the tracing and lowering before it. For the
+optimiser's program (the model under ``vmap(jacfwd)`` inside a ``while_loop``) those take 8 of
+a warm ``ride-jax optimise``'s 20 s, so :func:`exported_call` also keeps that program traced, as
+a :mod:`jax.export` serialisation in the ``exported`` subfolder: a repeated run deserialises it
+(a fraction of a second) and JAX's cache then supplies the compiled code.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import hashlib
+import json
 import os
 import sys
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from ._xla_cpu import jaxlib_version
 
-__all__ = ["compilation_cache_dir", "enable_compilation_cache", "quiet_cache_load_log"]
+__all__ = [
+    "compilation_cache_dir",
+    "enable_compilation_cache",
+    "quiet_cache_load_log",
+    "exportable",
+    "exported_call",
+]
 
 ENV_VAR = "RIDE_JAX_CACHE_DIR"
 
@@ -76,7 +95,9 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     The ``ride-jax`` command line calls this; a script or notebook may call it too, before its
     first compilation (JAX opens the cache once per process). It changes JAX's global
     configuration: ``jax_compilation_cache_dir``, and caches every program however small or fast
-    to compile (ride_jax's programs compile in 0.1-20 s). The folder is not size-bounded (JAX's
+    to compile (ride_jax's programs compile in 0.1-20 s). With the cache on,
+    :func:`ride_jax.optimise` of a frequency-domain problem also keeps its traced program in the
+    folder's ``exported`` subfolder. The folder is not size-bounded (JAX's
     eviction needs the ``filelock`` package: set ``jax_compilation_cache_max_size`` yourself if you
     have it); a command adds a few MB, and the folder can be deleted at any time. With jaxlib
     older than 0.12 every cache hit logs a false "Target machine feature ... is not supported"
@@ -117,3 +138,136 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     return folder
+
+
+# --- traced programs (jax.export) --------------------------------------------------------------
+
+
+def exportable(cls: type) -> type:
+    """Class decorator: let a ``jax.tree_util.register_dataclass`` class without static fields
+    appear in the output of an exported program (:func:`exported_call`)."""
+    import jax
+
+    jax.export.register_pytree_node_serialization(
+        cls,
+        serialized_name=f"ride_jax.{cls.__name__}",
+        serialize_auxdata=lambda aux: b"",
+        deserialize_auxdata=lambda data: (),
+    )
+    return cls
+
+
+@functools.cache
+def _source_digest() -> str:
+    """sha256 of ride_jax's own source: a traced program is only as valid as the code it came
+    from (an edited or upgraded ride_jax must not load a program traced from the old one)."""
+    digest = hashlib.sha256()
+    package = Path(__file__).parent
+    for path in sorted(package.rglob("*.py")):
+        digest.update(str(path.relative_to(package)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _aval(leaf: Any) -> list:
+    import jax.numpy as jnp
+
+    weak = isinstance(leaf, (bool, int, float, complex))
+    return [list(jnp.shape(leaf)), str(jnp.result_type(leaf)), weak]
+
+
+# Programs already exported or loaded in this process, by key: a repeated call dispatches at once.
+_EXPORTED: dict[str, Callable] = {}
+
+
+def exported_call(
+    jitted: Callable, args: tuple, static: dict[str, Any], *, fingerprint: Any
+) -> Any:
+    """``jitted(*args, **static)``, traced once per machine instead of once per process.
+
+    With the compilation cache on (:func:`enable_compilation_cache`) and a ``fingerprint``, the
+    program is exported (:func:`jax.export.export`) on its first run and written to
+    ``<cache>/exported/<key>.jax``; a later run with the same key deserialises it instead of
+    tracing and lowering ``jitted`` again, and JAX's compilation cache supplies the compiled code
+    (the first run, too, calls the exported program, so both compile one and the same module).
+    Without the cache or a fingerprint this is a plain call.
+
+    Arguments:
+        jitted: a ``jax.jit`` function.
+        args: its positional arguments (arrays, Python scalars, PyTrees of them).
+        static: its static keyword arguments.
+        fingerprint: JSON-serialisable data that determines everything ``jitted`` bakes into
+            the program from ``static`` (None: not exportable, a plain call). The key is its
+            sha256 together with the arguments' shapes and dtypes, the jax and jaxlib versions,
+            ``jax_enable_x64``, the backend and ride_jax's own source, so a program is never
+            loaded for anything but what it was traced for. A file that cannot be read back (a
+            half-written, corrupted or older-format one) is traced and written again.
+
+    Returns:
+        The output of ``jitted``.
+    """
+    import jax
+    import jaxlib
+
+    cache = jax.config.jax_compilation_cache_dir
+    if fingerprint is None or not cache:
+        return jitted(*args, **static)
+    record = {
+        "fingerprint": fingerprint,
+        "args": str(jax.tree.structure(args)),
+        "avals": [_aval(a) for a in jax.tree.leaves(args)],
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "x64": bool(jax.config.jax_enable_x64),
+        "backend": jax.default_backend(),
+        "ride_jax": _source_digest(),
+    }
+    key = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:40]
+    call = _EXPORTED.get(key)
+    if call is None:
+        path = Path(cache) / "exported" / f"{key}.jax"
+        # Deserialising needs the output's classes registered: they register on import.
+        from . import _frequency, _whole_body  # noqa: F401
+
+        exported = None
+        # Whatever a missing, damaged or foreign file raises (OSError, struct.error, ...), the
+        # program is traced again.
+        with contextlib.suppress(Exception):
+            exported = jax.export.deserialize(bytearray(path.read_bytes()))
+            _load_lapack_kernels()
+        if exported is None:
+            exported = jax.export.export(jitted)(*args, **static)
+            _write_quietly(path, exported.serialize())
+        call = _EXPORTED[key] = jax.jit(exported.call)
+    return call(*args)
+
+
+@functools.cache
+def _load_lapack_kernels() -> None:
+    """Make jaxlib load its LAPACK kernels, as lowering any LAPACK call does.
+
+    jaxlib < 0.12 loads them only when jax lowers a LAPACK call: a deserialised program that
+    calls ``eigh`` in a process that has lowered none runs a null kernel pointer (SIGSEGV;
+    jax-ml/jax#29610, reproducer ``experiments/export_lapack_segfault.py``; jaxlib 0.12.1 is
+    fine). Lowering one small ``eigh`` (no compile) loads them all. Remove with jax < 0.12.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    jax.jit(jnp.linalg.eigh).lower(jax.ShapeDtypeStruct((2, 2), jnp.float32))
+
+
+def _write_quietly(path: Path, data: bytes) -> None:
+    """Write a cache file atomically (whole or absent); a cache that cannot be written is
+    skipped, never an error."""
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise

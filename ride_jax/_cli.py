@@ -11,7 +11,7 @@ import contextlib
 import dataclasses
 import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 # Only light modules at the top: ``ride-jax --help`` must answer without importing jax.
@@ -447,10 +447,13 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     import json as _json
     from pathlib import Path
 
+    import jax.numpy as jnp
+
     from ._io import check_writable_dir, staged_dir, write_text_atomic
     from ._optimise import OptimisationNaNError, optimise
-    from ._plot import plot_optimisation_history, plot_seat_psd
+    from ._plot import plot_optimisation_history, plot_seat_psd, prepare_figures
     from ._problem import load_problem, problem_with, standard_problem
+    from ._road import ISO8608Road
     from ._vehicle import save_vehicle
 
     problem = load_problem(args.problem) if args.problem else standard_problem()
@@ -483,20 +486,25 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {args.out!r} exists and is not a folder")
     check_writable_dir(out, what="--out")
     progress = None if args.quiet else (lambda msg: print(f"[optimise] {msg}", file=sys.stderr))
+    scen = problem.scenarios[0]
+    psd = isinstance(scen.road, ISO8608Road)  # a time-domain problem may start on an event
+    # The optimiser's program runs for seconds without the GIL: meanwhile import matplotlib and
+    # load the seat-PSD figure's programs, so that the figures are drawn at once afterwards.
+    initial = problem.vehicle_from_design(jnp.asarray(problem.initial_design()))
+    prepared = _in_background(
+        lambda: prepare_figures(initial, scen.road, speed=scen.speed) if psd else prepare_figures()
+    )
     try:
         result = optimise(problem, starts=args.starts, method=args.method, progress=progress)
     except OptimisationNaNError as err:
         raise ValueError(str(err)) from None
+    prepared.join()
     data = result.to_dict()
     shown = out
     out = staged_dir(out, what="--out")  # a hidden folder beside it until the command ends
     write_text_atomic(out / "result.json", _json.dumps(data, indent=2) + "\n")
     save_vehicle(result.vehicle, out / "optimised_vehicle.toml")
     plot_optimisation_history(result, out / "history.png")
-    scen = problem.scenarios[0]
-    from ._road import ISO8608Road
-
-    psd = isinstance(scen.road, ISO8608Road)  # a time-domain problem may start on an event
     if psd:
         plot_seat_psd(
             {"initial": result.vehicle_initial, "optimised": result.vehicle},
@@ -1308,6 +1316,20 @@ def _interrupted(signum=None, frame=None) -> None:
     with contextlib.suppress(Exception):
         print(f"{_COMMAND[0]}: interrupted", file=sys.stderr, flush=True)
     os._exit(EXIT_INTERRUPTED)
+
+
+def _in_background(work: Callable[[], object]):
+    """Start ``work()`` in a daemon thread and return the thread (to ``join``). Only for work
+    done again in the foreground: its errors are dropped here and raised there."""
+    import threading
+
+    def run() -> None:
+        with contextlib.suppress(Exception):
+            work()
+
+    thread = threading.Thread(target=run, name="ride-jax-prepare", daemon=True)
+    thread.start()
+    return thread
 
 
 def _run_interruptibly(func, args: argparse.Namespace) -> int:

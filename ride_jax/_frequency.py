@@ -50,6 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._cache import exportable
 from ._checks import check_positive
 from ._model import CHANNELS, N_DOF, N_ROAD, Model, as_model, assemble, channel_names
 from ._road import ISO8608Road, iso8608_psd, track_coherence
@@ -711,6 +712,7 @@ def stationary_psd(
     return _stationary_psd_jit(vehicle, road, jnp.asarray(speed, dtype=float), f, idx, wts)
 
 
+@exportable  # returned by the optimiser's exported program
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class RideMetrics:

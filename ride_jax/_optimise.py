@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ._cache import exported_call
 from ._design import from_design, to_design, unit_to_value
 from ._problem import DesignProblem, comfort_value
 from ._vehicle import Vehicle
@@ -73,9 +74,14 @@ class Evaluator:
     same problem, the experiment's sweeps and the tests compile once per batch size.
     """
 
-    def __init__(self, evaluate: Callable, key: Any, *, forward: bool = True):
+    def __init__(
+        self, evaluate: Callable, key: Any, *, forward: bool = True, fingerprint: Any = None
+    ):
         self.evaluate = evaluate
         self.key = key
+        # JSON data that determines the model completely (None: unknown): lets a solve keep its
+        # traced program on disk between processes (ride_jax._cache.exported_call).
+        self.fingerprint = fingerprint
         # Forward-mode Jacobians are cheapest for a few variables; reverse mode where the model
         # cannot take a JVP (the nonlinear solver: diffrax's Runge-Kutta step is a custom_vjp).
         self.jacobian = jax.jacfwd if forward else jax.jacrev
@@ -98,7 +104,12 @@ def problem_evaluator(problem: DesignProblem) -> Evaluator:
         metrics = problem.scenario_metrics(vehicle)
         return (*problem.evaluate_metrics(vehicle, metrics), metrics)
 
-    return Evaluator(evaluate, ("problem", problem), forward=problem.domain != "time")
+    # A frequency-domain problem is plain data (ISO 8608 roads): its dict determines the model.
+    # A time-domain one may read road files, whose contents its dict does not hold.
+    fingerprint = ["problem", problem.to_dict()] if problem.domain == "frequency" else None
+    return Evaluator(
+        evaluate, ("problem", problem), forward=problem.domain != "time", fingerprint=fingerprint
+    )
 
 
 def _split(out):
@@ -733,6 +744,7 @@ def solve(
             lambda x, _a: evaluator(x, None),
             ("no aux", evaluator),
             forward=evaluator.jacobian is jax.jacfwd,
+            fingerprint=evaluator.fingerprint and ["no aux", evaluator.fingerprint],
         )
         aux_b = jnp.zeros(n_starts)
     else:
@@ -745,22 +757,29 @@ def solve(
             f"{x0.shape[1]} variables as one compiled program (compiled on a problem's first "
             "run, then loaded from the compilation cache)..."
         )
-    out = _solve_program(
+    args = (
         jnp.asarray(x0),
         aux_b,
         jnp.asarray(lower),
         jnp.asarray(upper),
         jnp.asarray(log_scale),
-        rho0,
-        feasibility_tol,
-        objective_tol,
-        grad_tol,
-        learning_rate,
-        evaluator=wrapped,
+        float(rho0),
+        float(feasibility_tol),
+        float(objective_tol),
+        float(grad_tol),
+        float(learning_rate),
+    )
+    static = dict(
         method=method,
         max_outer=max_outer,
         max_inner=max_inner,
         max_linesearch_steps=max_linesearch_steps,
+    )
+    # Traced once per machine where the model is known by its data (a frequency-domain
+    # problem): a repeated run loads the traced program instead of tracing the model again.
+    fingerprint = None if wrapped.fingerprint is None else ["solve", wrapped.fingerprint, static]
+    out = exported_call(
+        _solve_program, args, dict(static, evaluator=wrapped), fingerprint=fingerprint
     )
     out = jax.tree.map(np.asarray, out)
     f = out["f"].astype(float)

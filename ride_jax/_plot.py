@@ -676,6 +676,33 @@ def plot_transmissibility(
     return _finish(fig, path)
 
 
+def _psd_frequencies(f_range: tuple[float, float]) -> np.ndarray:
+    return np.geomspace(f_range[0], f_range[1], 900)
+
+
+def _psd_curves(vehicle, road, speed, channel: str, f: np.ndarray):
+    """Unweighted and Wk-weighted PSD of ``channel`` at ``f``, and its a_w."""
+    raw, wk = np.asarray(
+        stationary_psd(
+            vehicle, road, f, speed=speed, channels=(channel, channel), weightings=(None, "Wk")
+        )
+    ).T
+    a_w = float(stationary_rms(vehicle, road, speed=speed, channels=(channel,), weightings="Wk")[0])
+    return raw, wk, a_w
+
+
+def prepare_figures(vehicle=None, road=None, *, speed: float | None = None) -> None:
+    """Import matplotlib and, given a design, compile (or load) the programs
+    :func:`plot_seat_psd` runs for designs shaped like ``vehicle``; nothing is drawn. A command
+    calls it in the background while its main computation runs, so that its figures are drawn
+    at once afterwards."""
+    _pyplot()
+    if vehicle is not None:
+        f = _psd_frequencies((0.3, 80.0))
+        _psd_curves(vehicle, road, speed, "seat_acc", f)
+        np.asarray(weighting("Wk", f))
+
+
 def plot_seat_psd(
     vehicles,
     road,
@@ -705,18 +732,11 @@ def plot_seat_psd(
     if channel not in ("seat_acc", "head_acc"):
         raise ValueError(f"channel must be 'seat_acc' or 'head_acc', got {channel!r}")
     designs = vehicles if isinstance(vehicles, dict) else {"": vehicles}
-    f = np.geomspace(f_range[0], f_range[1], 900)
+    f = _psd_frequencies(f_range)
     fig, ax = new_figure(width=7.5, height=4.4)
     what = "seat" if channel == "seat_acc" else "head"
     for k, (name, vehicle) in enumerate(designs.items()):
-        raw, wk = np.asarray(
-            stationary_psd(
-                vehicle, road, f, speed=speed, channels=(channel, channel), weightings=(None, "Wk")
-            )
-        ).T
-        a_w = float(
-            stationary_rms(vehicle, road, speed=speed, channels=(channel,), weightings="Wk")[0]
-        )
+        raw, wk, a_w = _psd_curves(vehicle, road, speed, channel, f)
         tag = f"{name}: " if name else ""
         ax.loglog(f, raw, color=f"C{k}", lw=0.9, ls="--", alpha=0.8, label=f"{tag}unweighted")
         ax.loglog(f, wk, color=f"C{k}", lw=1.6, label=f"{tag}Wk weighted, a_w = {a_w:.3f} m/s$^2$")

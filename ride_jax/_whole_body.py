@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._cache import exportable
 from ._checks import check_positive, is_concrete
 from ._comfort import comfort_band, comfort_metrics, total_value
 from ._frequency import (
@@ -135,6 +136,7 @@ def seat_total_value(aw_axes: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.sum(jnp.asarray(aw_axes) ** 2, axis=-1))
 
 
+@exportable  # returned by the optimiser's exported program
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class WholeBodyMetrics(RideMetrics):

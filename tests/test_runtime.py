@@ -13,6 +13,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import ride_jax as rj
@@ -162,6 +163,92 @@ def test_unwritable_cache_folder_is_skipped(tmp_path, monkeypatch):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     assert rj.enable_compilation_cache(blocker / "cache") is None
+
+
+# Calls ``exported_call`` on a program with an ``eigh`` (a LAPACK kernel) and a ride_jax dataclass
+# in its output, with the cache in argv[1] and the fingerprint argv[2]; prints how many times the
+# Python function was traced, the eigenvalues and the dataclass's fields.
+_EXPORT = textwrap.dedent(
+    """
+    import functools, json, sys
+    import jax, jax.numpy as jnp
+    jax.config.update("jax_enable_x64", True)
+    import ride_jax as rj
+    from ride_jax import _cache
+    traced = []
+
+    @functools.partial(jax.jit, static_argnames=("power",))
+    def program(a, shift, *, power):
+        traced.append(1)  # Python runs only while jax traces
+        w = jnp.linalg.eigh(a + shift * jnp.eye(3))[0] ** power
+        m = rj.RideMetrics(*(w[i] for i in range(3)), w, w, w)
+        return {"w": w, "metrics": m}
+
+    rj.enable_compilation_cache(sys.argv[1])
+    a = jnp.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]])
+    out = _cache.exported_call(program, (a, 0.5), {"power": 2}, fingerprint=sys.argv[2])
+    again = _cache.exported_call(program, (a, 0.5), {"power": 2}, fingerprint=sys.argv[2])
+    assert isinstance(out["metrics"], rj.RideMetrics) and again["w"].tolist() == out["w"].tolist()
+    print(json.dumps({"traced": len(traced), "w": out["w"].tolist(),
+                      "seat_aw": float(out["metrics"].seat_aw)}))
+    """
+)
+
+
+def _export_run(cache: Path, fingerprint: str) -> dict:
+    run = subprocess.run(
+        [sys.executable, "-c", _EXPORT, str(cache), fingerprint],
+        env=_env(cache.parent, None),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, (run.returncode, run.stderr[-3000:])
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def test_exported_program_is_traced_once_per_machine(tmp_path):
+    # The optimiser keeps its traced program in <cache>/exported (ride_jax._cache.exported_call):
+    # a fresh process loads it instead of tracing, and gets the same numbers as a direct
+    # computation. A fresh process is also where jaxlib < 0.12 crashed calling a deserialised
+    # LAPACK kernel (jax-ml/jax#29610): this runs one.
+    a = np.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]]) + 0.5 * np.eye(3)
+    expected = np.linalg.eigvalsh(a) ** 2
+    cache = tmp_path / "cache"
+    first = _export_run(cache, "one")
+    files = sorted((cache / "exported").iterdir())
+    assert first["traced"] == 1 and len(files) == 1
+    second = _export_run(cache, "one")
+    assert second["traced"] == 0  # loaded, not traced
+    for run in (first, second):
+        np.testing.assert_allclose(run["w"], expected, rtol=1e-13)
+        assert run["seat_aw"] == run["w"][0]
+    # Another fingerprint is another program; a damaged file is traced and written again.
+    assert _export_run(cache, "two")["traced"] == 1
+    assert len(list((cache / "exported").iterdir())) == 2
+    files[0].write_bytes(files[0].read_bytes()[:100])
+    third = _export_run(cache, "one")
+    assert third["traced"] == 1 and third["w"] == first["w"]
+    assert _export_run(cache, "one")["traced"] == 0
+
+
+def test_exported_call_without_the_cache_is_a_plain_call(tmp_path):
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _EXPORT.replace("rj.enable_compilation_cache(sys.argv[1])", ""),
+            str(tmp_path / "cache"),
+            "one",
+        ],
+        env=_env(tmp_path, None),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert json.loads(run.stdout.strip().splitlines()[-1])["traced"] == 1
+    assert not (tmp_path / "cache").exists()
 
 
 def test_batched_lapack_kernels_finish_and_agree_with_numpy():
