@@ -34,7 +34,6 @@ from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import jax
-import jax.extend.core
 import jax.numpy as jnp
 import numpy as np
 import optax
@@ -432,15 +431,12 @@ def _solve_program(
         (jf, jg), (f, g, extras) = evaluator.jacobian(values, has_aux=True)(z)
         return Point(z, f, g, jf, jg, extras)
 
-    # The model is traced once, to a jaxpr whose output shapes size the loop's carry; the loop
-    # body replays that jaxpr (cheap) instead of tracing the model's Python a second time.
+    # The model is traced once, by eval_shape, whose output shapes size the loop's carry; the
+    # loop body calls the same jit, which finds that trace in jit's cache and adds one call to
+    # the program (not the model's thousands of operations a second time).
     z_shape = jax.ShapeDtypeStruct(x0.shape, jnp.result_type(float))
-    closed, shape = jax.make_jaxpr(jax.vmap(point_at), return_shape=True)(z_shape, aux)
-    replay = jax.extend.core.jaxpr_as_fun(closed)
-    out_tree = jax.tree.structure(shape)
-
-    def evaluate(z, a):
-        return jax.tree.unflatten(out_tree, replay(*jax.tree.leaves((z, a))))
+    evaluate = jax.jit(jax.vmap(point_at))
+    shape = jax.eval_shape(evaluate, z_shape, aux)
 
     z0 = jax.vmap(lambda x: from_design(x, lower, upper, log_scale))(x0)
     n_starts, n = z0.shape
