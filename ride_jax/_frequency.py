@@ -185,6 +185,12 @@ def _schedule() -> dict[int, tuple[int, ...]]:
     return sched
 
 
+def _reciprocal(p: jax.Array) -> jax.Array:
+    """``1 / p`` as ``conj(p) / |p|^2``: one real division where XLA's complex division scales
+    against overflow (a pivot is a stiffness, ~1e3-1e7 N/m: |p|^2 is far from the limits)."""
+    return jnp.conj(p) * (1.0 / (p.real * p.real + p.imag * p.imag))
+
+
 def _factor(z: dict, divide: bool = False) -> tuple[dict, dict, dict]:
     """Numeric ``L D L^T`` factors: updated entries, inverse pivots, multipliers ``L[i, k]``."""
     sched = _schedule()
@@ -192,7 +198,7 @@ def _factor(z: dict, divide: bool = False) -> tuple[dict, dict, dict]:
     pivots, mult = {}, {}
     for k in _ORDER:
         nb = sched[k]
-        inv = 1.0 / a[(k, k)]
+        inv = _reciprocal(a[(k, k)])
         pivots[k] = inv
         mult[k] = {i: a[_key(i, k)] / a[(k, k)] if divide else a[_key(i, k)] * inv for i in nb}
         touched = {}
@@ -596,12 +602,13 @@ def _output_psd(model: Model, road, speed, f, idx, weightings):
     h = _response(model, omega, u, idx)  # (n_f, n_ch, n_tracks)
     n = f / speed
     g = iso8608_psd(road, n) / speed  # m^2/Hz
+    abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731  (|c|^2 without a hypot)
     if n_tracks == 1:
-        s = jnp.abs(h[..., 0]) ** 2
+        s = abs2(h[..., 0])
     else:
         gamma = track_coherence(road, n, track_width=model.track_width)[:, None]
         a, b = h[..., 0], h[..., 1]
-        s = jnp.abs(a) ** 2 + jnp.abs(b) ** 2 + 2 * gamma * jnp.real(a * jnp.conj(b))
+        s = abs2(a) + abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
     return g[:, None] * s * _weight_sq(weightings, f)
 
 
