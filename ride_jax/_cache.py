@@ -237,7 +237,8 @@ def exported_call(
             _load_lapack_kernels()
         if exported is None:
             exported = jax.export.export(jitted)(*args, **static)
-            _write_quietly(path, exported.serialize())
+            with contextlib.suppress(ValueError):  # an output class not @exportable: not kept
+                _write_quietly(path, exported.serialize())
         call = _EXPORTED[key] = jax.jit(exported.call)
     return call(*args)
 
@@ -249,7 +250,8 @@ def _load_lapack_kernels() -> None:
     jaxlib < 0.12 loads them only when jax lowers a LAPACK call: a deserialised program that
     calls ``eigh`` in a process that has lowered none runs a null kernel pointer (SIGSEGV;
     jax-ml/jax#29610, reproducer ``experiments/export_lapack_segfault.py``; jaxlib 0.12.1 is
-    fine). Lowering one small ``eigh`` (no compile) loads them all. Remove with jax < 0.12.
+    fine). Lowering one small ``eigh`` (no compile) loads them all. Remove once ride_jax needs
+    jax >= 0.12.
     """
     import jax
     import jax.numpy as jnp
