@@ -20,7 +20,6 @@ import hashlib
 import json
 import os
 import sys
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -237,8 +236,7 @@ def exported_call(
             _load_lapack_kernels()
         if exported is None:
             exported = jax.export.export(jitted)(*args, **static)
-            with contextlib.suppress(ValueError):  # an output class not @exportable: not kept
-                _write_quietly(path, exported.serialize())
+            _write_quietly(path, exported.serialize)
         call = _EXPORTED[key] = jax.jit(exported.call)
     return call(*args)
 
@@ -259,17 +257,12 @@ def _load_lapack_kernels() -> None:
     jax.jit(jnp.linalg.eigh).lower(jax.ShapeDtypeStruct((2, 2), jnp.float32))
 
 
-def _write_quietly(path: Path, data: bytes) -> None:
-    """Write a cache file atomically (whole or absent); a cache that cannot be written is
-    skipped, never an error."""
-    with contextlib.suppress(OSError):
+def _write_quietly(path: Path, data: Callable[[], bytes]) -> None:
+    """Write a cache file atomically, at once even inside a command's output transaction; a
+    cache that cannot be written (a read-only folder, an output class not :func:`exportable`)
+    is skipped, never an error."""
+    from ._io import write_bytes_atomic
+
+    with contextlib.suppress(OSError, ValueError):
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
+        write_bytes_atomic(path, data(), now=True)

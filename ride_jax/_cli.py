@@ -490,10 +490,8 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     psd = isinstance(scen.road, ISO8608Road)  # a time-domain problem may start on an event
     # The optimiser's program runs for seconds without the GIL: meanwhile import matplotlib and
     # load the seat-PSD figure's programs, so that the figures are drawn at once afterwards.
-    initial = problem.vehicle_from_design(jnp.asarray(problem.initial_design()))
-    prepared = _in_background(
-        lambda: prepare_figures(initial, scen.road, speed=scen.speed) if psd else prepare_figures()
-    )
+    initial = problem.vehicle_from_design(jnp.asarray(problem.initial_design())) if psd else None
+    prepared = _in_background(lambda: prepare_figures(initial, scen.road, speed=scen.speed))
     try:
         result = optimise(problem, starts=args.starts, method=args.method, progress=progress)
     except OptimisationNaNError as err:

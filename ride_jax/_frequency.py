@@ -187,7 +187,8 @@ def _schedule() -> dict[int, tuple[int, ...]]:
 
 def _reciprocal(p: jax.Array) -> jax.Array:
     """``1 / p`` as ``conj(p) / |p|^2``: one real division where XLA's complex division scales
-    against overflow (a pivot is a stiffness, ~1e3-1e7 N/m: |p|^2 is far from the limits)."""
+    against overflow (a pivot is a dynamic stiffness, ~1e3-1e9 N/m or N m/rad: |p|^2 is far
+    from the limits of float32 and float64)."""
     return jnp.conj(p) * (1.0 / (p.real * p.real + p.imag * p.imag))
 
 

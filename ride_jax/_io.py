@@ -140,10 +140,14 @@ def _is_pseudo_fs(folder: Path) -> bool:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike, *, what: str = "output") -> Iterator[Path]:
+def atomic_path(
+    path: str | os.PathLike, *, what: str = "output", now: bool = False
+) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is renamed onto ``path``.
 
-    If the body raises, the temporary file is removed and ``path`` is left untouched.
+    If the body raises, the temporary file is removed and ``path`` is left untouched. Inside an
+    :func:`output_transaction` the rename waits for the commit, unless ``now`` (a file that is
+    not the command's output, e.g. a cache entry).
     """
     path = Path(path)
     if path.is_dir():
@@ -161,7 +165,7 @@ def atomic_path(path: str | os.PathLike, *, what: str = "output") -> Iterator[Pa
     try:
         yield tmp_path
         with _LOCK:
-            if _pending is not None:  # inside a transaction: renamed on commit
+            if _pending is not None and not now:  # inside a transaction: renamed on commit
                 _pending.append((tmp_path, path))
                 return
             os.replace(tmp_path, path)
@@ -174,8 +178,10 @@ def atomic_path(path: str | os.PathLike, *, what: str = "output") -> Iterator[Pa
         raise
 
 
-def _write(path: str | os.PathLike, writer: Callable[[IO], None], mode: str) -> None:
-    with atomic_path(path) as tmp, open(tmp, mode) as fh:
+def _write(
+    path: str | os.PathLike, writer: Callable[[IO], None], mode: str, now: bool = False
+) -> None:
+    with atomic_path(path, now=now) as tmp, open(tmp, mode) as fh:
         writer(fh)
 
 
@@ -184,9 +190,9 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     _write(path, lambda fh: fh.write(text), "w")
 
 
-def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically."""
-    _write(path, lambda fh: fh.write(data), "wb")
+def write_bytes_atomic(path: str | os.PathLike, data: bytes, *, now: bool = False) -> None:
+    """Write ``data`` to ``path`` atomically (``now``: see :func:`atomic_path`)."""
+    _write(path, lambda fh: fh.write(data), "wb", now)
 
 
 def read_toml_or_json(path: str | os.PathLike, *, what: str) -> object:

@@ -740,7 +740,9 @@ def solve(
             lambda x, _a: evaluator(x, None),
             ("no aux", evaluator),
             forward=evaluator.jacobian is jax.jacfwd,
-            fingerprint=evaluator.fingerprint and ["no aux", evaluator.fingerprint],
+            fingerprint=(
+                None if evaluator.fingerprint is None else ["no aux", evaluator.fingerprint]
+            ),
         )
         aux_b = jnp.zeros(n_starts)
     else:

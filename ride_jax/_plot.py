@@ -676,6 +676,9 @@ def plot_transmissibility(
     return _finish(fig, path)
 
 
+SEAT_PSD_RANGE_HZ = (0.3, 80.0)  # plot_seat_psd's default frequency range
+
+
 def _psd_frequencies(f_range: tuple[float, float]) -> np.ndarray:
     return np.geomspace(f_range[0], f_range[1], 900)
 
@@ -693,12 +696,12 @@ def _psd_curves(vehicle, road, speed, channel: str, f: np.ndarray):
 
 def prepare_figures(vehicle=None, road=None, *, speed: float | None = None) -> None:
     """Import matplotlib and, given a design, compile (or load) the programs
-    :func:`plot_seat_psd` runs for designs shaped like ``vehicle``; nothing is drawn. A command
-    calls it in the background while its main computation runs, so that its figures are drawn
-    at once afterwards."""
+    :func:`plot_seat_psd` runs by default for designs shaped like ``vehicle``; nothing is drawn.
+    A command calls it in the background while its main computation runs, so that its figures
+    are drawn at once afterwards."""
     _pyplot()
     if vehicle is not None:
-        f = _psd_frequencies((0.3, 80.0))
+        f = _psd_frequencies(SEAT_PSD_RANGE_HZ)
         _psd_curves(vehicle, road, speed, "seat_acc", f)
         np.asarray(weighting("Wk", f))
 
@@ -709,7 +712,7 @@ def plot_seat_psd(
     *,
     speed: float,
     channel: str = "seat_acc",
-    f_range: tuple[float, float] = (0.3, 80.0),
+    f_range: tuple[float, float] = SEAT_PSD_RANGE_HZ,
     path: str | os.PathLike | None = None,
 ):
     """Seat (or head) acceleration PSD on an ISO 8608 road, unweighted and ISO 2631-1 Wk weighted.
