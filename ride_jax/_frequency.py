@@ -11,6 +11,15 @@ its element (``j w c``), which is nonzero for a damped design. Outputs are the m
 :data:`ride_jax.CHANNELS`, computed with the state-space output rows (``y = C x + D w``), so the
 frequency response agrees with :func:`ride_jax.state_space` exactly.
 
+**Two solvers, one system.** ``solver="sparse"`` (the default) is the unrolled elimination
+above: the fastest per design, so sweeps and batches use it, but the unrolled graph is large and
+XLA compiles it slowly, most of all under ``jacfwd``. ``solver="dense"`` solves the same system
+by LAPACK's LU per frequency (``jnp.linalg.solve``, as for a vehicle with extra occupants): a few
+times slower per design, but a program a third the size that compiles about three times faster.
+The optimiser, which evaluates a handful of starts a few hundred times and whose wall time is
+mostly compilation, uses it (``ride_jax._optimise``). Both agree to round-off
+(``tests/test_frequency.py``).
+
 **Road input.** Corner order 1 front left, 2 front right, 3 rear right, 4 rear left. The rear
 wheels see their track delayed by ``L / v`` (``exp(-j w L / v)``, exact). The left and right tracks
 have the same one-sided temporal PSD ``G(f) = G_d(f / v) / v`` (m^2/Hz, ``iso8608_psd``) and
@@ -70,7 +79,11 @@ __all__ = [
     "quadrature_grid",
     "stationary_status",
     "ZETA_UNDAMPED",
+    "SOLVERS",
 ]
+
+# The linear solve of the stationary response (static; see the module docstring).
+SOLVERS = ("sparse", "dense")
 
 # Elimination order: driver chain (head, body, seat), wheels, then the body (bounce, pitch, roll).
 _ORDER = (0, 1, 2, 6, 7, 8, 9, 3, 4, 5)
@@ -311,13 +324,16 @@ def _gather(matrix: jax.Array, index: list[tuple[int, int]]) -> list[jax.Array]:
     return jnp.split(matrix[rows, cols], len(index))
 
 
-def _response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...]):
+def _response(
+    model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...], solver: str = "sparse"
+):
     """Outputs ``idx`` at ``omega`` (n_f,) rad/s for road inputs ``road_in``: a tuple of 4 arrays
-    (n_f, n_rhs), the displacement under each wheel.
+    (n_f, n_rhs), the displacement under each wheel; ``solver`` one of :data:`SOLVERS`.
 
     Returns complex (n_f, len(idx), n_rhs).
     """
-    if model.layout.n_dof != N_DOF:  # extra occupants: not the ten-DOF sparse pattern
+    # Extra occupants: not the ten-DOF sparse pattern.
+    if solver == "dense" or model.layout.n_dof != N_DOF:
         return _dense_response(model, omega, road_in, idx)
     pairs, road, cols = _patterns()
     m_pairs, c_pairs = _matrix_patterns()
@@ -372,6 +388,11 @@ _ACC_DOF = {
 
 def _check_speed(speed) -> None:
     check_positive("speed", speed, "m/s")
+
+
+def _check_solver(solver) -> None:
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
 
 
 @functools.partial(jax.jit, static_argnames=("idx",))
@@ -595,12 +616,12 @@ def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
     return jnp.stack(cols, axis=-1)
 
 
-def _output_psd(model: Model, road, speed, f, idx, weightings):
+def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse"):
     """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz)."""
     n_tracks = 1 if road.tracks == "identical" else 2
     omega = 2 * jnp.pi * f
     u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
-    h = _response(model, omega, u, idx)  # (n_f, n_ch, n_tracks)
+    h = _response(model, omega, u, idx, solver)  # (n_f, n_ch, n_tracks)
     n = f / speed
     g = iso8608_psd(road, n) / speed  # m^2/Hz
     abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731  (|c|^2 without a hypot)
@@ -613,19 +634,19 @@ def _output_psd(model: Model, road, speed, f, idx, weightings):
     return g[:, None] * s * _weight_sq(weightings, f)
 
 
-def model_stationary_rms(model: Model, road, speed, idx, weightings, grid):
+def model_stationary_rms(model: Model, road, speed, idx, weightings, grid, solver="sparse"):
     x_k, zeta, status = _modal_resonances(model)
     f, w = _grid(x_k, zeta, road, speed, grid)
-    psd = _output_psd(model, road, speed, f, idx, weightings)
+    psd = _output_psd(model, road, speed, f, idx, weightings, solver)
     rms = jnp.sqrt(jnp.sum(w[:, None] * psd, axis=0))
     # An undamped design has no finite stationary response and an unstable one none at all:
     # say so with inf / NaN rather than the finite value of a quadrature (stationary_status).
     return jnp.where(status == 0, rms, jnp.where(status == 1, jnp.inf, jnp.nan))
 
 
-@functools.partial(jax.jit, static_argnames=("idx", "weightings", "grid"))
-def _stationary_rms_jit(vehicle, road, speed, idx, weightings, grid):
-    return model_stationary_rms(as_model(vehicle), road, speed, idx, weightings, grid)
+@functools.partial(jax.jit, static_argnames=("idx", "weightings", "grid", "solver"))
+def _stationary_rms_jit(vehicle, road, speed, idx, weightings, grid, solver):
+    return model_stationary_rms(as_model(vehicle), road, speed, idx, weightings, grid, solver)
 
 
 @functools.partial(jax.jit, static_argnames=("idx", "weightings"))
@@ -663,6 +684,7 @@ def stationary_rms(
     channels: tuple[str, ...],
     weightings: tuple[str | None, ...] | str | None = None,
     grid: Grid = GRID,
+    solver: str = "sparse",
 ) -> jax.Array:
     """Stationary r.m.s. of output channels on an ISO 8608 road at constant speed.
 
@@ -679,19 +701,23 @@ def stationary_rms(
         weightings: one ISO 2631-1 weighting name (``"Wk"``, ...) or ``None`` per channel, or one
             name for all (static); default unweighted.
         grid: quadrature :class:`Grid` (static).
+        solver: the linear solve, one of :data:`SOLVERS` (static; see the module docstring).
 
     Returns:
         (len(channels),) r.m.s. values in the channels' units.
 
     Raises:
-        ValueError: for a non-ISO-8608 road, an unknown channel or weighting, or a bad speed.
+        ValueError: for a non-ISO-8608 road, an unknown channel, weighting or solver, or a bad
+            speed.
     """
     _check_road(road)
     channels = tuple(channels)
     idx = channel_index(channels, vehicle)
     wts = _normalise_weightings(weightings, len(channels))
     _check_speed(speed)
-    return _stationary_rms_jit(vehicle, road, jnp.asarray(speed, dtype=float), idx, wts, grid)
+    _check_solver(solver)
+    speed = jnp.asarray(speed, dtype=float)
+    return _stationary_rms_jit(vehicle, road, speed, idx, wts, grid, solver)
 
 
 def stationary_psd(
@@ -752,11 +778,11 @@ _METRIC_CHANNELS = (
 _METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
 
 
-@functools.partial(jax.jit, static_argnames=("grid",))
-def _ride_metrics_jit(vehicle, road, speed, grid):
+@functools.partial(jax.jit, static_argnames=("grid", "solver"))
+def _ride_metrics_jit(vehicle, road, speed, grid, solver):
     model = as_model(vehicle)  # assembled once for the grid, the response and the static loads
     idx = tuple(CHANNELS.index(c) for c in _METRIC_CHANNELS)
-    rms = model_stationary_rms(model, road, speed, idx, _METRIC_WEIGHTS, grid)
+    rms = model_stationary_rms(model, road, speed, idx, _METRIC_WEIGHTS, grid, solver)
     static = model.static.tyre_load
     return RideMetrics(
         seat_aw=rms[0],
@@ -769,7 +795,12 @@ def _ride_metrics_jit(vehicle, road, speed, grid):
 
 
 def ride_metrics(
-    vehicle: Vehicle | Model, road: ISO8608Road, *, speed, grid: Grid = GRID
+    vehicle: Vehicle | Model,
+    road: ISO8608Road,
+    *,
+    speed,
+    grid: Grid = GRID,
+    solver: str = "sparse",
 ) -> RideMetrics:
     """Seat and head a_w, suspension deflection and dynamic tyre load on an ISO 8608 road.
 
@@ -781,13 +812,15 @@ def ride_metrics(
         road: :class:`ride_jax.ISO8608Road`.
         speed: m/s (> 0).
         grid: quadrature :class:`Grid` (static).
+        solver: the linear solve, one of :data:`SOLVERS` (static; see the module docstring).
 
     Returns:
         :class:`RideMetrics`.
 
     Raises:
-        ValueError: for a non-ISO-8608 road or a bad speed.
+        ValueError: for a non-ISO-8608 road, a bad speed or an unknown solver.
     """
     _check_road(road)
     _check_speed(speed)
-    return _ride_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid)
+    _check_solver(solver)
+    return _ride_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid, solver)

@@ -95,12 +95,20 @@ class Evaluator:
         return isinstance(other, Evaluator) and self.key == other.key
 
 
+# The stationary response's linear solve in the optimiser's program (ride_jax._frequency: SOLVERS).
+# A solve evaluates a few starts a few hundred times, and with an empty cache most of its wall
+# time is compilation: LAPACK's LU compiles about three times faster than the unrolled sparse
+# elimination under vmap(jacfwd) (the standard problem's program: 18 s against 31 s from trace
+# to executable), for about 1 s more of running at 8 starts (BENCHMARKS.md).
+SOLVER = "dense"
+
+
 def problem_evaluator(problem: DesignProblem) -> Evaluator:
     """Objective, constraints and per-scenario metrics of ``problem`` at a design vector."""
 
     def evaluate(x, _aux):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle)
+        metrics = problem.scenario_metrics(vehicle, solver=SOLVER)
         return (*problem.evaluate_metrics(vehicle, metrics), metrics)
 
     # A frequency-domain problem is plain data (ISO 8608 roads): its dict determines the model.
@@ -1159,8 +1167,8 @@ def optimise_pareto_front(
     # Ends of the front, in one solve: lane 0 minimises the measure, lane 1 the comfort J.
     def ends(x, lane):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle)
-        f, g = problem.evaluate(vehicle)
+        metrics = problem.scenario_metrics(vehicle, solver=SOLVER)
+        f, g = problem.evaluate_metrics(vehicle, metrics)
         measure = _measure(problem, metrics, against)
         smooth = jnp.sqrt(jnp.mean(measure**2))
         return jnp.where(lane == 0, smooth, f), g
@@ -1198,8 +1206,8 @@ def optimise_pareto_front(
 
     def with_limit(x, limit):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle)
-        f, g = problem.evaluate(vehicle)
+        metrics = problem.scenario_metrics(vehicle, solver=SOLVER)
+        f, g = problem.evaluate_metrics(vehicle, metrics)
         extra = _measure(problem, metrics, against) / limit - 1.0
         return f, jnp.concatenate([g, extra])
 

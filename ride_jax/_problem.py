@@ -513,18 +513,23 @@ class DesignProblem:
 
     # -- objective and constraints ----------------------------------------------------------------
 
-    def scenario_metrics(self, vehicle: Vehicle) -> tuple[Any, ...]:
+    def scenario_metrics(self, vehicle: Vehicle, *, solver: str = "sparse") -> tuple[Any, ...]:
         """Metrics of ``vehicle`` in every scenario (a tuple): :func:`ride_jax.ride_metrics`, or
         in the time domain :func:`ride_jax.time_metrics` (each scenario's road realisation is
-        fixed by its ``seed``: common random numbers across designs and iterations)."""
+        fixed by its ``seed``: common random numbers across designs and iterations).
+
+        ``solver``: the frequency domain's linear solve (:func:`ride_jax.ride_metrics`; static),
+        unused in the time domain."""
         if self.domain == "frequency":
             if self.objective_kind == "seat_total_value":  # the seat's x and y axes too
                 from ._whole_body import whole_body_metrics
 
-                return tuple(
-                    whole_body_metrics(vehicle, s.road, speed=s.speed) for s in self.scenarios
-                )
-            return tuple(ride_metrics(vehicle, s.road, speed=s.speed) for s in self.scenarios)
+                metrics = whole_body_metrics
+            else:
+                metrics = ride_metrics
+            return tuple(
+                metrics(vehicle, s.road, speed=s.speed, solver=solver) for s in self.scenarios
+            )
         from ._nonlinear import time_metrics
         from ._road import for_vehicle
 
@@ -612,14 +617,15 @@ class DesignProblem:
 
         return jax.eval_shape(named).names
 
-    def evaluate(self, vehicle: Vehicle) -> tuple[jax.Array, jax.Array]:
-        """Objective and constraint values from one evaluation of the metrics.
+    def evaluate(self, vehicle: Vehicle, *, solver: str = "sparse") -> tuple[jax.Array, jax.Array]:
+        """Objective and constraint values from one evaluation of the metrics (``solver`` as
+        :meth:`scenario_metrics`).
 
         Returns:
             ``(objective (), constraints (n_constraints,))``, as :meth:`objective` and
             :meth:`constraint_values`.
         """
-        return self.evaluate_metrics(vehicle, self.scenario_metrics(vehicle))
+        return self.evaluate_metrics(vehicle, self.scenario_metrics(vehicle, solver=solver))
 
     def evaluate_metrics(self, vehicle: Vehicle, metrics: Sequence[Any]) -> tuple:
         """:meth:`evaluate` from already computed :meth:`scenario_metrics` of ``vehicle``."""

@@ -154,16 +154,19 @@ class WholeBodyMetrics(RideMetrics):
     seat_total_value: jax.Array
 
 
-def whole_body_metrics(vehicle, road, *, speed, grid: Grid = GRID) -> WholeBodyMetrics:
+def whole_body_metrics(
+    vehicle, road, *, speed, grid: Grid = GRID, solver: str = "sparse"
+) -> WholeBodyMetrics:
     """:func:`ride_jax.ride_metrics` plus the seat's x and y axes and the total value.
 
-    Arguments and errors as :func:`seat_axes_aw`; jit-able, vmappable, differentiable (what a
-    :class:`ride_jax.DesignProblem` with ``objective="seat_total_value"`` evaluates).
+    Arguments and errors as :func:`seat_axes_aw`, ``solver`` as :func:`ride_jax.ride_metrics`;
+    jit-able, vmappable, differentiable (what a :class:`ride_jax.DesignProblem` with
+    ``objective="seat_total_value"`` evaluates).
 
     Returns:
         :class:`WholeBodyMetrics`.
     """
-    m = ride_metrics(vehicle, road, speed=speed, grid=grid)
+    m = ride_metrics(vehicle, road, speed=speed, grid=grid, solver=solver)
     xy = stationary_rms(
         vehicle,
         road,
@@ -171,6 +174,7 @@ def whole_body_metrics(vehicle, road, *, speed, grid: Grid = GRID) -> WholeBodyM
         channels=SEAT_AXIS_CHANNELS[:2],
         weightings=SEAT_AXIS_WEIGHTINGS[:2],
         grid=grid,
+        solver=solver,
     )
     total = jnp.sqrt(xy[0] ** 2 + xy[1] ** 2 + m.seat_aw**2)
     fields = {f.name: getattr(m, f.name) for f in dataclasses.fields(RideMetrics)}

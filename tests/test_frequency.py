@@ -137,6 +137,30 @@ def test_stationary_rms_matches_dense_reference(tracks):
         np.testing.assert_allclose(ours, ref, rtol=5e-3)
 
 
+def test_dense_solver_matches_the_reference_and_the_sparse_solver():
+    # The optimiser's solver (ride_jax._optimise.SOLVER): LAPACK's LU per frequency instead of
+    # the unrolled elimination. Same quadrature, so the same reference accuracy; the solves
+    # themselves agree to round-off, and so do their forward-mode Jacobians (what it uses).
+    road = iso8608_road("C", tracks="coherent")
+    v = _random_designs(1, seed=3)[0]
+    rms = {
+        s: np.asarray(F.stationary_rms(v, road, speed=14.0, channels=CH, weightings=WT, solver=s))
+        for s in F.SOLVERS
+    }
+    np.testing.assert_allclose(rms["dense"], _numpy_rms(v, road, 14.0, CH, WT), rtol=5e-3)
+    np.testing.assert_allclose(rms["dense"], rms["sparse"], rtol=1e-11)
+
+    def metrics(k, solver):
+        m = F.ride_metrics(v.replace(k_susp=k), road, speed=14.0, solver=solver)
+        return jnp.concatenate([jnp.stack([m.seat_aw, m.head_aw]), m.tyre_force_rms])
+
+    k = jnp.asarray(v.k_susp)
+    jac = {s: np.asarray(jax.jacfwd(metrics)(k, s)) for s in F.SOLVERS}
+    np.testing.assert_allclose(jac["dense"], jac["sparse"], rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match="solver must be one of sparse, dense, got 'lu'"):
+        F.ride_metrics(v, road, speed=14.0, solver="lu")
+
+
 def _with_lightest_damping(v, zeta):
     """``v`` with every damper scaled so that its lightest mode has damping ratio ``zeta``."""
     names = "c_susp c_seat c_body c_head c_tyre".split()

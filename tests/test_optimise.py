@@ -301,7 +301,7 @@ class _AnalyticProblem(DesignProblem):
 
     nan = False
 
-    def scenario_metrics(self, vehicle):
+    def scenario_metrics(self, vehicle, *, solver="sparse"):
         from ride_jax._frequency import RideMetrics
 
         k = vehicle.k_susp
