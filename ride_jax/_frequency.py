@@ -328,7 +328,7 @@ def _response(
     model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...], solver: str = "sparse"
 ):
     """Outputs ``idx`` at ``omega`` (n_f,) rad/s for road inputs ``road_in``: a tuple of 4 arrays
-    (n_f, n_rhs), the displacement under each wheel; ``solver`` one of :data:`SOLVERS`.
+    (n_f, n_rhs), the displacement under each wheel; ``solver`` one of ``SOLVERS``.
 
     Returns complex (n_f, len(idx), n_rhs).
     """
@@ -701,7 +701,9 @@ def stationary_rms(
         weightings: one ISO 2631-1 weighting name (``"Wk"``, ...) or ``None`` per channel, or one
             name for all (static); default unweighted.
         grid: quadrature :class:`Grid` (static).
-        solver: the linear solve, one of :data:`SOLVERS` (static; see the module docstring).
+        solver: the linear solve (static): ``"sparse"``, the unrolled elimination (fastest per
+            design), or ``"dense"``, LAPACK's LU (compiles about three times faster under
+            ``jacfwd``; the optimiser's choice). They agree to round-off.
 
     Returns:
         (len(channels),) r.m.s. values in the channels' units.
@@ -812,7 +814,9 @@ def ride_metrics(
         road: :class:`ride_jax.ISO8608Road`.
         speed: m/s (> 0).
         grid: quadrature :class:`Grid` (static).
-        solver: the linear solve, one of :data:`SOLVERS` (static; see the module docstring).
+        solver: the linear solve (static): ``"sparse"``, the unrolled elimination (fastest per
+            design), or ``"dense"``, LAPACK's LU (compiles about three times faster under
+            ``jacfwd``; the optimiser's choice). They agree to round-off.
 
     Returns:
         :class:`RideMetrics`.
