@@ -702,7 +702,8 @@ def solve(
     problem reuses the compiled program (and the persistent compilation cache) and its compile
     time is about the model Jacobian's. (optax's own line searches would put the model in the
     program several times: ``optax.lbfgs`` with ``scale_by_zoom_linesearch`` in a loop per
-    outer iteration compiled for ~110 s on the standard problem against ~15 s here.)
+    outer iteration compiled for ~110 s on the standard problem against ~15 s here, and ~8 s since
+    the model's frequency response is solved by LAPACK's LU in this program, :data:`SOLVER`.)
 
     Arguments:
         evaluate: ``evaluate(x, aux) -> (f (), g (m,))`` or ``(f, g, extras)`` for one design
