@@ -780,13 +780,16 @@ _METRIC_CHANNELS = (
 _METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
 
 
-@functools.partial(jax.jit, static_argnames=("grid", "solver"))
-def _ride_metrics_jit(vehicle, road, speed, grid, solver):
-    model = as_model(vehicle)  # assembled once for the grid, the response and the static loads
-    idx = tuple(CHANNELS.index(c) for c in _METRIC_CHANNELS)
-    rms = model_stationary_rms(model, road, speed, idx, _METRIC_WEIGHTS, grid, solver)
+def model_ride_metrics(
+    model: Model, road, speed, grid, solver, channels=(), weightings=()
+) -> tuple[RideMetrics, jax.Array]:
+    """:class:`RideMetrics` of an assembled model, and the r.m.s. of further ``channels``
+    (names from :data:`CHANNELS`, with their ``weightings``) from the same grid and solve."""
+    idx = tuple(CHANNELS.index(c) for c in (*_METRIC_CHANNELS, *channels))
+    weights = (*_METRIC_WEIGHTS, *weightings)
+    rms = model_stationary_rms(model, road, speed, idx, weights, grid, solver)
     static = model.static.tyre_load
-    return RideMetrics(
+    metrics = RideMetrics(
         seat_aw=rms[0],
         head_aw=rms[1],
         susp_defl_rms=rms[2:6],
@@ -794,6 +797,13 @@ def _ride_metrics_jit(vehicle, road, speed, grid, solver):
         static_tyre_load=static,
         tyre_load_ratio=rms[6:10] / static,
     )
+    return metrics, rms[10:]
+
+
+@functools.partial(jax.jit, static_argnames=("grid", "solver"))
+def _ride_metrics_jit(vehicle, road, speed, grid, solver):
+    # Assembled once for the grid, the response and the static loads.
+    return model_ride_metrics(as_model(vehicle), road, speed, grid, solver)[0]
 
 
 def ride_metrics(

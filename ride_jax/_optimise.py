@@ -95,27 +95,34 @@ class Evaluator:
         return isinstance(other, Evaluator) and self.key == other.key
 
 
-# The stationary response's linear solve in the optimiser's program (ride_jax._frequency: SOLVERS).
-# A solve evaluates a few starts a few hundred times, and with an empty cache most of its wall
-# time is compilation: LAPACK's LU compiles about three times faster than the unrolled sparse
-# elimination under vmap(jacfwd) (the standard problem's program: 18 s against 31 s from trace
-# to executable), for about 1 s more of running at 8 starts (BENCHMARKS.md).
-SOLVER = "dense"
+# The stationary response's linear solve in the optimiser's program, by method (SOLVERS of
+# ride_jax._frequency). A solve's wall time is its compilation plus its evaluations. L-BFGS
+# converges in about a hundred evaluations of a few starts, so with an empty cache compilation
+# dominates: LAPACK's LU compiles about three times faster than the unrolled sparse elimination
+# under vmap(jacfwd) (the standard problem's program: 18 s against 31 s from trace to
+# executable) for about 1 s more of running at 8 starts. Adam takes thousands of evaluations,
+# each about 1.8 times as fast with the sparse elimination (BENCHMARKS.md).
+SOLVER = {"lbfgs": "dense", "adam": "sparse"}
 
 
-def problem_evaluator(problem: DesignProblem) -> Evaluator:
-    """Objective, constraints and per-scenario metrics of ``problem`` at a design vector."""
+def problem_evaluator(problem: DesignProblem, method: str = "lbfgs") -> Evaluator:
+    """Objective, constraints and per-scenario metrics of ``problem`` at a design vector, with
+    the linear solve :data:`SOLVER` gives ``method``."""
+    solver = SOLVER.get(method, "sparse")  # an unknown method is refused by solve()
 
     def evaluate(x, _aux):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=SOLVER)
+        metrics = problem.scenario_metrics(vehicle, solver=solver)
         return (*problem.evaluate_metrics(vehicle, metrics), metrics)
 
     # A frequency-domain problem is plain data (ISO 8608 roads): its dict determines the model.
     # A time-domain one may read road files, whose contents its dict does not hold.
-    fingerprint = ["problem", problem.to_dict()] if problem.domain == "frequency" else None
+    fingerprint = ["problem", problem.to_dict(), solver] if problem.domain == "frequency" else None
     return Evaluator(
-        evaluate, ("problem", problem), forward=problem.domain != "time", fingerprint=fingerprint
+        evaluate,
+        ("problem", problem, solver),
+        forward=problem.domain != "time",
+        fingerprint=fingerprint,
     )
 
 
@@ -703,7 +710,8 @@ def solve(
     time is about the model Jacobian's. (optax's own line searches would put the model in the
     program several times: ``optax.lbfgs`` with ``scale_by_zoom_linesearch`` in a loop per
     outer iteration compiled for ~110 s on the standard problem against ~15 s here, and ~8 s since
-    the model's frequency response is solved by LAPACK's LU in this program, :data:`SOLVER`.)
+    :func:`optimise` solves the model's frequency response by LAPACK's LU for L-BFGS,
+    :data:`SOLVER`.)
 
     Arguments:
         evaluate: ``evaluate(x, aux) -> (f (), g (m,))`` or ``(f, g, extras)`` for one design
@@ -1014,7 +1022,7 @@ def optimise(
     t0 = time.perf_counter()
     xs = start_designs(problem, starts, x0=x0, seed=seed)
     sol = solve(
-        problem_evaluator(problem),
+        problem_evaluator(problem, method),
         problem.lower,
         problem.upper,
         xs,
@@ -1168,7 +1176,7 @@ def optimise_pareto_front(
     # Ends of the front, in one solve: lane 0 minimises the measure, lane 1 the comfort J.
     def ends(x, lane):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=SOLVER)
+        metrics = problem.scenario_metrics(vehicle, solver=SOLVER[method])
         f, g = problem.evaluate_metrics(vehicle, metrics)
         measure = _measure(problem, metrics, against)
         smooth = jnp.sqrt(jnp.mean(measure**2))
@@ -1207,7 +1215,7 @@ def optimise_pareto_front(
 
     def with_limit(x, limit):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=SOLVER)
+        metrics = problem.scenario_metrics(vehicle, solver=SOLVER[method])
         f, g = problem.evaluate_metrics(vehicle, metrics)
         extra = _measure(problem, metrics, against) / limit - 1.0
         return f, jnp.concatenate([g, extra])

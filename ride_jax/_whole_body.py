@@ -37,9 +37,12 @@ from ._frequency import (
     GRID,
     Grid,
     RideMetrics,
+    _check_road,
+    _check_solver,
+    _check_speed,
     channel_index,
+    model_ride_metrics,
     model_stationary_rms,
-    ride_metrics,
     stationary_psd,
     stationary_rms,
 )
@@ -166,16 +169,17 @@ def whole_body_metrics(
     Returns:
         :class:`WholeBodyMetrics`.
     """
-    m = ride_metrics(vehicle, road, speed=speed, grid=grid, solver=solver)
-    xy = stationary_rms(
-        vehicle,
-        road,
-        speed=speed,
-        channels=SEAT_AXIS_CHANNELS[:2],
-        weightings=SEAT_AXIS_WEIGHTINGS[:2],
-        grid=grid,
-        solver=solver,
-    )
+    _check_road(road)
+    _check_speed(speed)
+    _check_solver(solver)
+    return _whole_body_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid, solver)
+
+
+@functools.partial(jax.jit, static_argnames=("grid", "solver"))
+def _whole_body_metrics_jit(vehicle, road, speed, grid, solver):
+    # One model, one grid and one solve for the ride metrics and the seat's x and y axes.
+    axes, weightings = SEAT_AXIS_CHANNELS[:2], SEAT_AXIS_WEIGHTINGS[:2]
+    m, xy = model_ride_metrics(as_model(vehicle), road, speed, grid, solver, axes, weightings)
     total = jnp.sqrt(xy[0] ** 2 + xy[1] ** 2 + m.seat_aw**2)
     fields = {f.name: getattr(m, f.name) for f in dataclasses.fields(RideMetrics)}
     return WholeBodyMetrics(**fields, seat_aw_x=xy[0], seat_aw_y=xy[1], seat_total_value=total)

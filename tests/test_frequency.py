@@ -138,7 +138,7 @@ def test_stationary_rms_matches_dense_reference(tracks):
 
 
 def test_dense_solver_matches_the_reference_and_the_sparse_solver():
-    # The optimiser's solver (ride_jax._optimise.SOLVER): LAPACK's LU per frequency instead of
+    # The optimiser's L-BFGS solver (ride_jax._optimise.SOLVER): LAPACK's LU per frequency, not
     # the unrolled elimination. Same quadrature, so the same reference accuracy; the solves
     # themselves agree to round-off, and so do their forward-mode Jacobians (what it uses).
     road = iso8608_road("C", tracks="coherent")

@@ -146,7 +146,8 @@ def test_exposure_h_errors(capsys, value):
 
 def test_sweep_columns_and_problem_objective():
     """The seat-axis metrics of a sweep and the "seat_total_value" objective equal the library
-    values; the objective's gradient matches a central difference."""
+    values; the objective's gradient as the optimiser takes it (forward mode, its solver)
+    matches a central difference."""
     from helpers import central_difference
 
     road = rj.iso8608_road("C")
@@ -172,7 +173,12 @@ def test_sweep_columns_and_problem_objective():
     assert f(k0) == pytest.approx(np.sqrt(np.sum(aw**2)), rel=1e-10)
     import jax
 
-    grad = jax.grad(lambda k: problem.objective(CAR.replace(k_seat=k)))(k0)
+    from ride_jax._optimise import SOLVER
+
+    solver = SOLVER["lbfgs"]
+    objective = lambda k: problem.evaluate(CAR.replace(k_seat=k), solver=solver)[0]  # noqa: E731
+    assert float(objective(k0)) == pytest.approx(f(k0), rel=1e-11)
+    grad = jax.jacfwd(objective)(k0)
     assert float(grad) == pytest.approx(central_difference(f, k0), rel=1e-5)
 
 
