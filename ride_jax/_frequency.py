@@ -15,9 +15,10 @@ frequency response agrees with :func:`ride_jax.state_space` exactly.
 above: the fastest per design, so sweeps and batches use it, but the unrolled graph is large and
 XLA compiles it slowly, most of all under ``jacfwd``. ``solver="dense"`` solves the same system
 by LAPACK's LU per frequency (``jnp.linalg.solve``, as for a vehicle with extra occupants): a few
-times slower per design, but a program a third the size that compiles about three times faster.
-The optimiser, which evaluates a handful of starts a few hundred times and whose wall time is
-mostly compilation, uses it (``ride_jax._optimise``). Both agree to round-off
+times slower per design, but a smaller program that compiles about three times faster under
+``jacfwd`` (the ride metrics' Jacobian over 8 designs: 4.2 s against 13.5 s). The L-BFGS
+optimiser, which evaluates a handful of starts about a hundred times and whose wall time is
+mostly compilation, uses it (``ride_jax._optimise.SOLVER``). Both agree to round-off
 (``tests/test_frequency.py``).
 
 **Road input.** Corner order 1 front left, 2 front right, 3 rear right, 4 rear left. The rear
