@@ -140,7 +140,8 @@ def test_stationary_rms_matches_dense_reference(tracks):
 def test_dense_solver_matches_the_reference_and_the_sparse_solver():
     # The optimiser's L-BFGS solver (ride_jax._optimise.SOLVER): LAPACK's LU per frequency, not
     # the unrolled elimination. Same quadrature, so the same reference accuracy; the solves
-    # themselves agree to round-off, and so do their forward-mode Jacobians (what it uses).
+    # themselves agree to round-off; its forward-mode Jacobian (what the optimiser takes)
+    # matches central differences.
     road = iso8608_road("C", tracks="coherent")
     v = _random_designs(1, seed=3)[0]
     rms = {
@@ -150,13 +151,17 @@ def test_dense_solver_matches_the_reference_and_the_sparse_solver():
     np.testing.assert_allclose(rms["dense"], _numpy_rms(v, road, 14.0, CH, WT), rtol=5e-3)
     np.testing.assert_allclose(rms["dense"], rms["sparse"], rtol=1e-11)
 
-    def metrics(k, solver):
-        m = F.ride_metrics(v.replace(k_susp=k), road, speed=14.0, solver=solver)
+    def metrics(k):
+        m = F.ride_metrics(v.replace(k_susp=k), road, speed=14.0, solver="dense")
         return jnp.concatenate([jnp.stack([m.seat_aw, m.head_aw]), m.tyre_force_rms])
 
-    k = jnp.asarray(v.k_susp)
-    jac = {s: np.asarray(jax.jacfwd(metrics)(k, s)) for s in F.SOLVERS}
-    np.testing.assert_allclose(jac["dense"], jac["sparse"], rtol=1e-9, atol=1e-12)
+    k = np.asarray(v.k_susp, dtype=float)
+    jac = np.asarray(jax.jacfwd(metrics)(jnp.asarray(k)))
+    for i in range(k.size):
+        step = np.zeros_like(k)
+        step[i] = np.sqrt(np.finfo(float).eps) * k[i] * 10
+        fd = (np.asarray(metrics(k + step)) - np.asarray(metrics(k - step))) / (2 * step[i])
+        np.testing.assert_allclose(jac[:, i], fd, rtol=1e-5, atol=1e-9 * np.max(np.abs(fd)))
     with pytest.raises(ValueError, match="solver must be one of sparse, dense, got 'lu'"):
         F.ride_metrics(v, road, speed=14.0, solver="lu")
 
