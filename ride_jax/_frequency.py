@@ -704,7 +704,7 @@ def stationary_rms(
         grid: quadrature :class:`Grid` (static).
         solver: the linear solve (static): ``"sparse"``, the unrolled elimination (fastest per
             design), or ``"dense"``, LAPACK's LU (compiles about three times faster under
-            ``jacfwd``; the optimiser's choice). They agree to round-off.
+            ``jacfwd``; the L-BFGS optimiser's choice). They agree to round-off.
 
     Returns:
         (len(channels),) r.m.s. values in the channels' units.
@@ -827,7 +827,7 @@ def ride_metrics(
         grid: quadrature :class:`Grid` (static).
         solver: the linear solve (static): ``"sparse"``, the unrolled elimination (fastest per
             design), or ``"dense"``, LAPACK's LU (compiles about three times faster under
-            ``jacfwd``; the optimiser's choice). They agree to round-off.
+            ``jacfwd``; the L-BFGS optimiser's choice). They agree to round-off.
 
     Returns:
         :class:`RideMetrics`.

@@ -98,17 +98,22 @@ class Evaluator:
 # The stationary response's linear solve in the optimiser's program, by method (SOLVERS of
 # ride_jax._frequency). A solve's wall time is its compilation plus its evaluations. L-BFGS
 # converges in about a hundred evaluations of a few starts, so with an empty cache compilation
-# dominates: LAPACK's LU compiles about three times faster than the unrolled sparse elimination
-# under vmap(jacfwd) (the standard problem's program: 18 s against 31 s from trace to
-# executable) for about 1 s more of running at 8 starts. Adam takes thousands of evaluations,
-# each about 1.8 times as fast with the sparse elimination (BENCHMARKS.md).
+# dominates: LAPACK's LU compiles about twice as fast as the unrolled sparse elimination under
+# vmap(jacfwd) (the standard problem's program: 13-15 s against 27 s from trace to executable)
+# for about 1 s more of running at 8 starts. Adam takes thousands of evaluations, each about 1.8
+# times as fast with the sparse elimination (BENCHMARKS.md). One entry per METHODS.
 SOLVER = {"lbfgs": "dense", "adam": "sparse"}
 
 
 def problem_evaluator(problem: DesignProblem, method: str = "lbfgs") -> Evaluator:
     """Objective, constraints and per-scenario metrics of ``problem`` at a design vector, with
-    the linear solve :data:`SOLVER` gives ``method``."""
-    solver = SOLVER.get(method, "sparse")  # an unknown method is refused by solve()
+    the linear solve :data:`SOLVER` gives ``method``.
+
+    Raises:
+        ValueError: for an unknown method.
+    """
+    _check_method(method)
+    solver = SOLVER[method]
 
     def evaluate(x, _aux):
         vehicle = problem.vehicle_from_design(x)
@@ -653,9 +658,13 @@ class SolveResult:
     constraints_initial: np.ndarray | None = None
 
 
-def _check_solve_arguments(lower, upper, x0, log_scale, method, max_outer):
+def _check_method(method) -> None:
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+
+
+def _check_solve_arguments(lower, upper, x0, log_scale, method, max_outer):
+    _check_method(method)
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
     if lower.ndim != 1 or lower.shape != upper.shape:
@@ -709,7 +718,7 @@ def solve(
     problem reuses the compiled program (and the persistent compilation cache) and its compile
     time is about the model Jacobian's. (optax's own line searches would put the model in the
     program several times: ``optax.lbfgs`` with ``scale_by_zoom_linesearch`` in a loop per
-    outer iteration compiled for ~110 s on the standard problem against ~15 s here, and ~8 s since
+    outer iteration compiled for ~110 s on the standard problem against ~18 s here, and ~8 s since
     :func:`optimise` solves the model's frequency response by LAPACK's LU for L-BFGS,
     :data:`SOLVER`.)
 
@@ -1170,13 +1179,15 @@ def optimise_pareto_front(
         raise ValueError(f"points must be an integer >= 2, got {points!r}")
     if problem.objective_kind != "comfort":
         raise ValueError("optimise_pareto_front needs a problem with objective 'comfort'")
+    _check_method(method)
+    solver = SOLVER[method]
     t0 = time.perf_counter()
     xs = start_designs(problem, starts, seed=seed)
 
     # Ends of the front, in one solve: lane 0 minimises the measure, lane 1 the comfort J.
     def ends(x, lane):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=SOLVER[method])
+        metrics = problem.scenario_metrics(vehicle, solver=solver)
         f, g = problem.evaluate_metrics(vehicle, metrics)
         measure = _measure(problem, metrics, against)
         smooth = jnp.sqrt(jnp.mean(measure**2))
@@ -1184,7 +1195,7 @@ def optimise_pareto_front(
 
     lanes = np.repeat([0.0, 1.0], starts)
     sol = solve(
-        Evaluator(ends, ("pareto ends", problem, against)),
+        Evaluator(ends, ("pareto ends", problem, against, solver)),
         problem.lower,
         problem.upper,
         np.tile(xs, (2, 1)),
@@ -1215,14 +1226,14 @@ def optimise_pareto_front(
 
     def with_limit(x, limit):
         vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=SOLVER[method])
+        metrics = problem.scenario_metrics(vehicle, solver=solver)
         f, g = problem.evaluate_metrics(vehicle, metrics)
         extra = _measure(problem, metrics, against) / limit - 1.0
         return f, jnp.concatenate([g, extra])
 
     lane_limits = np.repeat(limits, starts)
     sweep = solve(
-        Evaluator(with_limit, ("pareto sweep", problem, against)),
+        Evaluator(with_limit, ("pareto sweep", problem, against, solver)),
         problem.lower,
         problem.upper,
         np.tile(xs, (points, 1)),

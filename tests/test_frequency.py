@@ -6,7 +6,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import frequency_response_reference, stationary_rms_reference, track_response_reference
+from helpers import (
+    central_difference,
+    frequency_response_reference,
+    stationary_rms_reference,
+    track_response_reference,
+)
 
 import ride_jax as rj
 from ride_jax import _frequency as F
@@ -158,9 +163,8 @@ def test_dense_solver_matches_the_reference_and_the_sparse_solver():
     k = np.asarray(v.k_susp, dtype=float)
     jac = np.asarray(jax.jacfwd(metrics)(jnp.asarray(k)))
     for i in range(k.size):
-        step = np.zeros_like(k)
-        step[i] = np.sqrt(np.finfo(float).eps) * k[i] * 10
-        fd = (np.asarray(metrics(k + step)) - np.asarray(metrics(k - step))) / (2 * step[i])
+        corner = lambda ki, i=i: np.asarray(metrics(np.where(np.arange(4) == i, ki, k)))  # noqa: E731
+        fd = central_difference(corner, k[i], scale=10 * k[i])
         np.testing.assert_allclose(jac[:, i], fd, rtol=1e-5, atol=1e-9 * np.max(np.abs(fd)))
     with pytest.raises(ValueError, match="solver must be one of sparse, dense, got 'lu'"):
         F.ride_metrics(v, road, speed=14.0, solver="lu")
