@@ -13,6 +13,17 @@ The suite runs the runtime users run: jax's default CPU threading and async disp
   worker process (an in-process ``ride_jax._cli.main`` switches the cache on for the rest of the
   process) and the commands it starts. JAX writes an entry in place, not atomically: with one
   shared folder a process of one worker could read an entry the other is still writing.
+
+The suite compiles with LLVM's optimisation off (``--xla_backend_optimization_level=0`` in
+``XLA_FLAGS``, inherited by the commands, notebooks and processes the tests start). Most tests
+compile a program and run it once or a few times on small inputs, so XLA:CPU's compile is most of
+the suite: the option cut its CPU time by a third (BENCHMARKS.md, "Test suite"). It changes how
+fast the machine code runs, not what it computes: XLA's own optimisations (fusion, algebraic
+simplification, layout) are the same, and without fast-math LLVM does not reorder
+floating-point arithmetic, so results agree with the default build to round-off
+(``experiments/suite_opt_level.py``: 2e-16 to 4e-13). The command line, the notebooks built for
+the site and the benchmarks compile with the default. An ``XLA_FLAGS`` that already names the
+option is left as it is.
 """
 
 from __future__ import annotations
@@ -22,6 +33,11 @@ from pathlib import Path
 
 import jax
 import pytest
+
+_FLAGS = os.environ.get("XLA_FLAGS", "")
+if "xla_backend_optimization_level" not in _FLAGS:
+    # Before jax's CPU backend starts (its first computation reads XLA_FLAGS); module docstring.
+    os.environ["XLA_FLAGS"] = f"{_FLAGS} --xla_backend_optimization_level=0".strip()
 
 jax.config.update("jax_enable_x64", True)
 

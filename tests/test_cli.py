@@ -153,15 +153,17 @@ def test_optimise_vary_road_and_adam(tmp_path, capsys):
         "--method",
         "adam",
         "--starts",
-        "2",
+        "1",
         "--out",
         str(out),
         "--json",
         "--quiet",
     )
     data = json.loads(text)
-    # Exit status 3 says "no feasible design" (only c_seat varies on class D: it is infeasible).
-    assert code == (0 if data["status"] == "feasible" else 3), err
+    # Exit status 3 says "no feasible design": on class D at 60 km/h the paper car's r.m.s.
+    # suspension deflection is about three times its 20 mm limit, and the seat damper, the only
+    # variable, moves it by a few per cent.
+    assert code == 3 and data["status"] == "infeasible", err
     assert list(data["design"]) == ["c_seat"] and data["method"] == "adam"
     # The objective is J of the optimised vehicle on class D at 60 km/h, computed here.
     v = rj.paper_vehicle().replace(c_seat=data["design"]["c_seat"])

@@ -4,7 +4,8 @@ The example (docs/guides/sweeps.md, "Scaling a sweep to GPUs or several hosts") 
 page itself, with only its sizes made small, and started twice on this machine: ``jax.distributed``
 with the coordinator on 127.0.0.1 (a free port), two CPU devices per process (four global devices),
 CPU collectives (gloo, jax's default). The table process 0 writes must equal a run of the same
-example as one process on one device to 1e-12. Everything is bounded by subprocess timeouts.
+example as one process on one device to 1e-12 (the labelled mode frequencies as each design's
+set: see the test). Everything is bounded by subprocess timeouts.
 """
 
 from __future__ import annotations
@@ -113,7 +114,15 @@ def test_readme_several_hosts_example_as_two_processes_equals_one(tmp_path):
     with np.load(hosts[0] / "sweep.npz") as a, np.load(single / "sweep.npz") as b:
         assert sorted(a.files) == sorted(b.files) and "seat_aw" in a.files
         assert np.all(np.isfinite(b["seat_aw"]))
-        for name in b.files:
+        # The labelled mode frequencies: a design's set of frequencies must agree. Their labels
+        # may not: two nearly degenerate modes (the wheel hops of a random design, a few tenths
+        # of a hertz apart) share their kinetic energy almost equally between two wheels, and
+        # round-off of another batch split can swap which mode is labelled which wheel.
+        freqs = [name for name in b.files if name.startswith("f_") and name.endswith("_hz")]
+        assert len(freqs) == 10, b.files
+        row_sets = [np.sort(np.stack([t[n] for n in freqs], axis=1), axis=1) for t in (a, b)]
+        np.testing.assert_allclose(*row_sets, rtol=1e-12, atol=0)
+        for name in sorted(set(b.files) - set(freqs)):
             x, y = a[name], b[name]
             assert x.shape == y.shape and x.shape[0] == N_DESIGNS, name
             if np.issubdtype(y.dtype, np.floating):
