@@ -1,3 +1,5 @@
-from ._cli import run
+import sys
 
-run()
+from ._cli import main
+
+sys.exit(main())

@@ -10,10 +10,9 @@ import argparse
 import contextlib
 import dataclasses
 import json
-import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any, NoReturn
+from typing import Any
 
 # Only light modules at the top: ``ride-jax --help`` must answer without importing jax.
 from ._cache import compilation_cache_dir, enable_compilation_cache, quiet_cache_load_log
@@ -1365,8 +1364,7 @@ def _run_interruptibly(func, args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The command line in-process (the ``ride-jax`` process is :func:`run`); returns the exit
-    status.
+    """Entry point of the ``ride-jax`` console script; returns the exit status.
 
     Exit statuses: 0 success, 2 bad input (one line on stderr, nothing written), 3 ``optimise``
     found no feasible design, 130 interrupted (nothing written), 1 an unexpected error.
@@ -1382,27 +1380,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if in_main_thread:
             signal.signal(signal.SIGINT, previous)
-
-
-def run() -> NoReturn:
-    """The ``ride-jax`` process (the console script, ``python -m ride_jax``): :func:`main`, then
-    a prompt exit.
-
-    Finalising the interpreter after a command (freeing jax's and XLA's objects module by module)
-    took 0.7-0.8 s, a fifth of a ``ride-jax modes``. When :func:`main` returns, the command's
-    files are written (atomically) and closed and its worker threads joined, so the process runs
-    its exit handlers (jax's clean-up, which also shuts ``jax.distributed`` down, and logging's
-    flush), flushes its output and leaves (``os._exit``) without the teardown. An exception that
-    escapes :func:`main` takes Python's usual exit.
-    """
-    import atexit
-
-    status = main()
-    atexit._run_exitfuncs()  # CPython's own exit handlers, run as at a normal exit
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):  # a closed pipe (``... | head -1``)
-            stream.flush()
-    os._exit(status)
 
 
 def _main(argv: Sequence[str] | None) -> int:

@@ -104,18 +104,6 @@ def test_console_script_entry_point_runs():
     assert proc.stderr.strip() == expected
 
 
-def test_process_exit_keeps_the_output_and_the_status():
-    """``ride_jax._cli.run`` leaves by ``os._exit`` once the command is done: what it printed
-    into a pipe (block-buffered) is all there, and the status is the command's."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "ride_jax", "modes", "--json"], capture_output=True, text=True
-    )
-    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
-    rows = json.loads(proc.stdout)["modes"]
-    head = next(r for r in rows if r["label"] == "head")
-    assert len(rows) == 10 and head["frequency_hz"] == pytest.approx(8.0433, rel=5e-4)  # Table 3
-
-
 # -- sweep --problem, optimise --vary/--road/--method adam ---------------------------------------
 
 
