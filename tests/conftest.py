@@ -1,6 +1,7 @@
 """Test configuration: float64 everywhere, as the command line uses; how the suite shares a machine.
 
-The suite runs the runtime users run: jax's default CPU threading and async dispatch.
+The suite runs the runtime users run: jax's default CPU threading and async dispatch (its
+code compiled with LLVM's optimisation off, below).
 
 ``python -m pytest`` runs the tests in pytest-xdist workers (``addopts`` in pyproject.toml):
 
@@ -17,13 +18,13 @@ The suite runs the runtime users run: jax's default CPU threading and async disp
 The suite compiles with LLVM's optimisation off (``--xla_backend_optimization_level=0`` in
 ``XLA_FLAGS``, inherited by the commands, notebooks and processes the tests start). Most tests
 compile a program and run it once or a few times on small inputs, so XLA:CPU's compile is most of
-the suite: the option cut its CPU time by a third (BENCHMARKS.md, "Test suite"). It changes how
-fast the machine code runs, not what it computes: XLA's own optimisations (fusion, algebraic
-simplification, layout) are the same, and without fast-math LLVM does not reorder
-floating-point arithmetic, so results agree with the default build to round-off
-(``experiments/suite_opt_level.py``: 2e-16 to 4e-13). The command line, the notebooks built for
-the site and the benchmarks compile with the default. An ``XLA_FLAGS`` that already names the
-option is left as it is.
+the suite: the option cut its CPU time by a third (BENCHMARKS.md, "the test suite compiles with
+LLVM's optimisation off"). It changes how fast the machine code runs, not what it computes:
+XLA's own optimisations (fusion, algebraic simplification, layout) are the same, and without
+fast-math LLVM does not reorder floating-point arithmetic, so results agree with the default
+build to round-off (``experiments/suite_opt_level.py``: 2e-16 to 4e-13). The command line, the
+notebooks built for the site and the benchmarks compile with the default. An ``XLA_FLAGS`` that
+already names the option is left as it is.
 """
 
 from __future__ import annotations

@@ -115,7 +115,7 @@ def test_readme_several_hosts_example_as_two_processes_equals_one(tmp_path):
         assert sorted(a.files) == sorted(b.files) and "seat_aw" in a.files
         assert np.all(np.isfinite(b["seat_aw"]))
         # The labelled mode frequencies: a design's set of frequencies must agree. Their labels
-        # may not: two nearly degenerate modes (the wheel hops of a random design, a few tenths
+        # may not: two nearly degenerate modes (the wheel hops of a random design, hundredths
         # of a hertz apart) share their kinetic energy almost equally between two wheels, and
         # round-off of another batch split can swap which mode is labelled which wheel.
         freqs = [name for name in b.files if name.startswith("f_") and name.endswith("_hz")]
