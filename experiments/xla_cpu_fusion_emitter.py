@@ -39,7 +39,7 @@ def _metrics(x):
     v = paper_vehicle().replace(
         k_susp=x[0] * jnp.ones(4), c_susp=x[1] * jnp.ones(4), k_seat=x[2], c_seat=x[3]
     )
-    m = F._ride_metrics_jit.__wrapped__(v, iso8608_road("C"), 80 / 3.6, F.GRID)
+    m = F._ride_metrics_jit.__wrapped__(v, iso8608_road("C"), 80 / 3.6, F.GRID, "sparse")
     return jnp.concatenate([jnp.stack([m.seat_aw, m.head_aw]), m.susp_defl_rms, m.tyre_load_ratio])
 
 

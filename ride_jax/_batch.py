@@ -35,7 +35,8 @@ the results are gathered back onto every host.
   r.m.s. of ``seat_acc_x``/``seat_acc_y``, m/s^2), ``seat_aw_z`` (= ``seat_aw``) and
   ``seat_total_value`` (ISO 2631-1 clause 6.5, comfort multipliers 1, 1, 1, m/s^2);
 - ``frequencies``: undamped natural frequency of each labelled mode (``f_head_hz`` ...
-  ``f_wheel_4_hz``, labels of :data:`ride_jax.MODE_LABELS`), Hz;
+  ``f_wheel_4_hz``, labels of :data:`ride_jax.MODE_LABELS`), Hz; two nearly coincident wheel
+  hops can swap labels under round-off (:func:`ride_jax.labelled_frequencies`);
 - ``feasible`` (needs ``problem=``, a :class:`~ride_jax.DesignProblem`): ``constraint_max`` (the
   largest normalised constraint of ``problem.constraint_values``) and ``feasible`` (1 iff every
   constraint is <= 0); the constraints use the problem's own scenarios;

@@ -149,7 +149,10 @@ def labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
     Entry ``i`` is the frequency of the mode labelled ``MODE_LABELS[i]`` (``[4]`` is pitch; for
     a vehicle with extra DOFs the entries after the tenth follow ``Model.layout.mode_labels``), by
     :func:`label_modes`. Differentiable for distinct frequencies (the labels are piecewise
-    constant), ``jax.vmap``-able; NaN for an invalid traced design.
+    constant), ``jax.vmap``-able; NaN for an invalid traced design. Two nearly degenerate modes
+    that share their energy almost equally between two DOFs (the wheel hops of some designs,
+    hundredths of a hertz apart) can swap labels under round-off, e.g. between one process and
+    a sharded batch: the set of frequencies is the same, which of them is labelled which is not.
 
     Arguments:
         vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.

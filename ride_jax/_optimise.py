@@ -112,8 +112,7 @@ def problem_evaluator(problem: DesignProblem, method: str = "lbfgs") -> Evaluato
     Raises:
         ValueError: for an unknown method.
     """
-    _check_method(method)
-    solver = SOLVER[method]
+    solver = _solver(method)
 
     def evaluate(x, _aux):
         vehicle = problem.vehicle_from_design(x)
@@ -663,6 +662,12 @@ def _check_method(method) -> None:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
 
 
+def _solver(method) -> str:
+    """The frequency solve :data:`SOLVER` gives a valid ``method``; ValueError for another."""
+    _check_method(method)
+    return SOLVER[method]
+
+
 def _check_solve_arguments(lower, upper, x0, log_scale, method, max_outer):
     _check_method(method)
     lower = np.asarray(lower, dtype=float)
@@ -1179,8 +1184,7 @@ def optimise_pareto_front(
         raise ValueError(f"points must be an integer >= 2, got {points!r}")
     if problem.objective_kind != "comfort":
         raise ValueError("optimise_pareto_front needs a problem with objective 'comfort'")
-    _check_method(method)
-    solver = SOLVER[method]
+    solver = _solver(method)
     t0 = time.perf_counter()
     xs = start_designs(problem, starts, seed=seed)
 

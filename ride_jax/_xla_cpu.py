@@ -40,9 +40,16 @@ def jaxlib_version() -> tuple[int, int] | None:
     return major, minor
 
 
+def add_xla_flag(flag: str) -> None:
+    """Append ``flag`` (``--name=value``) to ``XLA_FLAGS`` unless the variable already names the
+    option: a value the user (or a parent process) chose is left as it is. Effective only before
+    jax's backend starts."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if flag.split("=")[0].lstrip("-") not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
+
+
 def set_xla_cpu_flags() -> None:
     """Add :data:`FLAG` to ``XLA_FLAGS`` on jaxlib 0.9, unless the variable names the option."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_use_fusion_emitters" in flags or jaxlib_version() != (0, 9):
-        return
-    os.environ["XLA_FLAGS"] = f"{flags} {FLAG}".strip()
+    if jaxlib_version() == (0, 9):
+        add_xla_flag(FLAG)

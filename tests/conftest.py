@@ -35,10 +35,10 @@ from pathlib import Path
 import jax
 import pytest
 
-_FLAGS = os.environ.get("XLA_FLAGS", "")
-if "xla_backend_optimization_level" not in _FLAGS:
-    # Before jax's CPU backend starts (its first computation reads XLA_FLAGS); module docstring.
-    os.environ["XLA_FLAGS"] = f"{_FLAGS} --xla_backend_optimization_level=0".strip()
+from ride_jax._xla_cpu import add_xla_flag
+
+# Before jax's CPU backend starts (its first computation reads XLA_FLAGS); module docstring.
+add_xla_flag("--xla_backend_optimization_level=0")
 
 jax.config.update("jax_enable_x64", True)
 
