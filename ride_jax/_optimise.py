@@ -115,9 +115,7 @@ def problem_evaluator(problem: DesignProblem, method: str = "lbfgs") -> Evaluato
     solver = _solver(method)
 
     def evaluate(x, _aux):
-        vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=solver)
-        return (*problem.evaluate_metrics(vehicle, metrics), metrics)
+        return problem.evaluate_with_metrics(problem.vehicle_from_design(x), solver=solver)
 
     # A frequency-domain problem is plain data (ISO 8608 roads): its dict determines the model.
     # A time-domain one may read road files, whose contents its dict does not hold.
@@ -1190,9 +1188,7 @@ def optimise_pareto_front(
 
     # Ends of the front, in one solve: lane 0 minimises the measure, lane 1 the comfort J.
     def ends(x, lane):
-        vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=solver)
-        f, g = problem.evaluate_metrics(vehicle, metrics)
+        f, g, metrics = problem.evaluate_with_metrics(problem.vehicle_from_design(x), solver=solver)
         measure = _measure(problem, metrics, against)
         smooth = jnp.sqrt(jnp.mean(measure**2))
         return jnp.where(lane == 0, smooth, f), g
@@ -1229,9 +1225,7 @@ def optimise_pareto_front(
     limits = np.linspace(lo * 1.002, hi, points)
 
     def with_limit(x, limit):
-        vehicle = problem.vehicle_from_design(x)
-        metrics = problem.scenario_metrics(vehicle, solver=solver)
-        f, g = problem.evaluate_metrics(vehicle, metrics)
+        f, g, metrics = problem.evaluate_with_metrics(problem.vehicle_from_design(x), solver=solver)
         extra = _measure(problem, metrics, against) / limit - 1.0
         return f, jnp.concatenate([g, extra])
 

@@ -83,6 +83,7 @@ from ._design import (
 from ._frequency import ride_metrics
 from ._io import read_toml_or_json, write_text_atomic
 from ._lift_off import lift_off_probability, travel_exceedance_probability
+from ._model import Model, as_model, design_check
 from ._modes import MODE_LABELS, labelled_frequencies
 from ._road import ISO8608Road
 from ._vehicle import FIELD_NAMES, Vehicle, has_nonlinear, paper_vehicle, vehicle_from_mapping
@@ -513,10 +514,14 @@ class DesignProblem:
 
     # -- objective and constraints ----------------------------------------------------------------
 
-    def scenario_metrics(self, vehicle: Vehicle, *, solver: str = "sparse") -> tuple[Any, ...]:
+    def scenario_metrics(
+        self, vehicle: Vehicle | Model, *, solver: str = "sparse"
+    ) -> tuple[Any, ...]:
         """Metrics of ``vehicle`` in every scenario (a tuple): :func:`ride_jax.ride_metrics`, or
         in the time domain :func:`ride_jax.time_metrics` (each scenario's road realisation is
-        fixed by its ``seed``: common random numbers across designs and iterations).
+        fixed by its ``seed``: common random numbers across designs and iterations). In the
+        frequency domain ``vehicle`` may be its :class:`~ride_jax.Model` (what
+        :meth:`evaluate_with_metrics` passes).
 
         ``solver``: the frequency domain's linear solve (:func:`ride_jax.ride_metrics`; static),
         unused in the time domain."""
@@ -570,7 +575,7 @@ class DesignProblem:
             per = _seat_total_value  # issue 16: the seat's three-axis total value
         return jnp.sum(jnp.asarray(self.weights) * jnp.stack([per(m) for m in metrics]))
 
-    def named_constraints(self, vehicle: Vehicle, metrics: Sequence[Any]) -> Named:
+    def named_constraints(self, vehicle: Vehicle | Model, metrics: Sequence[Any]) -> Named:
         """Every normalised constraint (feasible iff <= 0) with its name, in order.
 
         Per scenario (suffix ``@label`` when there are several): for each limit of
@@ -625,15 +630,28 @@ class DesignProblem:
             ``(objective (), constraints (n_constraints,))``, as :meth:`objective` and
             :meth:`constraint_values`.
         """
-        return self.evaluate_metrics(vehicle, self.scenario_metrics(vehicle, solver=solver))
+        return self.evaluate_with_metrics(vehicle, solver=solver)[:2]
 
-    def evaluate_metrics(self, vehicle: Vehicle, metrics: Sequence[Any]) -> tuple:
-        """:meth:`evaluate` from already computed :meth:`scenario_metrics` of ``vehicle``."""
+    def evaluate_with_metrics(self, vehicle: Vehicle, *, solver: str = "sparse") -> tuple:
+        """:meth:`evaluate` and the :meth:`scenario_metrics` it came from, ``(objective,
+        constraints, metrics)``: what the optimiser evaluates at each design.
+
+        In the frequency domain the model is assembled once, here, and shared by every
+        scenario's metrics, the constraints and the design check (a traced program then holds
+        one assembly instead of one per use: the optimiser's program of the standard problem
+        traces and compiles 1.3-2.0 s faster, BENCHMARKS.md).
+        """
+        if self.domain == "frequency":
+            vehicle = as_model(vehicle)
+        metrics = self.scenario_metrics(vehicle, solver=solver)
+        return (*self.evaluate_metrics(vehicle, metrics), metrics)
+
+    def evaluate_metrics(self, vehicle: Vehicle | Model, metrics: Sequence[Any]) -> tuple:
+        """:meth:`evaluate` from already computed :meth:`scenario_metrics` of ``vehicle`` (or,
+        in the frequency domain, its :class:`~ride_jax.Model`)."""
         g = self.named_constraints(vehicle, metrics).values
         # A physically impossible design (negative static tyre load, a 0 Hz mechanism) is never
         # feasible, whatever its metrics say: NaN constraints (ride_jax._model.design_check).
-        from ._model import design_check
-
         # Only its boolean is used: no derivative through it (smaller jacfwd programs).
         g = jnp.where(design_check(jax.lax.stop_gradient(vehicle)).ok, g, jnp.nan)
         return self.objective_term(metrics), g
@@ -751,7 +769,7 @@ class DesignProblem:
             raise ValueError(f"{err} (in {source})") from None
 
 
-def mode_frequency(vehicle: Vehicle, label: str) -> jax.Array:
+def mode_frequency(vehicle: Vehicle | Model, label: str) -> jax.Array:
     """Undamped natural frequency, Hz, of the mode labelled ``label`` (``ride_jax.MODE_LABELS``),
     from :func:`ride_jax._modes.labelled_frequencies`; differentiable for distinct frequencies.
     ``"seat_resonance"`` gives the occupied-seat resonance (:func:`ride_jax.seat_resonance`)."""

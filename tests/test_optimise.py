@@ -297,14 +297,16 @@ def test_cli_optimise_then_comfort_round_trip(reduced, tmp_path, capsys):
 
 class _AnalyticProblem(DesignProblem):
     """Closed-form metrics of k_susp (cheap to compile): deflection falls, comfort worsens with
-    stiffness; ``nan`` poisons the seat a_w."""
+    stiffness; ``nan`` poisons the seat a_w. A frequency-domain problem hands its metrics the
+    assembled model (``DesignProblem.evaluate_with_metrics``), whose elements hold k_susp."""
 
     nan = False
 
     def scenario_metrics(self, vehicle, *, solver="sparse"):
         from ride_jax._frequency import RideMetrics
+        from ride_jax._model import ELEMENT_NAMES, as_model
 
-        k = vehicle.k_susp
+        k = as_model(vehicle).elements.k[ELEMENT_NAMES.index("susp_1") :][:4]
         seat = 0.3 * (k[0] / 1e4) ** 0.5 * (jnp.nan if self.nan else 1.0)
         defl = 0.030 * (k / 1e4) ** -0.2  # 21.1 mm at the stiffest (6e4 N/m): infeasible
         load = jnp.full(4, 4000.0)
