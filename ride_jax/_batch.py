@@ -156,6 +156,9 @@ DEFAULT_METRICS = (
     "seat",
     "lift_off_probability",
 )
+# Designs per chunk of evaluate and sensitivities (and the sweep command's --chunk): about half
+# the peak memory of 8192 at the same throughput on CPU (BENCHMARKS.md, the 1 000 000-design run).
+DEFAULT_CHUNK = 2048
 # ISO 2631-1 Annex C main reactions: band i is [_BAND_EDGES[i], _BAND_EDGES[i + 1]) m/s^2, the
 # boundaries at the geometric means of the overlapping Annex C ranges (the nearest band centre on
 # a log scale), as ride_jax.comfort_band's main reaction.
@@ -640,7 +643,7 @@ def evaluate(
     metrics: Sequence[str] | str = DEFAULT_METRICS,
     problem: Any = None,
     parameters: Sequence[str] = (),
-    chunk: int = 2048,
+    chunk: int = DEFAULT_CHUNK,
     devices: Sequence[Any] | None = None,
     progress: bool = True,
     out: str | os.PathLike | None = None,
@@ -660,8 +663,9 @@ def evaluate(
         parameters: parameter labels (``ParameterRange.name``) to put first in the table, each
             the field's value (mean over its corners), in its unit.
         chunk: designs per chunk (rounded up to a multiple of the device count; at most n). The
-            default 2048 peaks at about half the memory of 8192 at the same throughput on CPU
-            (BENCHMARKS.md); on a GPU a larger chunk may fill the device better.
+            default (``DEFAULT_CHUNK``, 2048) peaks at about half the memory of 8192 at the same
+            throughput on CPU (BENCHMARKS.md); on a GPU a larger chunk may fill the device
+            better.
         devices: jax devices to shard over; default ``jax.devices()`` (every host's under
             ``jax.distributed``).
         progress: draw a progress bar on stderr.
@@ -851,7 +855,7 @@ def sensitivities(
     *,
     metrics: Sequence[str] | str = ("seat_aw", "head_aw"),
     parameters: Sequence[str],
-    chunk: int = 2048,
+    chunk: int = DEFAULT_CHUNK,
     devices: Sequence[Any] | None = None,
     progress: bool = False,
 ) -> Sensitivities:

@@ -337,7 +337,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise ValueError("--vary NAME=LO:HI[:log] is required (repeatable)")
     _check_designs(args.n)
     _check_seed(args.seed, "--seed")
-    if args.chunk < 1:
+    if args.chunk is not None and args.chunk < 1:
         raise ValueError(f"--chunk must be >= 1 design, got {args.chunk}")
     out = check_output_file(args.out, what="--out", suffixes=(".csv", ".npz"))
     if args.plot:
@@ -396,7 +396,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         metrics=metrics,
         problem=problem,
         parameters=[r.name for r in ranges],
-        chunk=args.chunk,
+        **({} if args.chunk is None else {"chunk": args.chunk}),
         progress=not args.quiet,
         out=out,
     )
@@ -1159,7 +1159,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=10.0, help="time-domain run, s")
     p.add_argument("--dt", type=float, default=0.002, help="time-domain step, s")
     p.add_argument("--t-start", type=float, default=1.0, help="time-domain statistics from, s")
-    p.add_argument("--chunk", type=int, default=2048, help="designs per chunk (default 2048)")
+    p.add_argument("--chunk", type=int, help="designs per chunk (default: ride_jax.evaluate's)")
     p.add_argument("--out", default="sweep.csv", metavar="FILE", help=".csv or .npz")
     p.add_argument("--plot", action="store_true", help="also write FILE.png (comfort vs grip)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
