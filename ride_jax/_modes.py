@@ -229,7 +229,9 @@ def modes(vehicle: Vehicle | Model) -> Modes:
     wn_pair = xp.abs(lam1)
     zeta_pair = -xp.real(lam1) / wn_pair
     wn_real = xp.sqrt(xp.abs(xp.real(lam1) * xp.real(lam2)))
-    zeta_real = -(xp.real(lam1) + xp.real(lam2)) / (2 * wn_real)
+    # Only an overdamped mode's entry is used: a 1 elsewhere keeps an undamped mode's 0 / 0 out
+    # (numpy would warn of a division by zero for a value nobody reads).
+    zeta_real = -(xp.real(lam1) + xp.real(lam2)) / (2 * xp.where(is_real, wn_real, 1.0))
     damping_ratio = xp.where(is_real, zeta_real, zeta_pair)
     damped = xp.where(is_real, 0.0, xp.abs(xp.imag(lam1)) / (2 * xp.pi))
     result = Modes(
