@@ -102,7 +102,9 @@ def has_gpu() -> bool:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1_000_000, help="designs (default 1 000 000)")
-    parser.add_argument("--chunk", type=int, default=2048, help="designs per chunk")
+    parser.add_argument(
+        "--chunk", type=int, default=None, help="designs per chunk (default: ride_jax.evaluate's)"
+    )
     parser.add_argument(
         "--devices",
         type=int,
@@ -114,6 +116,10 @@ def main(argv=None) -> int:
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--platform", default="", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.chunk is None:
+        from ride_jax._batch import DEFAULT_CHUNK
+
+        args.chunk = DEFAULT_CHUNK
     if args.n <= 0 or args.chunk <= 0:
         parser.error("--n and --chunk must be >= 1")
     if args.worker:

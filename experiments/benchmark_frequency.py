@@ -1,6 +1,7 @@
 """Benchmark: seat and head Wk-weighted a_w on an ISO 8608 road for many designs.
 
-ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``: sparse
+ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``, by default
+the sweep's chunk, ``ride_jax.evaluate``'s 2048 designs: sparse
 complex-symmetric solve on the design-adapted grid of ``ride_jax.GRID``) against a straightforward
 per-design numpy implementation of the same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j
 w C`` vectorised over frequencies on a plain log grid, Simpson's rule in ln f. "Same accuracy": the
@@ -10,7 +11,9 @@ damped designs included) is no larger than ride_jax's worst error on that sample
 favours numpy.
 
 Also reports the cost of the gradient of (seat a_w + head a_w) with respect to every vehicle field
-relative to the forward value, both vmapped over the same designs; the compile time of each
+relative to the forward value, over the same designs, each at its own chunk size (``--grad-chunk``,
+default 64: reverse mode keeps every residual of a chunk, so it runs best in small chunks, where
+the forward runs a third slower than at 2048); the compile time of each
 (first call minus the best warm call); XLA's own flop count of the compiled forward program per
 design (``cost_analysis``) and the flop rate that makes, against the machine's peak from
 ``/proc/cpuinfo`` (cores x GHz x double flops per cycle of its widest FMA, two FMA units
@@ -37,6 +40,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ride_jax as rj  # noqa: E402
+from ride_jax._batch import DEFAULT_CHUNK  # noqa: E402
 
 CHANNELS = ("seat_acc", "head_acc")
 
@@ -155,8 +159,12 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--chunk",
         type=int,
-        default=64,
-        help="designs per vectorised chunk (jax.lax.map batch_size; 0: one vmap over all)",
+        default=DEFAULT_CHUNK,
+        help="designs per vectorised chunk of the value (jax.lax.map batch_size; 0: one vmap over "
+        f"all; default {DEFAULT_CHUNK}, the sweep's)",
+    )
+    parser.add_argument(
+        "--grad-chunk", type=int, default=64, help="designs per chunk of the gradient (0: all)"
     )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -209,12 +217,11 @@ def main(argv=None) -> int:
     # --- ride_jax throughput --------------------------------------------------------------------
     batch = random_designs(args.designs, seed=0)
     total_aw = lambda v: jnp.sum(aw(v))  # noqa: E731
-    if args.chunk:
-        fwd = jax.jit(lambda b: jax.lax.map(aw, b, batch_size=args.chunk))
-        grad = jax.jit(lambda b: jax.lax.map(jax.grad(total_aw), b, batch_size=args.chunk))
-    else:
-        fwd = jax.jit(jax.vmap(aw))
-        grad = jax.jit(jax.vmap(jax.grad(total_aw)))
+
+    def chunked(f, size):
+        return jax.jit((lambda b: jax.lax.map(f, b, batch_size=size)) if size else jax.vmap(f))
+
+    fwd, grad = chunked(aw, args.chunk), chunked(jax.grad(total_aw), args.grad_chunk)
     first = {}
     for name, fn in (("fwd", fwd), ("grad", grad)):
         t0 = time.perf_counter()
@@ -275,6 +282,7 @@ def main(argv=None) -> int:
         "speed_m_s": speed,
         "road_class": args.road,
         "chunk": args.chunk,
+        "grad_chunk": args.grad_chunk,
         "cpu_count": os.cpu_count(),
         "jax_version": jax.__version__,
     }
