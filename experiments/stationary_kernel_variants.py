@@ -1,0 +1,221 @@
+"""Variants of the stationary kernel that were measured and not adopted (BENCHMARKS.md, 2026-12-17).
+
+The value of ``ride_jax.stationary_rms`` (seat and head, Wk, class C at 80 km/h) for a batch of
+designs, in ``jax.lax.map`` chunks, as it is and with one change at a time:
+
+- ``sort``: the library (XLA:CPU's comparator sort of the quadrature's breakpoints);
+- ``bitonic``: the breakpoints sorted by a bitonic network of min/max instead (same values and
+  gradient; cheaper to run, dearer to compile under ``jacfwd``);
+- ``real``: the sparse ``L D L^T`` solve in real arithmetic (real and imaginary parts as two real
+  arrays), the rest as the library;
+- with ``--jacobian``, the compile time of each variant's forward-mode Jacobian over 8 designs
+  (the real variant has no custom derivative: ``jacfwd`` differentiates its elimination, where the
+  library's solve reuses its factors).
+
+Run ``--emitter`` on jaxlib 0.9 to compile every program with XLA:CPU's tiled fusion emitter (the
+default that ride_jax switches off there, ``ride_jax._xla_cpu``; the real variants then compile for
+about 3 min each). Prints microseconds per design
+(best of ``--repeats``), compile times and the largest relative difference from the library::
+
+    python experiments/stationary_kernel_variants.py [--designs 4096] [--chunk 64] [--jacobian]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import time
+import types
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import ride_jax as rj  # noqa: E402
+from ride_jax import _frequency as F  # noqa: E402
+from ride_jax._model import as_model  # noqa: E402
+
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+from benchmark_frequency import random_designs  # noqa: E402
+
+ROAD = rj.iso8608_road("C")
+SPEED = 80 / 3.6
+IDX = F.channel_index(("seat_acc", "head_acc"))
+WEIGHTS = ("Wk", "Wk")
+
+
+def bitonic_sort(a: jax.Array) -> jax.Array:
+    """Sort the last axis (any length; padded with +inf to a power of two) by min/max stages."""
+    n0 = a.shape[-1]
+    n = 1 << (n0 - 1).bit_length()
+    a = jnp.concatenate([a, jnp.full((*a.shape[:-1], n - n0), jnp.inf, a.dtype)], axis=-1)
+    index = np.arange(n)
+    k = 2
+    while k <= n:
+        j = k // 2
+        while j >= 1:
+            pairs = a.reshape(*a.shape[:-1], n // (2 * j), 2, j)
+            lo, hi = pairs[..., 0, :], pairs[..., 1, :]
+            down = (index.reshape(n // (2 * j), 2, j)[:, 0, :] & k) != 0
+            small, large = jnp.minimum(lo, hi), jnp.maximum(lo, hi)
+            pairs = jnp.stack([jnp.where(down, large, small), jnp.where(down, small, large)], -2)
+            a = pairs.reshape(*a.shape[:-1], n)
+            j //= 2
+        k *= 2
+    return a[..., :n0]
+
+
+@contextlib.contextmanager
+def grid_sorted_by(sort):
+    """Run ``ride_jax._frequency._grid`` with ``sort`` in place of ``jnp.sort``."""
+    saved = F.jnp
+    F.jnp = types.SimpleNamespace(**{k: getattr(jnp, k) for k in dir(jnp) if not k[0] == "_"})
+    F.jnp.sort = sort
+    try:
+        yield
+    finally:
+        F.jnp = saved
+
+
+class Cx:
+    """A complex number held as two real arrays (only what the elimination below needs)."""
+
+    def __init__(self, re, im):
+        self.re, self.im = re, im
+
+    def __add__(self, o):
+        return Cx(self.re + o.re, self.im + o.im)
+
+    def __sub__(self, o):
+        return Cx(self.re - o.re, self.im - o.im)
+
+    def __neg__(self):
+        return Cx(-self.re, -self.im)
+
+    def __mul__(self, o):
+        return Cx(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
+
+    def inverse(self):
+        d = 1.0 / (self.re * self.re + self.im * self.im)
+        return Cx(self.re * d, -self.im * d)
+
+    def abs2(self):
+        return self.re * self.re + self.im * self.im
+
+
+def real_psd(model, road, speed, f, weightings):
+    """Seat and head weighted PSD with the library's elimination order, in real arithmetic."""
+    pairs, road_rows, _ = F._patterns()
+    m_pairs, c_pairs = F._matrix_patterns()
+    M, C, K, K_road, C_road = model.matrices
+    omega = 2 * jnp.pi * f
+    zero = jnp.zeros_like(omega)
+    get = lambda a, p: a[p]  # noqa: E731
+    z = {
+        p: Cx(
+            get(K, p) - (omega**2 * get(M, p) if p in m_pairs else 0.0),
+            omega * get(C, p) if p in c_pairs else zero,
+        )
+        for p in sorted(pairs)
+    }
+    phase = omega * model.wheelbase / speed
+    wheel = {0: Cx(zero + 1, zero), 1: Cx(zero + 1, zero)}
+    wheel[2] = wheel[3] = Cx(jnp.cos(phase), -jnp.sin(phase))  # identical tracks, rear delayed
+    r: dict = {}
+    for i, j in road_rows:
+        term = Cx(get(K_road, (i, j)) + zero, omega * get(C_road, (i, j))) * wheel[j]
+        r[i] = r[i] + term if i in r else term
+    sched, a, inv, mult = F._schedule(), dict(z), {}, {}
+    for k in F._ORDER:  # factor
+        inv[k] = a[(k, k)].inverse()
+        mult[k] = {i: a[F._key(i, k)] * inv[k] for i in sched[k]}
+        for p, i in enumerate(sched[k]):
+            for j in sched[k][p:]:
+                update = mult[k][i] * a[F._key(j, k)]
+                key = F._key(i, j)
+                a[key] = a[key] - update if key in a else -update
+    for k in F._ORDER:  # forward substitution
+        if k in r:
+            for i in sched[k]:
+                r[i] = r[i] - mult[k][i] * r[k] if i in r else -(mult[k][i] * r[k])
+    x: dict = {}
+    for k in reversed(F._ORDER):  # back substitution
+        acc = r.get(k, Cx(zero, zero))
+        for j in sched[k]:
+            acc = acc - a[F._key(k, j)] * x[j]
+        x[k] = acc * inv[k]
+    acc2 = jnp.stack([x[F._ACC_DOF["seat_acc"]].abs2(), x[F._ACC_DOF["head_acc"]].abs2()], -1)
+    g = rj.iso8608_psd(road, f / speed) / speed
+    return g[:, None] * acc2 * (omega**4)[:, None] * F._weight_sq(weightings, f)
+
+
+def value(solve: str):
+    def aw(vehicle):
+        if solve == "complex":
+            return F.model_stationary_rms(as_model(vehicle), ROAD, SPEED, IDX, WEIGHTS, F.GRID)
+        model = as_model(vehicle)
+        x_k, zeta, status = F._modal_resonances(model)
+        f, w = F._grid(x_k, zeta, ROAD, SPEED, F.GRID)
+        rms = jnp.sqrt(jnp.sum(w[:, None] * real_psd(model, ROAD, SPEED, f, WEIGHTS), axis=0))
+        return jnp.where(status == 0, rms, jnp.where(status == 1, jnp.inf, jnp.nan))
+
+    return aw
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--designs", type=int, default=4096)
+    parser.add_argument("--chunk", type=int, default=64, help="jax.lax.map batch_size")
+    parser.add_argument("--repeats", type=int, default=4)
+    parser.add_argument("--jacobian", action="store_true", help="also time jacfwd compiles")
+    parser.add_argument("--emitter", action="store_true", help="tiled fusion emitter (jaxlib 0.9)")
+    args = parser.parse_args(argv)
+    options = {"xla_cpu_use_fusion_emitters": True} if args.emitter else None
+    batch = random_designs(args.designs, seed=0)
+    programs, reference = {}, None
+    for sort_name, sort in (("sort", jnp.sort), ("bitonic", bitonic_sort)):
+        for solve in ("complex", "real"):
+            name = f"{sort_name}/{solve}"
+            aw = value(solve)
+            with grid_sorted_by(sort):
+                run = jax.jit(
+                    lambda b, aw=aw: jax.lax.map(aw, b, batch_size=args.chunk),
+                    compiler_options=options,
+                )
+                t0 = time.perf_counter()
+                compiled = run.lower(batch).compile()
+                compile_s = time.perf_counter() - t0
+                jac_s = None
+                if args.jacobian:
+                    total = lambda v, aw=aw: jnp.sum(aw(v))  # noqa: E731
+                    jac = jax.jit(jax.vmap(jax.jacfwd(total)), compiler_options=options)
+                    t0 = time.perf_counter()
+                    jac.lower(jax.tree.map(lambda a: a[:8], batch)).compile()
+                    jac_s = time.perf_counter() - t0
+            out = np.asarray(compiled(batch))
+            reference = out if reference is None else reference
+            programs[name] = compiled
+            diff = float(np.max(np.abs(out / reference - 1)))
+            print(
+                f"{name:16s} compile {compile_s:6.1f} s"
+                + (f", jacfwd compile {jac_s:6.1f} s" if jac_s is not None else "")
+                + f", max rel diff from the library {diff:.1e}",
+                flush=True,
+            )
+    best = dict.fromkeys(programs, np.inf)
+    for _ in range(args.repeats):  # interleaved, best of each
+        for name, compiled in programs.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(compiled(batch))
+            best[name] = min(best[name], time.perf_counter() - t0)
+    for name, t in best.items():
+        print(f"{name:16s} {t / args.designs * 1e6:7.1f} us a design")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
