@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import importlib
 import json
 import os
 import sys
@@ -142,11 +143,23 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
 # --- traced programs (jax.export) --------------------------------------------------------------
 
 
+# The modules whose classes are :func:`exportable`: a deserialised program's output needs them
+# registered, so :func:`exported_call` imports these first (the decorator refuses any other).
+EXPORTABLE_MODULES = ("_frequency", "_whole_body")
+
+
 def exportable(cls: type) -> type:
     """Class decorator: let a ``jax.tree_util.register_dataclass`` class without static fields
-    appear in the output of an exported program (:func:`exported_call`)."""
+    appear in the output of an exported program (:func:`exported_call`). Its module must be one
+    of :data:`EXPORTABLE_MODULES`."""
     import jax
 
+    module = cls.__module__.rpartition(".")[2]
+    if module not in EXPORTABLE_MODULES:
+        raise RuntimeError(
+            f"{cls.__name__} is exportable but its module {module} is not in "
+            "ride_jax._cache.EXPORTABLE_MODULES (a loaded program could not rebuild it)"
+        )
     jax.export.register_pytree_node_serialization(
         cls,
         serialized_name=f"ride_jax.{cls.__name__}",
@@ -226,7 +239,8 @@ def exported_call(
     if call is None:
         path = Path(cache) / "exported" / f"{key}.jax"
         # Deserialising needs the output's classes registered: they register on import.
-        from . import _frequency, _whole_body  # noqa: F401
+        for module in EXPORTABLE_MODULES:
+            importlib.import_module(f"{__package__}.{module}")
 
         exported = None
         # Whatever a missing, damaged or foreign file raises (OSError, struct.error, ...), the

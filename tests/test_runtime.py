@@ -251,6 +251,24 @@ def test_exported_call_without_the_cache_is_a_plain_call(tmp_path):
     assert not (tmp_path / "cache").exists()
 
 
+def test_an_exportable_class_outside_the_listed_modules_is_refused():
+    """exported_call imports EXPORTABLE_MODULES before it deserialises a program, so a class in
+    any other module could not be rebuilt from a loaded program: the decorator says so."""
+    import dataclasses
+
+    import jax
+
+    @jax.tree_util.register_dataclass
+    @dataclasses.dataclass
+    class Elsewhere:
+        value: jax.Array
+
+    with pytest.raises(RuntimeError, match="EXPORTABLE_MODULES"):
+        _cache.exportable(Elsewhere)
+    for cls in (rj.RideMetrics, rj.WholeBodyMetrics):  # the two the optimiser's program returns
+        assert cls.__module__.rpartition(".")[2] in _cache.EXPORTABLE_MODULES
+
+
 def test_batched_lapack_kernels_finish_and_agree_with_numpy():
     # jaxlib 0.10.0-0.11.0 wedged in the parallel batch map of CPU LAPACK kernels once a batch
     # passed ~64 (jax-ml/jax#36927; `optimise --starts 256` hung). The pin excludes them; this
