@@ -13,7 +13,7 @@ favours numpy.
 Also reports the cost of the gradient of (seat a_w + head a_w) with respect to every vehicle field
 relative to the forward value, over the same designs, each at its own chunk size (``--grad-chunk``,
 default 64: reverse mode keeps every residual of a chunk, so it runs best in small chunks, where
-the forward runs a third slower than at 2048); the compile time of each
+the value runs 20-25 % slower than at 2048); the compile time of each
 (first call minus the best warm call); XLA's own flop count of the compiled forward program per
 design (``cost_analysis``) and the flop rate that makes, against the machine's peak from
 ``/proc/cpuinfo`` (cores x GHz x double flops per cycle of its widest FMA, two FMA units

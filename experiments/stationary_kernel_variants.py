@@ -26,7 +26,7 @@ import argparse
 import contextlib
 import sys
 import time
-import types
+from pathlib import Path
 
 import jax
 
@@ -39,7 +39,7 @@ import ride_jax as rj  # noqa: E402
 from ride_jax import _frequency as F  # noqa: E402
 from ride_jax._model import as_model  # noqa: E402
 
-sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parent))
 from benchmark_frequency import random_designs  # noqa: E402
 
 ROAD = rj.iso8608_road("C")
@@ -69,12 +69,21 @@ def bitonic_sort(a: jax.Array) -> jax.Array:
     return a[..., :n0]
 
 
+class _NumpyWithSort:
+    """``jax.numpy`` with another ``sort``."""
+
+    def __init__(self, sort):
+        self.sort = sort
+
+    def __getattr__(self, name):
+        return getattr(jnp, name)
+
+
 @contextlib.contextmanager
 def grid_sorted_by(sort):
-    """Run ``ride_jax._frequency._grid`` with ``sort`` in place of ``jnp.sort``."""
+    """Trace ``ride_jax._frequency`` (its quadrature grid) with ``sort`` for ``jnp.sort``."""
     saved = F.jnp
-    F.jnp = types.SimpleNamespace(**{k: getattr(jnp, k) for k in dir(jnp) if not k[0] == "_"})
-    F.jnp.sort = sort
+    F.jnp = _NumpyWithSort(sort)
     try:
         yield
     finally:
@@ -114,11 +123,10 @@ def real_psd(model, road, speed, f, weightings):
     M, C, K, K_road, C_road = model.matrices
     omega = 2 * jnp.pi * f
     zero = jnp.zeros_like(omega)
-    get = lambda a, p: a[p]  # noqa: E731
     z = {
         p: Cx(
-            get(K, p) - (omega**2 * get(M, p) if p in m_pairs else 0.0),
-            omega * get(C, p) if p in c_pairs else zero,
+            K[p] - (omega**2 * M[p] if p in m_pairs else 0.0),
+            omega * C[p] if p in c_pairs else zero,
         )
         for p in sorted(pairs)
     }
@@ -127,7 +135,7 @@ def real_psd(model, road, speed, f, weightings):
     wheel[2] = wheel[3] = Cx(jnp.cos(phase), -jnp.sin(phase))  # identical tracks, rear delayed
     r: dict = {}
     for i, j in road_rows:
-        term = Cx(get(K_road, (i, j)) + zero, omega * get(C_road, (i, j))) * wheel[j]
+        term = Cx(K_road[(i, j)] + zero, omega * C_road[(i, j)]) * wheel[j]
         r[i] = r[i] + term if i in r else term
     sched, a, inv, mult = F._schedule(), dict(z), {}, {}
     for k in F._ORDER:  # factor

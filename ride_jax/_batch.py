@@ -97,7 +97,7 @@ from ._design import (
 )
 from ._io import atomic_path, check_writable_dir
 from ._lift_off import lift_off_probability
-from ._model import CHANNELS, static_equilibrium
+from ._model import CHANNELS, as_model, static_equilibrium
 from ._modes import MODE_LABELS, labelled_frequencies
 from ._nonlinear import ALL_CHANNELS
 from ._progress import Progress
@@ -425,9 +425,13 @@ def _is_time_domain(metric: str) -> bool:
 
 
 def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax.Array]:
-    """Columns of the stationary metrics of one design (plain jnp: jit, vmap, jacfwd)."""
+    """Columns of the stationary metrics of one design (plain jnp: jit, vmap, jacfwd).
+
+    The model is assembled once and every metric (the problem's too, in the frequency domain)
+    takes it: one assembly in the traced program instead of one per metric."""
     from ._frequency import stationary_rms
 
+    model = as_model(vehicle)
     channels: list[str] = []
     weights: list[str | None] = []
     if any(m in metrics for m in ("seat_aw", "head_aw", "comfort", "comfort_band")):
@@ -448,7 +452,7 @@ def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax
     out: dict[str, jax.Array] = {}
     if channels:
         rms = stationary_rms(
-            vehicle, road, speed=speed, channels=tuple(channels), weightings=tuple(weights)
+            model, road, speed=speed, channels=tuple(channels), weightings=tuple(weights)
         )
         at = {c: rms[i] for i, c in enumerate(channels)}
         if "seat_aw" in metrics:
@@ -461,7 +465,7 @@ def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax
             for c in range(1, 5):
                 out[f"susp_defl_rms_{c}"] = at[f"susp_defl_{c}"]
         if "tyre_load_ratio" in metrics or "lift_off_probability" in metrics:
-            static = static_equilibrium(vehicle).tyre_load
+            static = static_equilibrium(model).tyre_load
             for c in range(1, 5):
                 ratio = at[f"tyre_force_{c}"] / static[c - 1]
                 if "tyre_load_ratio" in metrics:
@@ -469,7 +473,7 @@ def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax
                 if "lift_off_probability" in metrics:
                     out[f"lift_off_probability_{c}"] = lift_off_probability(ratio)
         if "seat" in metrics:
-            f_res, peak = seat_resonance(vehicle)
+            f_res, peak = seat_resonance(model)
             out["seat_resonance_hz"] = f_res
             out["seat_transmissibility_peak"] = peak
             out["seat_factor"] = at["seat_acc"] / at["floor_acc"]
@@ -477,13 +481,13 @@ def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax
         if "comfort_band" in metrics:
             edges = jnp.asarray(_BAND_EDGES[1:])
             out["comfort_band"] = jnp.sum(at["seat_acc"] >= edges).astype(jnp.int32)
-    out.update(_seat_axis_columns(vehicle, road, speed, metrics))
+    out.update(_seat_axis_columns(model, road, speed, metrics))
     if "frequencies" in metrics:
-        freq = labelled_frequencies(vehicle)
+        freq = labelled_frequencies(model)
         for i, col in enumerate(_MODE_COLUMNS):
             out[col] = freq[i]
     if "feasible" in metrics:
-        g = problem.constraint_values(vehicle)
+        g = problem.constraint_values(model if problem.domain == "frequency" else vehicle)
         out["constraint_max"] = jnp.max(g)
         out["feasible"] = jnp.all(g <= 0.0)
     return out

@@ -878,8 +878,8 @@ def metrics_summary(
         top level.
     """
     if metrics is None:
-        metrics = problem.scenario_metrics(vehicle)
-    if objective is None or constraints is None:
+        objective, constraints, metrics = problem.evaluate_with_metrics(vehicle)
+    elif objective is None or constraints is None:
         objective, constraints = problem.evaluate_metrics(vehicle, metrics)
     scenarios: dict[str, Any] = {}
     for scen, m in zip(problem.scenarios, metrics, strict=True):

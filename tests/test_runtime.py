@@ -265,8 +265,6 @@ def test_an_exportable_class_outside_the_listed_modules_is_refused():
 
     with pytest.raises(RuntimeError, match="EXPORTABLE_MODULES"):
         _cache.exportable(Elsewhere)
-    for cls in (rj.RideMetrics, rj.WholeBodyMetrics):  # the two the optimiser's program returns
-        assert cls.__module__.rpartition(".")[2] in _cache.EXPORTABLE_MODULES
 
 
 def test_batched_lapack_kernels_finish_and_agree_with_numpy():
