@@ -42,8 +42,14 @@ RULE_TEXT: dict[str, str] = {"pos": "> 0", "nonneg": ">= 0", "real": "finite"}
 
 
 def is_concrete(x: Any) -> bool:
-    """False for tracers and for the placeholders JAX puts in trees while transforming them."""
-    return not isinstance(x, jax.core.Tracer) and x is not None and type(x) is not object
+    """False for tracers and for the placeholders JAX puts in trees while transforming them
+    (``object()`` leaves; ``jax.stages.ArgInfo`` and abstract values while ``jax.export``
+    lowers a program)."""
+    return (
+        not isinstance(x, jax.core.Tracer | jax.core.AbstractValue | jax.stages.ArgInfo)
+        and x is not None
+        and type(x) is not object
+    )
 
 
 def array_module(*trees: Any):

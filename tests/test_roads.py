@@ -314,6 +314,26 @@ def test_bad_wheel_input_arguments():
         rj.parse_road_spec("iso8608:Q")
 
 
+@pytest.mark.parametrize(
+    "road",
+    [
+        rj.iso8608_road("D", tracks="coherent"),
+        rj.SineRoad(),
+        rj.EventRoad(height=0.05),
+        rj.profile_road(np.linspace(0.0, 10.0, 11), np.linspace(0.0, 0.01, 11)),
+    ],
+    ids=lambda r: type(r).__name__,
+)
+def test_a_road_argument_can_be_lowered_ahead_of_time(road):
+    # Lowering (jax.jit(...).lower, jax.export) rebuilds the argument tree with placeholders and
+    # abstract values: the road's own checks must let them pass (they raised TypeError).
+    leaves = jax.tree.leaves(road)
+    total = lambda r: sum(jax.numpy.sum(x) for x in jax.tree.leaves(r))  # noqa: E731
+    lowered = jax.jit(total).lower(road)
+    assert type(lowered.in_avals[0][0]) is type(road)
+    assert float(lowered.compile()(road)) == pytest.approx(sum(float(np.sum(x)) for x in leaves))
+
+
 @pytest.mark.parametrize("command", ["comfort", "simulate", "sweep"])
 def test_cli_defaults_to_isotropic_tracks(command, capsys):
     from ride_jax._cli import build_parser
