@@ -224,10 +224,13 @@ def exported_call(
     cache = jax.config.jax_compilation_cache_dir
     if fingerprint is None or not cache:
         return jitted(*args, **static)
+    # The program takes the arguments' leaves, so their classes (a Vehicle, a road) need no
+    # serialisation of their own: the tree structure is part of the key instead.
+    leaves, tree = jax.tree.flatten(args)
     record = {
         "fingerprint": fingerprint,
-        "args": str(jax.tree.structure(args)),
-        "avals": [_aval(a) for a in jax.tree.leaves(args)],
+        "args": str(tree),
+        "avals": [_aval(a) for a in leaves],
         "jax": jax.__version__,
         "jaxlib": jaxlib.__version__,
         "x64": bool(jax.config.jax_enable_x64),
@@ -249,10 +252,11 @@ def exported_call(
             exported = jax.export.deserialize(bytearray(path.read_bytes()))
             _load_lapack_kernels()
         if exported is None:
-            exported = jax.export.export(jitted)(*args, **static)
+            flat = jax.jit(lambda *x: jitted(*jax.tree.unflatten(tree, x), **static))
+            exported = jax.export.export(flat)(*leaves)
             _write_quietly(path, exported.serialize)
         call = _EXPORTED[key] = jax.jit(exported.call)
-    return call(*args)
+    return call(*leaves)
 
 
 @functools.cache

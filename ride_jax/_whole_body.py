@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._cache import exportable
+from ._cache import exportable, exported_call
 from ._checks import check_positive, is_concrete
 from ._comfort import comfort_band, comfort_metrics, total_value
 from ._frequency import (
@@ -219,7 +219,9 @@ def stationary_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> dict[str, 
     The values of :func:`ride_jax.ride_metrics`, :func:`ride_jax.seat_metrics`,
     :func:`seat_axes_aw` (and the Wf-weighted seat acceleration of motion sickness) and
     :func:`ride_jax.seat_resonance`, from one program instead of four (what ``ride-jax comfort``
-    reads); jit-able, vmappable, differentiable.
+    reads); jit-able, vmappable, differentiable. A concrete design with the compilation cache
+    on (:func:`ride_jax.enable_compilation_cache`) runs a program traced once per machine and
+    kept in the cache, as the optimiser's is.
 
     Arguments:
         vehicle: a single :class:`~ride_jax.Vehicle` or its :class:`~ride_jax.Model`.
@@ -241,7 +243,14 @@ def stationary_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> dict[str, 
     check_positive("speed", speed, "m/s")
     if is_concrete(speed):  # jnp.asarray of a Python float compiles a convert_element_type
         speed = np.asarray(speed, dtype=float)
-    return _stationary_comfort_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid)
+    args = (vehicle, road, jnp.asarray(speed, dtype=float))
+    if not all(is_concrete(leaf) for leaf in jax.tree.leaves(args)):
+        return _stationary_comfort_jit(*args, grid=grid)
+    # A concrete design (the command line, a notebook cell): traced once per machine, as the
+    # optimiser's solve, where the compilation cache is on (tracing and lowering this program
+    # took 5 of the 8 s of a warm `ride-jax comfort`).
+    fingerprint = ["stationary_comfort", dataclasses.asdict(grid)]
+    return exported_call(_stationary_comfort_jit, args, dict(grid=grid), fingerprint=fingerprint)
 
 
 def axis_keys(aw: Mapping[str, float]) -> dict:

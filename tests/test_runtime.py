@@ -178,17 +178,21 @@ _EXPORT = textwrap.dedent(
     traced = []
 
     @functools.partial(jax.jit, static_argnames=("power",))
-    def program(a, shift, *, power):
+    def program(a, shift, road, *, power):
         traced.append(1)  # Python runs only while jax traces
         w = jnp.linalg.eigh(a + shift * jnp.eye(3))[0] ** power
         m = rj.RideMetrics(*(w[i] for i in range(3)), w, w, w)
-        return {"w": w, "metrics": m}
+        return {"w": w, "metrics": m, "g": road.gd_n0 * road.n_max}
 
     rj.enable_compilation_cache(sys.argv[1])
     a = jnp.array([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]])
-    out = _cache.exported_call(program, (a, 0.5), {"power": 2}, fingerprint=sys.argv[2])
-    again = _cache.exported_call(program, (a, 0.5), {"power": 2}, fingerprint=sys.argv[2])
+    # An argument class with static fields and checks of its own (the road) goes in as leaves.
+    road = rj.iso8608_road("D", tracks="coherent")
+    args = (a, 0.5, road)
+    out = _cache.exported_call(program, args, {"power": 2}, fingerprint=sys.argv[2])
+    again = _cache.exported_call(program, args, {"power": 2}, fingerprint=sys.argv[2])
     assert isinstance(out["metrics"], rj.RideMetrics) and again["w"].tolist() == out["w"].tolist()
+    assert float(out["g"]) == road.gd_n0 * road.n_max
     print(json.dumps({"traced": len(traced), "w": out["w"].tolist(),
                       "seat_aw": float(out["metrics"].seat_aw)}))
     """

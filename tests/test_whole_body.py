@@ -3,6 +3,7 @@ exposure in the command line."""
 
 import json
 
+import jax
 import numpy as np
 import pytest
 from helpers import G, frequency_response_reference, track_response_reference
@@ -32,18 +33,14 @@ def test_seat_axis_rows_against_the_rigid_body_and_tilt_terms():
         np.testing.assert_allclose(got[:, 1], want_y, rtol=1e-10, atol=1e-12)
 
 
-def test_seat_axes_aw_against_a_dense_numpy_integral():
-    """Wd-weighted x and y and Wk-weighted z r.m.s. on an ISO 8608 road with independent tracks:
-    the design-adapted grid against a 20 001-point Simpson rule in ln f of the numpy reference,
-    the gravity-tilt term added here; within 0.5 % (the grid's stated accuracy)."""
-    road = rj.iso8608_road("C", tracks="independent")
-    speed = 20.0
-    got = np.asarray(seat_axes_aw(CAR, road, speed=speed))
+def dense_axes_aw(car, road, speed) -> list[float]:
+    """Wd x, Wd y and Wk z seat a_w with independent tracks: a 20 001-point Simpson rule in ln f
+    of the numpy reference, the gravity-tilt term added here."""
     x = np.linspace(np.log(road.n_min * speed), np.log(road.n_max * speed), 20001)
     f = np.exp(x)
-    h = track_response_reference(CAR, f, speed, ("pitch", "roll", "seat_acc"))
+    h = track_response_reference(car, f, speed, ("pitch", "roll", "seat_acc"))
     w2 = (2 * np.pi * f)[:, None] ** 2
-    hs = float(CAR.h_seat)
+    hs = float(car.h_seat)
     ax = (-hs * w2 - G) * h[:, 0]  # (h theta'' - g theta) per metre of each track
     ay = (hs * w2 + G) * h[:, 1]  # (-h phi'' + g phi)
     az = h[:, 2]
@@ -52,7 +49,18 @@ def test_seat_axes_aw_against_a_dense_numpy_integral():
     for resp, wname in ((ax, "Wd"), (ay, "Wd"), (az, "Wk")):
         s = np.sum(np.abs(resp) ** 2, axis=-1)  # independent tracks: powers add
         w = np.abs(np.asarray(rj.weighting(wname, f))) ** 2
-        want.append(np.sqrt(simpson(w * g_road * s * f, x=x)))
+        want.append(float(np.sqrt(simpson(w * g_road * s * f, x=x))))
+    return want
+
+
+def test_seat_axes_aw_against_a_dense_numpy_integral():
+    """Wd-weighted x and y and Wk-weighted z r.m.s. on an ISO 8608 road with independent tracks:
+    the design-adapted grid against the dense reference, within 0.5 % (the grid's stated
+    accuracy)."""
+    road = rj.iso8608_road("C", tracks="independent")
+    speed = 20.0
+    got = np.asarray(seat_axes_aw(CAR, road, speed=speed))
+    want = dense_axes_aw(CAR, road, speed)
     np.testing.assert_allclose(got, want, rtol=5e-3)
     # z is the seat's own Wk a_w.
     m = rj.ride_metrics(CAR, road, speed=speed)
@@ -60,6 +68,32 @@ def test_seat_axes_aw_against_a_dense_numpy_integral():
     assert float(seat_total_value(got)) == pytest.approx(
         float(np.sqrt(np.sum(np.square(want)))), rel=5e-3
     )
+
+
+def test_the_comfort_commands_program_loaded_or_traced(monkeypatch):
+    """stationary_comfort (what `ride-jax comfort` reads): for a concrete design with the
+    compilation cache on it runs the exported program (traced once per machine), under jit the
+    traced one; both give the dense reference's seat axes, and the same numbers."""
+    from ride_jax import _whole_body
+
+    calls = []
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs["fingerprint"])
+        return exported_call(*args, **kwargs)
+
+    exported_call = _whole_body.exported_call
+    monkeypatch.setattr(_whole_body, "exported_call", spy)
+    rj.enable_compilation_cache()  # the suite's per-worker folder (tests/conftest.py)
+    road = rj.iso8608_road("C", tracks="independent")
+    speed = 20.0
+    loaded = _whole_body.stationary_comfort(CAR, road, speed=speed)
+    traced = jax.jit(lambda v: _whole_body.stationary_comfort(v, road, speed=speed))(CAR)
+    assert len(calls) == 1 and calls[0][0] == "stationary_comfort"  # the concrete call only
+    got = [float(loaded[k]) for k in ("seat_aw_x", "seat_aw_y", "seat_aw")]
+    np.testing.assert_allclose(got, dense_axes_aw(CAR, road, speed), rtol=5e-3)
+    for key, value in loaded.items():
+        assert float(traced[key]) == pytest.approx(float(value), rel=1e-12), key
 
 
 def test_h_seat_default_and_validation():
