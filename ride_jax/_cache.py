@@ -202,7 +202,8 @@ def exported_call(
     ``<cache>/exported/<key>.jax``; a later run with the same key deserialises it instead of
     tracing and lowering ``jitted`` again, and JAX's compilation cache supplies the compiled code
     (the first run, too, calls the exported program, so both compile one and the same module).
-    Without the cache or a fingerprint this is a plain call.
+    Without the cache or a fingerprint, or under a transformation (a tracer among the
+    arguments: ``jit``, ``vmap``, ``grad``), this is a plain call.
 
     Arguments:
         jitted: a ``jax.jit`` function.
@@ -212,8 +213,11 @@ def exported_call(
             the program from ``static`` (None: not exportable, a plain call). The key is its
             sha256 together with the arguments' shapes and dtypes, the jax and jaxlib versions,
             ``jax_enable_x64``, the backend and ride_jax's own source, so a program is never
-            loaded for anything but what it was traced for. A file that cannot be read back (a
-            half-written, corrupted or older-format one) is traced and written again.
+            loaded for anything but what it was traced for. The arguments' tree structure is
+            in the key as text, with the static fields of their classes: those must be plain
+            values (names, numbers), never arrays, whose text numpy abbreviates. A file that
+            cannot be read back (a half-written, corrupted or older-format one) is traced and
+            written again.
 
     Returns:
         The output of ``jitted``.
@@ -221,12 +225,14 @@ def exported_call(
     import jax
     import jaxlib
 
+    from ._checks import is_concrete
+
     cache = jax.config.jax_compilation_cache_dir
-    if fingerprint is None or not cache:
-        return jitted(*args, **static)
     # The program takes the arguments' leaves, so their classes (a Vehicle, a road) need no
     # serialisation of their own: the tree structure is part of the key instead.
     leaves, tree = jax.tree.flatten(args)
+    if fingerprint is None or not cache or not all(map(is_concrete, leaves)):
+        return jitted(*args, **static)
     record = {
         "fingerprint": fingerprint,
         "args": str(tree),

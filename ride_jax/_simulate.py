@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._cache import exported_call
 from ._checks import (
     MAX_HISTORY_BYTES,
     check_channels,
@@ -388,8 +389,11 @@ def simulate(
     )
     grid = road_grid(road, flat.wheelbase, speed, (n - 1) * dt, dt)
     key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
-    t, Y, U = _simulate_jit(
-        flat, road, key, speed, dt, n=n, channels=channels, grid=grid, unroll=unroll
+    # Concrete inputs with the compilation cache on: traced once per machine.
+    static = dict(n=n, channels=channels, grid=grid, unroll=unroll)
+    fingerprint = ["simulate", n, list(channels), None if grid is None else list(grid), unroll]
+    t, Y, U = exported_call(
+        _simulate_jit, (flat, road, key, speed, dt), static, fingerprint=fingerprint
     )
     Y = _unflatten(Y, shape)
     U = _unflatten(U, shape)

@@ -243,12 +243,9 @@ def stationary_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> dict[str, 
     check_positive("speed", speed, "m/s")
     if is_concrete(speed):  # jnp.asarray of a Python float compiles a convert_element_type
         speed = np.asarray(speed, dtype=float)
+    # A concrete design (the command line, a notebook cell) with the cache on: traced once per
+    # machine (tracing and lowering took 5 of the 8 s of a warm `ride-jax comfort`).
     args = (vehicle, road, jnp.asarray(speed, dtype=float))
-    if not all(is_concrete(leaf) for leaf in jax.tree.leaves(args)):
-        return _stationary_comfort_jit(*args, grid=grid)
-    # A concrete design (the command line, a notebook cell): traced once per machine, as the
-    # optimiser's solve, where the compilation cache is on (tracing and lowering this program
-    # took 5 of the 8 s of a warm `ride-jax comfort`).
     fingerprint = ["stationary_comfort", dataclasses.asdict(grid)]
     return exported_call(_stationary_comfort_jit, args, dict(grid=grid), fingerprint=fingerprint)
 

@@ -117,8 +117,9 @@ def test_repeated_command_loads_its_programs_from_the_cache(tmp_path):
     assert first["status"] == 0 and first["misses"] > 0 and len(entries) > 0
     second, out2 = _run(["comfort", "--json"], env)
     # Everything the second run needs was compiled by the first: all hits, nothing written.
-    # (The first run has a few hits too: the same program built twice in one process.)
-    assert second["misses"] == 0 and second["hits"] == first["hits"] + first["misses"]
+    # (The first run has a few hits too: the same program built twice in one process. The
+    # second may need fewer programs: it loads the traced comfort program, exported_call.)
+    assert second["misses"] == 0 and 0 < second["hits"] <= first["hits"] + first["misses"]
     assert _files(cache) == entries
     assert json.loads(out2) == json.loads(out1)  # the cached programs give the same numbers
     # Neither run wrote to the platform default folder.

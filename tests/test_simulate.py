@@ -48,6 +48,32 @@ def test_simulate_matches_lsim(road):
         assert np.max(np.abs(np.asarray(resp[c]) - ref[:, i])) <= 1e-6 * peak, c
 
 
+def test_loaded_program_matches_lsim_and_the_traced_one(monkeypatch):
+    """A concrete run with the compilation cache on goes through the program traced once per
+    machine (ride_jax._cache.exported_call): lsim's answer, and the traced program's numbers."""
+    calls = []
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs["fingerprint"][0])
+        return exported_call(*args, **kwargs)
+
+    exported_call = _simulate.exported_call
+    monkeypatch.setattr(_simulate, "exported_call", spy)
+    rj.enable_compilation_cache()  # the suite's per-worker folder (tests/conftest.py)
+    road = rj.EventRoad(height=0.05, length=0.5, position=1.0)
+    resp = rj.simulate(CAR, road, **RUN, channels=ACC)
+    traced = jax.jit(lambda v: rj.simulate(v, road, **RUN, channels=ACC).channels)(CAR)
+    assert calls == ["simulate", "simulate"]  # the second with tracers: a plain call
+    t, U = np.asarray(resp.t), np.asarray(resp.road)
+    ref = lsim_reference(CAR, t, U, ACC)
+    for i, c in enumerate(ACC):
+        peak = np.max(np.abs(ref[:, i]))
+        assert np.max(np.abs(np.asarray(resp[c]) - ref[:, i])) <= 1e-6 * peak, c
+        np.testing.assert_allclose(
+            np.asarray(traced[c]), np.asarray(resp[c]), rtol=0, atol=1e-12 * peak
+        )
+
+
 @pytest.mark.parametrize(
     "road",
     [rj.SineRoad(), rj.EventRoad(height=0.03, length=0.4, position=2.0)],
