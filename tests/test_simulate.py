@@ -1,5 +1,7 @@
 """Time-domain simulator against scipy.signal.lsim, |H(j w)|, quadrature and finite differences."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,6 +10,7 @@ from helpers import lsim_reference
 
 import ride_jax as rj
 from ride_jax import _simulate
+from ride_jax._checks import is_concrete
 
 CAR = rj.paper_vehicle()
 SPEED = 80 / 3.6  # m/s, the paper's 80 km/h
@@ -53,9 +56,10 @@ def test_loaded_program_matches_lsim_and_the_traced_one(monkeypatch):
     machine (ride_jax._cache.exported_call): lsim's answer, and the traced program's numbers."""
     calls = []
 
-    def spy(*args, **kwargs):
-        calls.append(kwargs["fingerprint"][0])
-        return exported_call(*args, **kwargs)
+    def spy(jitted, args, static, *, fingerprint):
+        concrete = all(map(is_concrete, jax.tree.leaves(args)))
+        calls.append((fingerprint[0], concrete))
+        return exported_call(jitted, args, static, fingerprint=fingerprint)
 
     exported_call = _simulate.exported_call
     monkeypatch.setattr(_simulate, "exported_call", spy)
@@ -63,7 +67,10 @@ def test_loaded_program_matches_lsim_and_the_traced_one(monkeypatch):
     road = rj.EventRoad(height=0.05, length=0.5, position=1.0)
     resp = rj.simulate(CAR, road, **RUN, channels=ACC)
     traced = jax.jit(lambda v: rj.simulate(v, road, **RUN, channels=ACC).channels)(CAR)
-    assert calls == ["simulate", "simulate"]  # the second with tracers: a plain call
+    # Both calls go through exported_call; only the first has concrete arguments (the program
+    # it loads or writes is in the cache's exported/ folder); the second is a plain call.
+    assert calls == [("simulate", True), ("simulate", False)]
+    assert list(Path(jax.config.jax_compilation_cache_dir, "exported").glob("*.jax"))
     t, U = np.asarray(resp.t), np.asarray(resp.road)
     ref = lsim_reference(CAR, t, U, ACC)
     for i, c in enumerate(ACC):

@@ -2,6 +2,7 @@
 exposure in the command line."""
 
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -10,6 +11,7 @@ from helpers import G, frequency_response_reference, track_response_reference
 from scipy.integrate import simpson
 
 import ride_jax as rj
+from ride_jax._checks import is_concrete
 from ride_jax._cli import main
 from ride_jax._whole_body import seat_axes_aw, seat_total_value
 
@@ -78,9 +80,10 @@ def test_the_comfort_commands_program_loaded_or_traced(monkeypatch):
 
     calls = []
 
-    def spy(*args, **kwargs):
-        calls.append(kwargs["fingerprint"])
-        return exported_call(*args, **kwargs)
+    def spy(jitted, args, static, *, fingerprint):
+        concrete = all(map(is_concrete, jax.tree.leaves(args)))
+        calls.append((fingerprint[0], concrete))
+        return exported_call(jitted, args, static, fingerprint=fingerprint)
 
     exported_call = _whole_body.exported_call
     monkeypatch.setattr(_whole_body, "exported_call", spy)
@@ -89,7 +92,10 @@ def test_the_comfort_commands_program_loaded_or_traced(monkeypatch):
     speed = 20.0
     loaded = _whole_body.stationary_comfort(CAR, road, speed=speed)
     traced = jax.jit(lambda v: _whole_body.stationary_comfort(v, road, speed=speed))(CAR)
-    assert len(calls) == 1 and calls[0][0] == "stationary_comfort"  # the concrete call only
+    # Both calls go through exported_call; only the concrete one has concrete arguments (the
+    # program it loads or writes is in the cache's exported/ folder).
+    assert calls == [("stationary_comfort", True), ("stationary_comfort", False)]
+    assert list(Path(jax.config.jax_compilation_cache_dir, "exported").glob("*.jax"))
     got = [float(loaded[k]) for k in ("seat_aw_x", "seat_aw_y", "seat_aw")]
     np.testing.assert_allclose(got, dense_axes_aw(CAR, road, speed), rtol=5e-3)
     for key, value in loaded.items():
