@@ -67,6 +67,11 @@ def _commands(out: Path) -> dict[str, list[str]]:
         "modes": ["modes"],
         "comfort": ["comfort"],
         "optimise": ["optimise", "--quiet", "--out", str(out / "optimise")],
+        "simulate": ["simulate", "--duration", "8", "--out", str(out / "run.csv")],
+        "sweep": [
+            *("sweep", "--n", "48", "--vary", "k_susp=8000:60000:log"),
+            *("--vary", "c_susp=200:6000:log", "--out", str(out / "sweep.csv"), "--quiet"),
+        ],
     }
 
 

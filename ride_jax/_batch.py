@@ -83,6 +83,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
+from ._cache import exported_call
 from ._comfort import ANNEX_C_BANDS, MAIN_BAND_EDGES
 from ._design import (
     Condition,
@@ -557,6 +558,28 @@ def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], p
     return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
 
 
+def _run_program(program, fingerprint, batch: Vehicle, road, speed):
+    """``program(batch, road, speed)``, traced once per machine where ``fingerprint`` (from
+    :func:`_fingerprint`) allows (ride_jax._cache.exported_call)."""
+    return exported_call(program, (batch, road, speed), {}, fingerprint=fingerprint)
+
+
+def _fingerprint(kind: str, metrics, parameters, problem, ids) -> list | None:
+    """What determines :func:`_program`'s program beyond its arguments' shapes, or None.
+
+    Tracing and lowering a small sweep's program took 9-10 of its 16 s (a warm command). Only
+    in one process (under jax.distributed every process traces its own), and not with a
+    time-domain problem, whose roads may come from files its data would not show (as the
+    optimiser's rule).
+    """
+    if jax.process_count() > 1:
+        return None
+    if problem is not None and getattr(problem, "domain", None) != "frequency":
+        return None
+    problem = None if problem is None else problem.to_dict()
+    return ["sweep", kind, list(metrics), list(parameters), problem, len(ids)]
+
+
 def _check_devices(devices) -> tuple:
     if devices is None:
         return tuple(jax.devices())
@@ -717,6 +740,7 @@ def evaluate(
     rows = NamedSharding(_mesh(ids), P("designs"))
     treedef = jax.tree.structure(designs)
     program = _program("metrics", stationary, (), problem, ids) if stationary else None
+    fingerprint = _fingerprint("metrics", stationary, (), problem, ids)
     td_channels = tuple(dict.fromkeys(m.rsplit("_", 1)[0] for m in timed if m != "time_metrics"))
     key = jax.random.key(drive.seed) if isinstance(drive.road, ISO8608Road) else None
     speed = jnp.asarray(drive.speed, dtype=float)
@@ -726,7 +750,7 @@ def evaluate(
             batch = _put(_chunk(leaves, start, size, n), rows, treedef)
             part: dict[str, Any] = {}
             if program is not None:
-                part.update(program(batch, drive.road, speed))
+                part.update(_run_program(program, fingerprint, batch, drive.road, speed))
             if td_channels:
                 from ._simulate import simulate_metrics
 
@@ -912,6 +936,7 @@ def sensitivities(
     rows = NamedSharding(_mesh(ids), P("designs"))
     treedef = jax.tree.structure(designs)
     program = _program("sensitivities", names, parameters, None, ids)
+    fingerprint = _fingerprint("sensitivities", names, parameters, None, ids)
     speed = jnp.asarray(drive.speed, dtype=float)
     values = np.empty((n, len(columns)))
     grad = np.empty((n, len(columns), len(parameters)))
@@ -919,7 +944,7 @@ def sensitivities(
         for start in range(0, n, size):
             stop = min(start + size, n)
             batch = _put(_chunk(leaves, start, size, n), rows, treedef)
-            v, g = _to_host(program(batch, drive.road, speed))
+            v, g = _to_host(_run_program(program, fingerprint, batch, drive.road, speed))
             values[start:stop] = v[: stop - start]
             grad[start:stop] = g[: stop - start]
             bar.update(stop - start)

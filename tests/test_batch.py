@@ -136,7 +136,17 @@ def test_rows_match_single_design_evaluations(designs, table):
         assert table["k_susp_front"][i] == designs.k_susp[i, 0]
 
 
-def test_chunked_equals_unchunked_and_compiles_once(designs):
+@pytest.fixture
+def without_the_cache():
+    """The compilation cache off for one test: jitted programs, never exported ones (an
+    in-process command may have switched it on for the rest of the worker)."""
+    saved = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", None)
+    yield
+    jax.config.update("jax_compilation_cache_dir", saved)
+
+
+def test_chunked_equals_unchunked_and_compiles_once(designs, without_the_cache):
     metrics = ("seat_aw", "head_aw")
     ids = tuple(d.id for d in jax.devices())
     whole = rj.evaluate(designs, metrics=metrics, chunk=N, progress=False)
@@ -147,6 +157,24 @@ def test_chunked_equals_unchunked_and_compiles_once(designs):
         np.testing.assert_array_equal(again[col], chunked[col])
     # One program; one compilation per chunk shape (N and 3), none for repeated calls.
     assert _batch._program("metrics", metrics, (), None, ids)._cache_size() == 2
+
+
+def test_the_program_traced_once_per_machine_gives_the_same_table(designs, tmp_path):
+    """With the compilation cache on, a sweep's chunks run the exported program
+    (ride_jax._cache.exported_call): the same table as the jitted program, bit for bit."""
+    metrics = ("seat_aw", "head_aw", "feasible")
+    problem = rj.standard_problem()
+    saved = jax.config.jax_compilation_cache_dir
+    try:
+        jax.config.update("jax_compilation_cache_dir", None)
+        jitted = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
+        rj.enable_compilation_cache(tmp_path / "cache")
+        exported = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
+    finally:
+        jax.config.update("jax_compilation_cache_dir", saved)
+    assert len(list((tmp_path / "cache" / "exported").glob("*.jax"))) == 1
+    for col in ("seat_aw", "head_aw", "feasible", "valid"):
+        np.testing.assert_array_equal(exported[col], jitted[col])
 
 
 def test_time_domain_metrics_match_simulate_metrics():
