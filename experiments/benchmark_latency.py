@@ -33,6 +33,8 @@ TARGETS = {
     "modes": {"empty": None, "warm": 2.0},
     "comfort": {"empty": 5.0, "warm": 2.5},
     "optimise": {"empty": 10.0, "warm": 5.0},
+    "simulate": {"empty": None, "warm": None},
+    "sweep": {"empty": None, "warm": None},
 }
 
 _PROFILE = textwrap.dedent(
