@@ -12,7 +12,7 @@ import textwrap
 
 SCRIPT = textwrap.dedent(
     """
-    import json
+    import json, pathlib, sys
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
@@ -45,22 +45,36 @@ SCRIPT = textwrap.dedent(
         for c in single
         if c != "valid"
     )
-    result = dict(diff=diff, n_in=n_in_devices, n_out=n_out_devices)
-    print(json.dumps(dict(result, columns=len(single))))
+    # With the compilation cache on, the chunks run the exported program (written, then loaded
+    # from the file): the same table over 4 devices.
+    from ride_jax import _cache
+    rj.enable_compilation_cache(sys.argv[1])
+    written = rj.evaluate(designs, metrics=metrics, chunk=4, progress=False)
+    _cache._EXPORTED.clear()
+    loaded = rj.evaluate(designs, metrics=metrics, chunk=4, progress=False)
+    exported = [str(p) for p in pathlib.Path(sys.argv[1], "exported").glob("*.jax")]
+    same = all(np.array_equal(t[c], sharded[c]) for t in (written, loaded) for c in sharded)
+    result = dict(diff=diff, n_in=n_in_devices, n_out=n_out_devices, exported=len(exported))
+    print(json.dumps(dict(result, columns=len(single), same=same)))
     """
 )
 
 
-def test_sharded_over_four_cpu_devices_equals_single_device():
+def test_sharded_over_four_cpu_devices_equals_single_device(tmp_path):
     env = dict(os.environ)
     # Keep the suite's flags (conftest.py: single-threaded Eigen) and add 4 host devices.
     env["XLA_FLAGS"] = env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     env["JAX_PLATFORMS"] = "cpu"
     run = subprocess.run(
-        [sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", SCRIPT, str(tmp_path / "cache")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert run.returncode == 0, run.stderr[-3000:]
     result = json.loads(run.stdout.strip().splitlines()[-1])
     assert result["n_in"] == 4 and result["n_out"] == 4  # really laid out over 4 devices
     assert result["columns"] == 2 + 4 + 10 + 1  # + valid
     assert result["diff"] <= 1e-12
+    assert result["exported"] == 1 and result["same"]
