@@ -59,6 +59,29 @@ def _compilation_cache_per_worker(tmp_path_factory):
         yield
 
 
+@pytest.fixture
+def watch_exported_calls(monkeypatch):
+    """``watch(module)``: switch the compilation cache on (the worker's folder, above) and record
+    each ``exported_call`` that ``module`` makes as (its fingerprint's first item, whether every
+    argument was concrete) in the list it returns."""
+    import ride_jax as rj
+    from ride_jax._checks import is_concrete
+
+    def watch(module) -> list[tuple[str, bool]]:
+        calls = []
+        real = module.exported_call
+
+        def spy(jitted, args, static, *, fingerprint):
+            calls.append((fingerprint[0], all(map(is_concrete, jax.tree.leaves(args)))))
+            return real(jitted, args, static, fingerprint=fingerprint)
+
+        monkeypatch.setattr(module, "exported_call", spy)
+        rj.enable_compilation_cache()
+        return calls
+
+    return watch
+
+
 @pytest.hookimpl(optionalhook=True)
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
     """``-n auto``: one worker per core, at most 4 (the longest file bounds the run beyond that,

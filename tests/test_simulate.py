@@ -10,7 +10,6 @@ from helpers import lsim_reference
 
 import ride_jax as rj
 from ride_jax import _simulate
-from ride_jax._checks import is_concrete
 
 CAR = rj.paper_vehicle()
 SPEED = 80 / 3.6  # m/s, the paper's 80 km/h
@@ -51,19 +50,10 @@ def test_simulate_matches_lsim(road):
         assert np.max(np.abs(np.asarray(resp[c]) - ref[:, i])) <= 1e-6 * peak, c
 
 
-def test_loaded_program_matches_lsim_and_the_traced_one(monkeypatch):
+def test_loaded_program_matches_lsim_and_the_traced_one(watch_exported_calls):
     """A concrete run with the compilation cache on goes through the program traced once per
     machine (ride_jax._cache.exported_call): lsim's answer, and the traced program's numbers."""
-    calls = []
-
-    def spy(jitted, args, static, *, fingerprint):
-        concrete = all(map(is_concrete, jax.tree.leaves(args)))
-        calls.append((fingerprint[0], concrete))
-        return exported_call(jitted, args, static, fingerprint=fingerprint)
-
-    exported_call = _simulate.exported_call
-    monkeypatch.setattr(_simulate, "exported_call", spy)
-    rj.enable_compilation_cache()  # the suite's per-worker folder (tests/conftest.py)
+    calls = watch_exported_calls(_simulate)
     road = rj.EventRoad(height=0.05, length=0.5, position=1.0)
     resp = rj.simulate(CAR, road, **RUN, channels=ACC)
     traced = jax.jit(lambda v: rj.simulate(v, road, **RUN, channels=ACC).channels)(CAR)

@@ -11,7 +11,6 @@ from helpers import G, frequency_response_reference, track_response_reference
 from scipy.integrate import simpson
 
 import ride_jax as rj
-from ride_jax._checks import is_concrete
 from ride_jax._cli import main
 from ride_jax._whole_body import seat_axes_aw, seat_total_value
 
@@ -72,22 +71,13 @@ def test_seat_axes_aw_against_a_dense_numpy_integral():
     )
 
 
-def test_the_comfort_commands_program_loaded_or_traced(monkeypatch):
+def test_the_comfort_commands_program_loaded_or_traced(watch_exported_calls):
     """stationary_comfort (what `ride-jax comfort` reads): for a concrete design with the
     compilation cache on it runs the exported program (traced once per machine), under jit the
     traced one; both give the dense reference's seat axes, and the same numbers."""
     from ride_jax import _whole_body
 
-    calls = []
-
-    def spy(jitted, args, static, *, fingerprint):
-        concrete = all(map(is_concrete, jax.tree.leaves(args)))
-        calls.append((fingerprint[0], concrete))
-        return exported_call(jitted, args, static, fingerprint=fingerprint)
-
-    exported_call = _whole_body.exported_call
-    monkeypatch.setattr(_whole_body, "exported_call", spy)
-    rj.enable_compilation_cache()  # the suite's per-worker folder (tests/conftest.py)
+    calls = watch_exported_calls(_whole_body)
     road = rj.iso8608_road("C", tracks="independent")
     speed = 20.0
     loaded = _whole_body.stationary_comfort(CAR, road, speed=speed)
