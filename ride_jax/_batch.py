@@ -558,26 +558,20 @@ def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], p
     return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
 
 
-def _run_program(program, fingerprint, batch: Vehicle, road, speed):
-    """``program(batch, road, speed)``, traced once per machine where ``fingerprint`` (from
-    :func:`_fingerprint`) allows (ride_jax._cache.exported_call)."""
-    return exported_call(program, (batch, road, speed), {}, fingerprint=fingerprint)
-
-
 def _fingerprint(kind: str, metrics, parameters, problem, ids) -> list | None:
-    """What determines :func:`_program`'s program beyond its arguments' shapes, or None.
+    """What determines :func:`_program`'s program beyond its arguments' shapes, or None (then
+    ``exported_call`` traces every call).
 
     Tracing and lowering a small sweep's program took 9-10 of its 16 s (a warm command). Only
-    in one process (under jax.distributed every process traces its own), and not with a
-    time-domain problem, whose roads may come from files its data would not show (as the
-    optimiser's rule).
+    in one process (under jax.distributed every process traces its own), and only with a
+    problem whose data determines it (:meth:`ride_jax.DesignProblem.fingerprint`).
     """
     if jax.process_count() > 1:
         return None
-    if problem is not None and getattr(problem, "domain", None) != "frequency":
+    data = None if problem is None else problem.fingerprint()
+    if problem is not None and data is None:
         return None
-    problem = None if problem is None else problem.to_dict()
-    return ["sweep", kind, list(metrics), list(parameters), problem, len(ids)]
+    return ["sweep", kind, list(metrics), list(parameters), data, len(ids)]
 
 
 def _check_devices(devices) -> tuple:
@@ -750,7 +744,8 @@ def evaluate(
             batch = _put(_chunk(leaves, start, size, n), rows, treedef)
             part: dict[str, Any] = {}
             if program is not None:
-                part.update(_run_program(program, fingerprint, batch, drive.road, speed))
+                args = (batch, drive.road, speed)
+                part.update(exported_call(program, args, {}, fingerprint=fingerprint))
             if td_channels:
                 from ._simulate import simulate_metrics
 
@@ -944,7 +939,8 @@ def sensitivities(
         for start in range(0, n, size):
             stop = min(start + size, n)
             batch = _put(_chunk(leaves, start, size, n), rows, treedef)
-            v, g = _to_host(_run_program(program, fingerprint, batch, drive.road, speed))
+            args = (batch, drive.road, speed)
+            v, g = _to_host(exported_call(program, args, {}, fingerprint=fingerprint))
             values[start:stop] = v[: stop - start]
             grad[start:stop] = g[: stop - start]
             bar.update(stop - start)

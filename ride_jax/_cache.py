@@ -7,9 +7,11 @@ versions, and deleting it only costs the next run its compile time.
 
 The compilation cache skips XLA's compile, not the tracing and lowering before it. For the
 optimiser's program (the model under ``vmap(jacfwd)`` inside a ``while_loop``) those take 8 of
-a warm ``ride-jax optimise``'s 20 s, so :func:`exported_call` also keeps that program traced, as
-a :mod:`jax.export` serialisation in the ``exported`` subfolder: a repeated run deserialises it
-(a fraction of a second) and JAX's cache then supplies the compiled code.
+a warm ``ride-jax optimise``'s 20 s, and 5 of a warm ``comfort``'s 8 s, so :func:`exported_call`
+also keeps the commands' programs traced (the optimiser's solve, the stationary comfort
+program, ``simulate``'s and the sweep's), as :mod:`jax.export` serialisations in the
+``exported`` subfolder: a repeated run deserialises one (a fraction of a second) and JAX's cache
+then supplies the compiled code.
 """
 
 from __future__ import annotations
@@ -95,10 +97,12 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     The ``ride-jax`` command line calls this; a script or notebook may call it too, before its
     first compilation (JAX opens the cache once per process). It changes JAX's global
     configuration: ``jax_compilation_cache_dir``, and caches every program however small or fast
-    to compile (ride_jax's programs compile in 0.1-20 s). With the cache on,
-    :func:`ride_jax.optimise` of a frequency-domain problem also keeps its traced program in the
-    folder's ``exported`` subfolder. The folder is not size-bounded (JAX's
-    eviction needs the ``filelock`` package: set ``jax_compilation_cache_max_size`` yourself if you
+    to compile (ride_jax's programs compile in 0.1-20 s). With the cache on, a concrete call of
+    :func:`ride_jax.optimise` (a frequency-domain problem), :func:`ride_jax.simulate` (a linear
+    vehicle), :func:`ride_jax.evaluate` or :func:`ride_jax.sensitivities`, and the ``comfort``
+    command's program, also keeps its traced program in the folder's ``exported`` subfolder
+    (:func:`exported_call`). The folder is not size-bounded (JAX's eviction needs the
+    ``filelock`` package: set ``jax_compilation_cache_max_size`` yourself if you
     have it); a command adds a few MB, and the folder can be deleted at any time. With jaxlib
     older than 0.12 every cache hit logs a false "Target machine feature ... is not supported"
     error (see :func:`quiet_cache_load_log`); set ``TF_CPP_MIN_LOG_LEVEL=3`` before importing jax

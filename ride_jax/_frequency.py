@@ -749,7 +749,7 @@ def stationary_psd(
     return _stationary_psd_jit(vehicle, road, jnp.asarray(speed, dtype=float), f, idx, wts)
 
 
-@exportable  # returned by the optimiser's exported program
+@exportable  # returned by exported programs (the optimiser's, the comfort program)
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class RideMetrics:

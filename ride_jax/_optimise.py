@@ -117,9 +117,8 @@ def problem_evaluator(problem: DesignProblem, method: str = "lbfgs") -> Evaluato
     def evaluate(x, _aux):
         return problem.evaluate_with_metrics(problem.vehicle_from_design(x), solver=solver)
 
-    # A frequency-domain problem is plain data (ISO 8608 roads): its dict determines the model.
-    # A time-domain one may read road files, whose contents its dict does not hold.
-    fingerprint = ["problem", problem.to_dict(), solver] if problem.domain == "frequency" else None
+    data = problem.fingerprint()
+    fingerprint = None if data is None else ["problem", data, solver]
     return Evaluator(
         evaluate,
         ("problem", problem, solver),

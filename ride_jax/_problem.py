@@ -666,6 +666,15 @@ class DesignProblem:
 
     # -- files ------------------------------------------------------------------------------------
 
+    def fingerprint(self) -> dict[str, Any] | None:
+        """Plain data that determines every program traced from this problem, or None.
+
+        A frequency-domain problem is plain data (ISO 8608 roads): its :meth:`to_dict`. A
+        time-domain one may read road files whose contents its dict does not hold: None. The
+        key of a program kept traced on disk (``ride_jax._cache.exported_call``).
+        """
+        return self.to_dict() if self.domain == "frequency" else None
+
     def to_dict(self) -> dict[str, Any]:
         """Plain data (str, float, bool, lists, dicts) that :meth:`from_dict` reads back."""
         return {

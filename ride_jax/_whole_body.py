@@ -139,7 +139,7 @@ def seat_total_value(aw_axes: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.sum(jnp.asarray(aw_axes) ** 2, axis=-1))
 
 
-@exportable  # returned by the optimiser's exported program
+@exportable  # returned by exported programs (the optimiser's, the comfort program)
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class WholeBodyMetrics(RideMetrics):

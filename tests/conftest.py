@@ -72,7 +72,8 @@ def watch_exported_calls(monkeypatch):
         real = module.exported_call
 
         def spy(jitted, args, static, *, fingerprint):
-            calls.append((fingerprint[0], all(map(is_concrete, jax.tree.leaves(args)))))
+            name = None if fingerprint is None else fingerprint[0]
+            calls.append((name, all(map(is_concrete, jax.tree.leaves(args)))))
             return real(jitted, args, static, fingerprint=fingerprint)
 
         monkeypatch.setattr(module, "exported_call", spy)

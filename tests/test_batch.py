@@ -10,6 +10,7 @@ import csv
 import math
 import os
 import stat
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -159,20 +160,18 @@ def test_chunked_equals_unchunked_and_compiles_once(designs, without_the_cache):
     assert _batch._program("metrics", metrics, (), None, ids)._cache_size() == 2
 
 
-def test_the_program_traced_once_per_machine_gives_the_same_table(designs, tmp_path):
+def test_the_program_traced_once_per_machine_gives_the_same_table(
+    designs, without_the_cache, watch_exported_calls
+):
     """With the compilation cache on, a sweep's chunks run the exported program
     (ride_jax._cache.exported_call): the same table as the jitted program, bit for bit."""
     metrics = ("seat_aw", "head_aw", "feasible")
     problem = rj.standard_problem()
-    saved = jax.config.jax_compilation_cache_dir
-    try:
-        jax.config.update("jax_compilation_cache_dir", None)
-        jitted = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
-        rj.enable_compilation_cache(tmp_path / "cache")
-        exported = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
-    finally:
-        jax.config.update("jax_compilation_cache_dir", saved)
-    assert len(list((tmp_path / "cache" / "exported").glob("*.jax"))) == 1
+    jitted = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
+    calls = watch_exported_calls(_batch)  # the cache on: the worker's folder (conftest.py)
+    exported = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
+    assert calls == [("sweep", True)] * 3  # 3 + 3 + 1 (padded), each exported or loaded
+    assert list(Path(jax.config.jax_compilation_cache_dir, "exported").glob("*.jax"))
     for col in ("seat_aw", "head_aw", "feasible", "valid"):
         np.testing.assert_array_equal(exported[col], jitted[col])
 
