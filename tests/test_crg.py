@@ -278,13 +278,17 @@ def crg_problem(tmp_path_factory):
 
 def test_time_domain_gradient_on_a_crg_road(crg_problem):
     """d/d(half_track, k_susp) of a time-domain objective plus constraints on a CRG road,
-    through the surface and the simulation: central differences (step sqrt(eps) x the value) to
-    rel 1e-6. The tyres (v = +-0.7 m) lie between long sections, where the surface is smooth."""
+    through the surface and the simulation: central differences to rel 1e-6. The tyres
+    (v = +-0.7 m) lie between long sections, where the surface is smooth.
+
+    The step is eps^(1/3) x the value, the one that balances a central difference's truncation
+    (h^2) against round-off (eps / h). With sqrt(eps) the k_susp difference carried round-off of
+    1.5e-6 on an AMD EPYC (2e-9 with this step; the half-track one 4e-8 and 3e-11)."""
     _, problem, value_and_grad = crg_problem
     x0 = np.array([0.7, 22000.0])
     grad = np.asarray(value_and_grad(x0)[1])
     for i in range(2):
-        h = np.sqrt(np.finfo(float).eps) * x0[i]
+        h = np.finfo(float).eps ** (1 / 3) * x0[i]
         e = np.eye(2)[i] * h
         fd = (float(value_and_grad(x0 + e)[0][0]) - float(value_and_grad(x0 - e)[0][0])) / (2 * h)
         assert abs(fd) > 0

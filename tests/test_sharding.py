@@ -40,11 +40,14 @@ SCRIPT = textwrap.dedent(
     n_out_devices = len(out["seat_aw"].sharding.device_set)
     n_in_devices = len(batch.k_susp.sharding.device_set)
     assert single["valid"].all() and sharded["valid"].all()
-    diff = max(
-        float(np.max(np.abs(sharded[c] - single[c]) / np.abs(single[c])))
-        for c in single
-        if c != "valid"
-    )
+    # The four wheel hops are compared as a set per design: two of them can be hundredths of a
+    # hertz apart and share their energy between two wheels, and which is labelled which then
+    # follows round-off (rj.labelled_frequencies). Every other column is compared as labelled.
+    wheels = [f"f_wheel_{i}_hz" for i in range(1, 5)]
+    hops = lambda t: np.sort(np.stack([t[c] for c in wheels], axis=1), axis=1)
+    columns = [(sharded[c], single[c]) for c in single if c != "valid" and c not in wheels]
+    columns.append((hops(sharded), hops(single)))
+    diff = max(float(np.max(np.abs(a - b) / np.abs(b))) for a, b in columns)
     # With the compilation cache on, the chunks run the exported program (written, then loaded
     # from the file): the same table over 4 devices.
     from ride_jax import _cache
