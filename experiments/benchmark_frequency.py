@@ -17,7 +17,7 @@ the value runs 20-25 % slower than at 2048); the compile time of each
 (first call minus the best warm call); XLA's own flop count of the compiled forward program per
 design (``cost_analysis``) and the flop rate that makes, against the machine's peak from
 ``/proc/cpuinfo`` (cores x GHz x double flops per cycle of its widest FMA, two FMA units
-assumed).
+assumed; the clock from the model name, else the kernel's ``cpu MHz``).
 
 Usage::
 
@@ -136,6 +136,9 @@ def _peak_gflops() -> tuple[float | None, str]:
     model = next((ln.split(":", 1)[1].strip() for ln in lines if "model name" in ln), "")
     flags = next((ln for ln in lines if ln.startswith("flags")), "").split()
     ghz = float(model.rsplit("@", 1)[1].strip().rstrip("GHz")) if "GHz" in model else None
+    if ghz is None:  # a model name without its clock ("AMD EPYC"): the clock the kernel reports
+        mhz = next((ln.split(":", 1)[1] for ln in lines if ln.startswith("cpu MHz")), None)
+        ghz = float(mhz) / 1000 if mhz else None
     lanes = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
     if ghz is None:
         return None, model
