@@ -10,9 +10,10 @@ How constraints are handled (so that a returned design is feasible, not a penalt
   multipliers (:func:`inner_begin`, :func:`inner_step`: ``optax.lbfgs``'s direction with a
   backtracking Armijo line search, or ``optax.adam``), then the outer update
   (:func:`outer_update` on an :class:`ALState`) ``lambda_i <- max(0, lambda_i + rho g_i)``,
-  ``rho`` times 10 whenever the violation did not fall by 4x. At convergence the multipliers are
-  the KKT multipliers; the solver aims ``feasibility_tol`` inside the limits, so converged designs
-  meet ``g <= 0``.
+  ``rho`` times 10 (at most ``RHO_MAX``) whenever the violation did not fall by 4x. At
+  convergence the multipliers are the KKT multipliers; the solver aims ``feasibility_tol`` inside
+  the limits, so converged designs meet ``g <= 0``. A start whose violation stops falling at the
+  largest penalty ends there (a problem with no feasible design, :func:`outer_update`).
 
 Many starts run at once, and the whole optimisation of all of them is one compiled program: a
 ``lax.while_loop`` each of whose iterations evaluates the model once for every start (values and
@@ -203,7 +204,9 @@ class ALState(NamedTuple):
 
     ``lam`` (m,) multipliers; ``rho`` () penalty; ``prev_f``, ``prev_viol`` () objective and
     largest violation at the end of the previous outer iteration; ``outer`` () outer iterations
-    done; ``active``, ``nan``, ``converged`` () bool.
+    done; ``stalls`` () consecutive outer iterations that ended infeasible at the largest
+    penalty with the violation not falling (:func:`outer_update`); ``active``, ``nan``,
+    ``converged`` () bool.
     """
 
     lam: Any
@@ -211,9 +214,17 @@ class ALState(NamedTuple):
     prev_f: Any
     prev_viol: Any
     outer: Any
+    stalls: Any
     active: Any
     nan: Any
     converged: Any
+
+
+# The largest penalty; an infeasible start whose violation fell by less than STALL_DECREASE in
+# STALL_ITERATIONS consecutive outer iterations at that penalty stops (outer_update).
+RHO_MAX = 1e8
+STALL_DECREASE = 0.01
+STALL_ITERATIONS = 2
 
 
 def max_violation(g: Any) -> Any:
@@ -233,6 +244,7 @@ def initial_state(f0: Any, g0: Any, rho0: float) -> ALState:
         prev_f=jnp.asarray(f0),
         prev_viol=max_violation(jnp.asarray(g0)),
         outer=jnp.asarray(0),
+        stalls=jnp.asarray(0),
         active=~nan,
         nan=nan,
         converged=jnp.asarray(False),
@@ -248,14 +260,28 @@ def outer_update(
     violation did not fall by 4x; the start converges when feasible within ``feasibility_tol``
     and ``f`` changed by at most ``objective_tol`` (relative), and stops after ``max_outer``
     outer iterations. An inactive start is returned unchanged.
+
+    An infeasible start also stops when its violation fell by less than ``STALL_DECREASE``
+    (relative) in each of ``STALL_ITERATIONS`` consecutive outer iterations run at the largest
+    penalty ``RHO_MAX``: there the penalty outweighs the objective (scaled to about 1) by eight
+    orders of magnitude, so the inner runs minimise the violation itself, and one that no longer
+    falls has reached its least value (a problem without a feasible design). Such a start ends
+    unconverged, as at ``max_outer``, after about 9 outer iterations from ``rho0 = 10`` instead
+    of ``max_outer``.
     """
     g = jnp.asarray(g)
     lam = jnp.maximum(state.lam + state.rho * g, 0.0)
     viol = max_violation(g)
     grow = (viol > feasibility_tol) & (viol > 0.25 * state.prev_viol)
-    rho = jnp.where(grow, jnp.minimum(state.rho * 10.0, 1e8), state.rho)
+    rho = jnp.where(grow, jnp.minimum(state.rho * 10.0, RHO_MAX), state.rho)
     rel = jnp.abs(f - state.prev_f) / jnp.maximum(jnp.abs(f), 1e-300)
     done = (viol <= feasibility_tol) & (rel <= objective_tol)
+    stalled = (
+        (state.rho >= RHO_MAX)
+        & (viol > feasibility_tol)
+        & (viol > (1.0 - STALL_DECREASE) * state.prev_viol)
+    )
+    stalls = jnp.where(stalled, state.stalls + 1, 0)
     outer = state.outer + 1
     new = ALState(
         lam=lam,
@@ -263,7 +289,8 @@ def outer_update(
         prev_f=jnp.asarray(f),
         prev_viol=viol,
         outer=outer,
-        active=~done & (outer < max_outer),
+        stalls=stalls,
+        active=~done & (stalls < STALL_ITERATIONS) & (outer < max_outer),
         nan=state.nan,
         converged=state.converged | done,
     )

@@ -670,10 +670,12 @@ class DesignProblem:
         """Plain data that determines every program traced from this problem, or None.
 
         A frequency-domain problem is plain data (ISO 8608 roads): its :meth:`to_dict`. A
-        time-domain one may read road files whose contents its dict does not hold: None. The
+        time-domain one may read road files whose contents its dict does not hold: None. So is
+        a subclass's (its methods may compute anything, and its dict is its parent's). The
         key of a program kept traced on disk (``ride_jax._cache.exported_call``).
         """
-        return self.to_dict() if self.domain == "frequency" else None
+        plain = type(self) is DesignProblem and self.domain == "frequency"
+        return self.to_dict() if plain else None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (str, float, bool, lists, dicts) that :meth:`from_dict` reads back."""

@@ -110,6 +110,7 @@ def _state(**kw):
         prev_f=jnp.asarray(2.0),
         prev_viol=jnp.asarray(0.1),
         outer=jnp.asarray(3),
+        stalls=jnp.asarray(0),
         active=jnp.asarray(True),
         nan=jnp.asarray(False),
         converged=jnp.asarray(False),
@@ -132,6 +133,15 @@ def test_outer_update_by_hand():
     # the outer-iteration limit stops a start that has not converged
     s = outer_update(_state(outer=jnp.asarray(19)), 1.9, jnp.array([0.02, -0.3]), **opts)
     assert int(s.outer) == 20 and not bool(s.active) and not bool(s.converged)
+    # at the largest penalty an infeasible start whose violation fell by under 1 % (0.1 ->
+    # 0.0995) counts a stall; the second in a row stops it, unconverged; a 2 % fall resets it
+    at_cap = dict(rho=jnp.asarray(1e8), stalls=jnp.asarray(1))
+    s = outer_update(_state(**at_cap), 1.9, jnp.array([0.0995, -0.3]), **opts)
+    assert int(s.stalls) == 2 and not bool(s.active) and not bool(s.converged)
+    s = outer_update(_state(**at_cap), 1.9, jnp.array([0.098, -0.3]), **opts)
+    assert int(s.stalls) == 0 and bool(s.active)
+    s = outer_update(_state(stalls=jnp.asarray(1)), 1.9, jnp.array([0.0995, -0.3]), **opts)
+    assert int(s.stalls) == 0 and bool(s.active)  # below the largest penalty: no stall
     # an inactive start is left as it is
     s = outer_update(_state(active=jnp.asarray(False)), 1.9, jnp.array([0.02, -0.3]), **opts)
     np.testing.assert_array_equal(s.lam, [0.5, 0.0])
@@ -318,8 +328,12 @@ class _AnalyticProblem(DesignProblem):
 
 def test_infeasible_problem_is_reported():
     problem = _AnalyticProblem(variables=(DesignVariable("k_susp", 1e4, 6e4),))
-    r = optimise(problem, starts=STARTS, max_outer=8)
+    r = optimise(problem, starts=STARTS)
     assert r.status == "infeasible" and not r.feasible
+    # After the first inner run (start -> the bound, where the violation may fall by 4x) the
+    # violation is constant: rho grows 10 -> 1e8 in 7 outer iterations, and the two after those,
+    # at 1e8, do not move it: every start stops after 9 or 10 of the 20 outer iterations.
+    assert r.iterations in (9, 10) and not r.converged
     assert any("infeasible" in m for m in r.messages)
     # Least violating: the stiffest spring, 0.030 (6)^-0.2 / 0.020 - 1 = +5.5 % at every corner.
     assert r.x[0] == pytest.approx(6e4, rel=1e-3)

@@ -75,6 +75,21 @@ def test_problem_file_round_trip(tmp_path):
         assert "@class B 110 km/h" in q.constraint_names[-2]
 
 
+def test_fingerprint_only_where_the_data_determines_the_programs():
+    """The key of a traced program kept on disk: a frequency-domain DesignProblem's dict; None
+    for a time-domain problem (road files) and for a subclass (its own methods, its parent's
+    dict: two subclasses of test_optimise shared a program when it was their dict)."""
+    p = standard_problem()
+    assert p.fingerprint() == p.to_dict()
+    assert p.replace(domain="time").fingerprint() is None
+
+    class Mine(rj.DesignProblem):
+        pass
+
+    mine = Mine(**{f.name: getattr(p, f.name) for f in dataclasses.fields(p)})
+    assert mine.to_dict() == p.to_dict() and mine.fingerprint() is None
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
