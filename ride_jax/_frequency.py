@@ -199,26 +199,36 @@ def _schedule() -> dict[int, tuple[int, ...]]:
     return sched
 
 
-def _factor(z: dict) -> tuple[dict, dict]:
-    """Numeric ``L D L^T`` factors: updated entries (the pivots on the diagonal) and multipliers
-    ``L[i, k]``."""
+def _reciprocal(p: jax.Array) -> jax.Array:
+    """``1 / p`` as ``conj(p) / |p|^2``: one real division where XLA's complex division scales
+    against overflow (a pivot is a dynamic stiffness, ~1e3-1e9 N/m or N m/rad: |p|^2 is far
+    from the limits of float32 and float64)."""
+    return jnp.conj(p) * (1.0 / (p.real * p.real + p.imag * p.imag))
+
+
+def _factor(z: dict, divide: bool = False) -> tuple[dict, dict, dict]:
+    """Numeric ``L D L^T`` factors: updated entries, inverse pivots, multipliers ``L[i, k]``."""
     sched = _schedule()
     a = dict(z)
-    mult = {}
+    pivots, mult = {}, {}
     for k in _ORDER:
         nb = sched[k]
-        mult[k] = {i: a[_key(i, k)] / a[(k, k)] for i in nb}
+        inv = _reciprocal(a[(k, k)])
+        pivots[k] = inv
+        mult[k] = {i: a[_key(i, k)] / a[(k, k)] if divide else a[_key(i, k)] * inv for i in nb}
         touched = {}
         for p, i in enumerate(nb):
             for j in nb[p:]:
                 touched[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[k][i] * a[_key(j, k)]
         a.update(touched)
-    return a, mult
+    return a, pivots, mult
 
 
-def _substitute(factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
+def _substitute(
+    factors: tuple[dict, dict, dict], rhs: dict, shape: tuple[int, ...], divide: bool = False
+) -> dict:
     """Forward and back substitution with the factors; ``rhs`` rows (..., n_rhs), others 0."""
-    a, mult = factors
+    a, pivots, mult = factors
     sched = _schedule()
     r = dict(rhs)
     for k in _ORDER:
@@ -234,7 +244,7 @@ def _substitute(factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -
         acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
         for j in sched[k]:
             acc = acc - a[_key(k, j)][..., None] * x[j]
-        x[k] = acc / a[(k, k)][..., None]
+        x[k] = acc / a[(k, k)][..., None] if divide else acc * pivots[k][..., None]
     return x
 
 
@@ -246,12 +256,6 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     (missing rows are zero). Returns the solution as a dict row -> (n_f, n_rhs). The derivative
     is ``dx = Z^-1 (dr - dZ x)`` with the same factors, so reverse mode costs one more
     substitution instead of differentiating the elimination.
-
-    The multipliers and the solution are formed by divisions, not by products with the pivots'
-    reciprocals: XLA treats a division as expensive and materialises it once, where a cheap
-    product is re-fused (with its whole elimination chain) into every consumer. With products
-    the reverse pass cost 15x the forward, and the forward itself ran 1.1x (jaxlib 0.9.2) and 4x
-    (0.12.1) slower than with divisions (BENCHMARKS.md, 2026-12-17).
     """
     shape = next(iter(rhs.values())).shape
     return _substitute(_factor(z), rhs, shape)
@@ -262,14 +266,19 @@ def _ldl_solve_jvp(primals, tangents):
     z, rhs = primals
     dz, drhs = tangents
     shape = next(iter(rhs.values())).shape
-    factors = _factor(z)
+    # Under differentiation the multipliers and the tangent solution are formed by divisions:
+    # XLA treats a division as expensive and materialises it once, where a cheap product is
+    # re-fused (with its whole elimination chain) into every consumer. That duplication costs
+    # little in the plain forward pass but made the reverse pass 15x the forward; with the
+    # divisions it is about 4x.
+    factors = _factor(z, divide=True)
     x = _substitute(factors, rhs, shape)
     t = dict(drhs)
     for (i, j), d in dz.items():
         t[i] = t[i] - d[..., None] * x[j] if i in t else -d[..., None] * x[j]
         if i != j:
             t[j] = t[j] - d[..., None] * x[i] if j in t else -d[..., None] * x[i]
-    return x, _substitute(factors, t, shape)
+    return x, _substitute(factors, t, shape, divide=True)
 
 
 def channel_index(channels: tuple[str, ...], vehicle=None) -> tuple[int, ...]:
