@@ -18,6 +18,11 @@ about 3 min each). Prints microseconds per design
 (best of ``--repeats``), compile times and the largest relative difference from the library::
 
     python experiments/stationary_kernel_variants.py [--designs 4096] [--chunk 64] [--jacobian]
+
+``--substitution`` times only the library's back substitution, by divisions by the pivots
+(``ride_jax._frequency._ldl_solve``), against the products with their reciprocals it used before::
+
+    python experiments/stationary_kernel_variants.py --substitution --chunk 2048 --designs 8192
 """
 
 from __future__ import annotations
@@ -174,6 +179,46 @@ def value(solve: str):
     return aw
 
 
+def compare_substitution(batch, args) -> int:
+    """The library's value with its back substitution by divisions (``ride_jax._frequency.
+    _ldl_solve``) and by products with the pivots' reciprocals (what it did before 2026-12-17),
+    as ``jax.lax.map`` chunks and as one ``jax.vmap`` of a chunk (the sweep's form)."""
+    aw = value("complex")
+    chunk = jax.tree.map(lambda a: a[: args.chunk], batch)
+    saved = F._ldl_solve
+
+    def by_products(z, rhs):
+        shape = next(iter(rhs.values())).shape
+        return F._substitute(F._factor(z), rhs, shape, divide=False)
+
+    results = {}
+    try:
+        for form, solve in (("divisions", saved), ("products", by_products)):
+            F._ldl_solve = solve
+            mapped = jax.jit(lambda b: jax.lax.map(aw, b, batch_size=args.chunk))
+            for shape, run, data in (
+                ("lax.map", mapped, batch),
+                ("vmap", jax.jit(jax.vmap(aw)), chunk),
+            ):
+                compiled = run.lower(data).compile()
+                best = np.inf
+                for _ in range(args.repeats):
+                    t0 = time.perf_counter()
+                    out = jax.block_until_ready(compiled(data))
+                    best = min(best, time.perf_counter() - t0)
+                results[form, shape] = np.asarray(out)
+                n = jax.tree.leaves(data)[0].shape[0]
+                print(f"{form:10s} {shape:8s} {best / n * 1e6:7.1f} us a design", flush=True)
+    finally:
+        F._ldl_solve = saved
+    diff = max(
+        float(np.max(np.abs(results["products", s] / results["divisions", s] - 1)))
+        for s in ("lax.map", "vmap")
+    )
+    print(f"largest relative difference between the forms: {diff:.1e}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=4096)
@@ -181,9 +226,16 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=4)
     parser.add_argument("--jacobian", action="store_true", help="also time jacfwd compiles")
     parser.add_argument("--emitter", action="store_true", help="tiled fusion emitter (jaxlib 0.9)")
+    parser.add_argument(
+        "--substitution",
+        action="store_true",
+        help="only the library's back substitution by products and by divisions",
+    )
     args = parser.parse_args(argv)
     options = {"xla_cpu_use_fusion_emitters": True} if args.emitter else None
     batch = random_designs(args.designs, seed=0)
+    if args.substitution:
+        return compare_substitution(batch, args)
     programs, reference = {}, None
     for sort_name, sort in (("sort", jnp.sort), ("bitonic", bitonic_sort)):
         for solve in ("complex", "real"):

@@ -256,9 +256,15 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     (missing rows are zero). Returns the solution as a dict row -> (n_f, n_rhs). The derivative
     is ``dx = Z^-1 (dr - dZ x)`` with the same factors, so reverse mode costs one more
     substitution instead of differentiating the elimination.
+
+    The back substitution divides by the pivots rather than multiplying by their reciprocals:
+    XLA materialises a division once where it re-fuses a cheap product (with its elimination
+    chain) into every consumer. On jaxlib 0.12.1 the value ran 4-5x faster so; on jaxlib 0.9.2
+    1.35-1.4x faster in ``lax.map`` chunks and 8-15 % slower in the sweep's plain ``vmap``
+    (``experiments/stationary_kernel_variants.py --substitution``, BENCHMARKS.md 2026-12-17).
     """
     shape = next(iter(rhs.values())).shape
-    return _substitute(_factor(z), rhs, shape)
+    return _substitute(_factor(z), rhs, shape, divide=True)
 
 
 @_ldl_solve.defjvp
