@@ -188,8 +188,20 @@ def compare_substitution(batch, args) -> int:
     saved = F._ldl_solve
 
     def by_products(z, rhs):
-        shape = next(iter(rhs.values())).shape
-        return F._substitute(F._factor(z), rhs, shape, divide=False)
+        """The library's factors and substitutions (written out here, as the library has
+        only the dividing form), with ``x_k = acc_k * (1 / a_kk)`` in the back pass."""
+        a, mult = F._factor(z)
+        sched, r = F._schedule(), dict(rhs)
+        for k in F._ORDER:
+            if k in r:
+                r.update({i: r.get(i, 0.0) - mult[k][i][..., None] * r[k] for i in sched[k]})
+        x = {}
+        for k in reversed(F._ORDER):
+            acc = r.get(k, 0.0)
+            for j in sched[k]:
+                acc = acc - a[F._key(k, j)][..., None] * x[j]
+            x[k] = acc * F._reciprocal(a[(k, k)])[..., None]
+        return x
 
     results = {}
     try:

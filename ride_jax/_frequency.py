@@ -206,29 +206,32 @@ def _reciprocal(p: jax.Array) -> jax.Array:
     return jnp.conj(p) * (1.0 / (p.real * p.real + p.imag * p.imag))
 
 
-def _factor(z: dict, divide: bool = False) -> tuple[dict, dict, dict]:
-    """Numeric ``L D L^T`` factors: updated entries, inverse pivots, multipliers ``L[i, k]``."""
+def _factor(z: dict, divide: bool = False) -> tuple[dict, dict]:
+    """Numeric ``L D L^T`` factors: the updated entries (the pivots on the diagonal) and the
+    multipliers ``L[i, k]``, formed by divisions by the pivots or (``divide=False``) by products
+    with their reciprocals (``_ldl_solve`` says which is used where)."""
     sched = _schedule()
     a = dict(z)
-    pivots, mult = {}, {}
+    mult = {}
     for k in _ORDER:
         nb = sched[k]
-        inv = _reciprocal(a[(k, k)])
-        pivots[k] = inv
-        mult[k] = {i: a[_key(i, k)] / a[(k, k)] if divide else a[_key(i, k)] * inv for i in nb}
+        if divide:
+            mult[k] = {i: a[_key(i, k)] / a[(k, k)] for i in nb}
+        else:
+            inv = _reciprocal(a[(k, k)])
+            mult[k] = {i: a[_key(i, k)] * inv for i in nb}
         touched = {}
         for p, i in enumerate(nb):
             for j in nb[p:]:
                 touched[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[k][i] * a[_key(j, k)]
         a.update(touched)
-    return a, pivots, mult
+    return a, mult
 
 
-def _substitute(
-    factors: tuple[dict, dict, dict], rhs: dict, shape: tuple[int, ...], divide: bool = False
-) -> dict:
-    """Forward and back substitution with the factors; ``rhs`` rows (..., n_rhs), others 0."""
-    a, pivots, mult = factors
+def _substitute(factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
+    """Forward substitution with the multipliers and back substitution dividing by the pivots;
+    ``rhs`` rows (..., n_rhs), others 0."""
+    a, mult = factors
     sched = _schedule()
     r = dict(rhs)
     for k in _ORDER:
@@ -244,7 +247,7 @@ def _substitute(
         acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
         for j in sched[k]:
             acc = acc - a[_key(k, j)][..., None] * x[j]
-        x[k] = acc / a[(k, k)][..., None] if divide else acc * pivots[k][..., None]
+        x[k] = acc / a[(k, k)][..., None]
     return x
 
 
@@ -257,14 +260,17 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     is ``dx = Z^-1 (dr - dZ x)`` with the same factors, so reverse mode costs one more
     substitution instead of differentiating the elimination.
 
-    The back substitution divides by the pivots rather than multiplying by their reciprocals:
-    XLA materialises a division once where it re-fuses a cheap product (with its elimination
-    chain) into every consumer. On jaxlib 0.12.1 the value ran 4-5x faster so; on jaxlib 0.9.2
-    1.35-1.4x faster in ``lax.map`` chunks and 8-15 % slower in the sweep's plain ``vmap``
-    (``experiments/stationary_kernel_variants.py --substitution``, BENCHMARKS.md 2026-12-17).
+    Divisions or products. XLA materialises a division once where it re-fuses a cheap product
+    (with its elimination chain) into every consumer, and the fastest mix was measured
+    (BENCHMARKS.md, 2026-12-17). The back substitution always divides by the pivots: against
+    products with their reciprocals the value ran 4-5x faster on jaxlib 0.12.1, and on jaxlib
+    0.9.2 1.35-1.4x faster in ``lax.map`` chunks and 8-15 % slower in the sweep's plain
+    ``vmap`` (``experiments/stationary_kernel_variants.py --substitution``). The value's
+    multipliers are products (dividing there too slowed the 0.9.2 sweep 1.5x); the derivative's
+    are divisions (with products its reverse pass cost 15x the value, now about 2.5-6x).
     """
     shape = next(iter(rhs.values())).shape
-    return _substitute(_factor(z), rhs, shape, divide=True)
+    return _substitute(_factor(z), rhs, shape)
 
 
 @_ldl_solve.defjvp
@@ -272,19 +278,14 @@ def _ldl_solve_jvp(primals, tangents):
     z, rhs = primals
     dz, drhs = tangents
     shape = next(iter(rhs.values())).shape
-    # Under differentiation the multipliers and the tangent solution are formed by divisions:
-    # XLA treats a division as expensive and materialises it once, where a cheap product is
-    # re-fused (with its whole elimination chain) into every consumer. That duplication costs
-    # little in the plain forward pass but made the reverse pass 15x the forward; with the
-    # divisions it is about 4x.
-    factors = _factor(z, divide=True)
+    factors = _factor(z, divide=True)  # divisions under differentiation (_ldl_solve)
     x = _substitute(factors, rhs, shape)
     t = dict(drhs)
     for (i, j), d in dz.items():
         t[i] = t[i] - d[..., None] * x[j] if i in t else -d[..., None] * x[j]
         if i != j:
             t[j] = t[j] - d[..., None] * x[i] if j in t else -d[..., None] * x[i]
-    return x, _substitute(factors, t, shape, divide=True)
+    return x, _substitute(factors, t, shape)
 
 
 def channel_index(channels: tuple[str, ...], vehicle=None) -> tuple[int, ...]:

@@ -664,8 +664,6 @@ class DesignProblem:
         """Normalised constraints, (n_constraints,), feasible iff all <= 0; jit-able, vmappable."""
         return self.evaluate(vehicle)[1]
 
-    # -- files ------------------------------------------------------------------------------------
-
     def fingerprint(self) -> dict[str, Any] | None:
         """Plain data that determines every program traced from this problem, or None.
 
@@ -676,6 +674,8 @@ class DesignProblem:
         """
         plain = type(self) is DesignProblem and self.domain == "frequency"
         return self.to_dict() if plain else None
+
+    # -- files ------------------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (str, float, bool, lists, dicts) that :meth:`from_dict` reads back."""

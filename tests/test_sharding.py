@@ -1,4 +1,5 @@
-"""Sharded evaluation over 4 forced CPU devices equals the single-device run (within 1e-12).
+"""Sharded evaluation over 4 forced CPU devices equals the single-device run (within 1e-12; the
+four wheel hops of each design compared as a set, as their labels may swap under round-off).
 
 The device count is fixed when jax starts, so the comparison runs in a subprocess with
 ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` and float64.
