@@ -257,8 +257,10 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
 
     ``z`` maps index pairs (i <= j) to arrays (n_f,); ``rhs`` maps rows to arrays (n_f, n_rhs)
     (missing rows are zero). Returns the solution as a dict row -> (n_f, n_rhs). The derivative
-    is ``dx = Z^-1 (dr - dZ x)`` with the same factors, so reverse mode costs one more
-    substitution instead of differentiating the elimination.
+    is ``dx = Z^-1 (dr - dZ x)`` with the same factors, solved by ``lax.custom_linear_solve``:
+    reverse mode then solves ``Z^T l = x_bar`` (``Z`` is symmetric: the same substitution) with
+    those factors, instead of transposing the substitution's unrolled graph (which XLA fused
+    into a reverse pass 1.5x slower and 1.6x longer to compile; BENCHMARKS.md, 2026-12-17).
 
     Divisions or products. XLA materialises a division once where it re-fuses a cheap product
     (with its elimination chain) into every consumer, and the fastest mix was measured
@@ -267,7 +269,7 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     0.9.2 1.35-1.4x faster in ``lax.map`` chunks and 8-15 % slower in the sweep's plain
     ``vmap`` (``experiments/stationary_kernel_variants.py --substitution``). The value's
     multipliers are products (dividing there too slowed the 0.9.2 sweep 1.5x); the derivative's
-    are divisions (with products its reverse pass cost 15x the value, now about 2.5-6x).
+    are divisions (with products its transposed reverse pass cost 15x the value).
     """
     shape = next(iter(rhs.values())).shape
     return _substitute(_factor(z), rhs, shape)
@@ -280,12 +282,29 @@ def _ldl_solve_jvp(primals, tangents):
     shape = next(iter(rhs.values())).shape
     factors = _factor(z, divide=True)  # divisions under differentiation (_ldl_solve)
     x = _substitute(factors, rhs, shape)
-    t = dict(drhs)
+    zero = jnp.zeros_like(x[0])
+    t = {k: drhs.get(k, zero) for k in range(N_DOF)}  # dr - dZ x, every row
     for (i, j), d in dz.items():
-        t[i] = t[i] - d[..., None] * x[j] if i in t else -d[..., None] * x[j]
+        t[i] = t[i] - d[..., None] * x[j]
         if i != j:
-            t[j] = t[j] - d[..., None] * x[i] if j in t else -d[..., None] * x[i]
-    return x, _substitute(factors, t, shape)
+            t[j] = t[j] - d[..., None] * x[i]
+    dx = jax.lax.custom_linear_solve(
+        functools.partial(_matvec, z),
+        t,
+        lambda _, r: _substitute(factors, r, shape),
+        symmetric=True,
+    )
+    return x, dx
+
+
+def _matvec(z: dict, v: dict) -> dict:
+    """``Z v`` for the symmetric sparse ``z`` of :func:`_ldl_solve` (rows -> (n_f, n_rhs))."""
+    out = {k: jnp.zeros_like(v[k]) for k in range(N_DOF)}
+    for (i, j), zij in z.items():
+        out[i] = out[i] + zij[..., None] * v[j]
+        if i != j:
+            out[j] = out[j] + zij[..., None] * v[i]
+    return out
 
 
 def channel_index(channels: tuple[str, ...], vehicle=None) -> tuple[int, ...]:

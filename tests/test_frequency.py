@@ -422,3 +422,36 @@ def test_ride_metrics_assembles_the_model_once(monkeypatch):
     m = rj.ride_metrics(rj.paper_vehicle(), iso8608_road("C"), speed=20.0, grid=grid)
     assert len(calls) == 1
     assert np.isfinite(float(m.seat_aw))
+
+
+def test_solve_second_derivatives_match_the_dense_closed_form():
+    # x(s) = Z(s)^-1 r with Z(s) = K - w^2 M + j w s C: x' = -Z^-1 (j w C) x and
+    # x'' = -2 Z^-1 (j w C) x' (Z'' = 0), by numpy's dense solve. Forward over forward and
+    # reverse over reverse differentiate the sparse solve's derivative rule, whose Z v
+    # (ride_jax._frequency._matvec) only second derivatives use.
+    M, C, K, K_road, C_road = (np.asarray(a) for a in rj.matrices(rj.paper_vehicle()))
+    omega = 2 * np.pi * np.array([0.7, 1.3, 4.0, 11.0])
+    pairs = sorted(F._patterns()[0])
+    r = (K_road + 1j * omega[:, None, None] * C_road)[:, :, 0]  # (n_f, 10): wheel 1 moves
+
+    def solve(s):
+        z = {(i, j): K[i, j] - omega**2 * M[i, j] + 1j * omega * s * C[i, j] for i, j in pairs}
+        z = {p: jnp.asarray(v) for p, v in z.items()}
+        rhs = {i: jnp.asarray(r[:, i : i + 1]) for i in range(10) if np.any(r[:, i])}
+        x = F._ldl_solve(z, rhs)
+        return jnp.stack([x[i][:, 0] for i in range(10)], axis=-1)
+
+    d2 = jax.jacfwd(jax.jacfwd(solve))(1.0)
+    e2 = jax.grad(jax.grad(lambda s: jnp.sum(jnp.abs(solve(s)) ** 2)))(1.0)
+    z = K[None] - omega[:, None, None] ** 2 * M[None] + 1j * omega[:, None, None] * C[None]
+    dz = 1j * omega[:, None, None] * C[None]
+    x = np.linalg.solve(z, r[..., None])
+    x1 = -np.linalg.solve(z, dz @ x)
+    x2 = -2 * np.linalg.solve(z, dz @ x1)
+    np.testing.assert_allclose(
+        np.asarray(d2), x2[..., 0], rtol=1e-10, atol=1e-10 * np.abs(x2).max()
+    )
+    # d^2/ds^2 sum |x|^2 = 2 sum (|x'|^2 + Re(conj(x) x''))
+    np.testing.assert_allclose(
+        float(e2), np.sum(2 * (np.abs(x1) ** 2 + (np.conj(x) * x2).real)), rtol=1e-10
+    )
