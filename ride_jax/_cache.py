@@ -11,7 +11,9 @@ a warm ``ride-jax optimise``'s 20 s, and 5 of a warm ``comfort``'s 8 s, so :func
 also keeps the commands' programs traced (the optimiser's solve, the stationary comfort
 program, ``simulate``'s and the sweep's), as :mod:`jax.export` serialisations in the
 ``exported`` subfolder: a repeated run deserialises one (a fraction of a second) and JAX's cache
-then supplies the compiled code.
+then supplies the compiled code. Every edit or upgrade of ride_jax, jax or jaxlib gives its
+programs new keys, so a program not used for :data:`MAX_AGE_DAYS` is deleted when a new one is
+written (using one, by loading it, renews it).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import importlib
 import json
 import os
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -101,9 +104,10 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     :func:`ride_jax.optimise` (a frequency-domain problem), :func:`ride_jax.simulate` (a linear
     vehicle), :func:`ride_jax.evaluate` or :func:`ride_jax.sensitivities`, and the ``comfort``
     command's program, also keeps its traced program in the folder's ``exported`` subfolder
-    (:func:`exported_call`). The folder is not size-bounded (JAX's eviction needs the
-    ``filelock`` package: set ``jax_compilation_cache_max_size`` yourself if you
-    have it); a command adds a few MB, and the folder can be deleted at any time. With jaxlib
+    (:func:`exported_call`), where a program unused for ``MAX_AGE_DAYS`` (30) is deleted. JAX's
+    compiled programs are not size-bounded (JAX's eviction needs the ``filelock`` package: set
+    ``jax_compilation_cache_max_size`` yourself if you have it); a command adds a few MB, and
+    the folder can be deleted at any time. With jaxlib
     older than 0.12 every cache hit logs a false "Target machine feature ... is not supported"
     error (see :func:`quiet_cache_load_log`); set ``TF_CPP_MIN_LOG_LEVEL=3`` before importing jax
     to hide it.
@@ -193,6 +197,10 @@ def _aval(leaf: Any) -> list:
 
 
 # Programs already exported or loaded in this process, by key: a repeated call dispatches at once.
+# A file in ``exported`` not used (written or loaded) for this many days is deleted when a new
+# program is written there: the folder holds what is in use, not every version ever traced.
+MAX_AGE_DAYS = 30
+
 _EXPORTED: dict[str, Callable] = {}
 
 
@@ -221,7 +229,7 @@ def exported_call(
             in the key as text, with the static fields of their classes: those must be plain
             values (names, numbers), never arrays, whose text numpy abbreviates. A file that
             cannot be read back (a half-written, corrupted or older-format one) is traced and
-            written again.
+            written again. Writing a file deletes those not used for :data:`MAX_AGE_DAYS`.
 
     Returns:
         The output of ``jitted``.
@@ -261,10 +269,12 @@ def exported_call(
         with contextlib.suppress(Exception):
             exported = jax.export.deserialize(bytearray(path.read_bytes()))
             _load_lapack_kernels()
+            os.utime(path)  # used: renewed against _prune_unused
         if exported is None:
             flat = jax.jit(lambda *x: jitted(*jax.tree.unflatten(tree, x), **static))
             exported = jax.export.export(flat)(*leaves)
             _write_quietly(path, exported.serialize)
+            _prune_unused(path.parent)
         call = _EXPORTED[key] = jax.jit(exported.call)
     return call(*leaves)
 
@@ -283,6 +293,17 @@ def _load_lapack_kernels() -> None:
     import jax.numpy as jnp
 
     jax.jit(jnp.linalg.eigh).lower(jax.ShapeDtypeStruct((2, 2), jnp.float32))
+
+
+def _prune_unused(folder: Path) -> None:
+    """Delete the files in ``folder`` not modified (written or loaded) for :data:`MAX_AGE_DAYS`;
+    one that cannot be deleted (another process's, a read-only folder) is left."""
+    oldest = time.time() - MAX_AGE_DAYS * 86400
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(folder):
+            with contextlib.suppress(OSError):
+                if entry.is_file() and entry.stat().st_mtime < oldest:
+                    os.unlink(entry.path)
 
 
 def _write_quietly(path: Path, data: Callable[[], bytes]) -> None:

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -235,6 +236,26 @@ def test_exported_program_is_traced_once_per_machine(tmp_path):
     third = _export_run(cache, "one")
     assert third["traced"] == 1 and third["w"] == first["w"]
     assert _export_run(cache, "one")["traced"] == 0
+
+
+def test_exported_programs_unused_for_a_month_are_deleted(tmp_path):
+    # Every ride_jax, jax or jaxlib version traces its programs under new keys: writing one
+    # deletes the files not used (written or loaded) for MAX_AGE_DAYS, and loading one renews it.
+    cache = tmp_path / "cache"
+    _export_run(cache, "one")
+    (used,) = (cache / "exported").iterdir()
+    stale, recent = cache / "exported" / "stale.jax", cache / "exported" / "recent.jax"
+    stale.write_bytes(b"old")
+    recent.write_bytes(b"new")
+    month = _cache.MAX_AGE_DAYS * 86400
+    now = time.time()
+    for path, age in ((used, month + 3600), (stale, month + 3600), (recent, month - 3600)):
+        os.utime(path, (now - age, now - age))
+    assert _export_run(cache, "one")["traced"] == 0  # loaded: renewed
+    assert stale.exists()  # nothing written yet, nothing deleted
+    assert _export_run(cache, "two")["traced"] == 1  # written: the unused are deleted
+    left = {p.name for p in (cache / "exported").iterdir()}
+    assert "stale.jax" not in left and {used.name, "recent.jax"} < left and len(left) == 3
 
 
 def test_exported_call_without_the_cache_is_a_plain_call(tmp_path):
