@@ -248,7 +248,8 @@ def vehicle_track_width(vehicle) -> jax.Array:
     return xp.sum(xp.asarray(vehicle.half_track), axis=-1) / 2.0
 
 
-_K_PANELS = 96
+# Trapezoid panels of _bessel_k_scaled: 48 keep 1e-14 from a = 1e-3 up (its docstring).
+_K_PANELS = 48
 
 
 def _bessel_k_scaled(nu, a):
@@ -256,10 +257,13 @@ def _bessel_k_scaled(nu, a):
 
     From ``K_nu(a) = int_0^inf exp(-a cosh t) cosh(nu t) dt``: the integrand is smooth and decays
     double-exponentially, so the trapezoidal rule on ``[0, t_max]`` converges geometrically
-    (``t_max`` where ``a cosh t = 60``); 96 panels give 1e-14 absolute for ``a >= 1e-6``,
-    ``nu <= 2`` (64 panels: 2e-12; tested against scipy's ``kv``). Elementwise operations
-    only, so it is differentiable in ``a`` and ``nu``. Works in logs (``a^nu`` underflows and
-    ``K_nu`` overflows for small ``a``).
+    (``t_max`` where ``a cosh t = 60``). 48 panels give 1e-14 absolute for ``a >= 1e-3``,
+    ``nu <= 1.5`` (on a 1.5 m track, spatial frequencies from 1e-4 cycles/m, two decades below
+    ISO 8608's band), and 3e-9 at ``a = 1e-6`` (tested against scipy's ``kv``). 96 panels
+    would keep 1e-14 down to ``a = 1e-6`` at twice the cost: this is most of an isotropic
+    road's stationary response (516 against 349 us a design; BENCHMARKS.md, 2026-12-17).
+    Elementwise operations only, so it is differentiable in ``a`` and ``nu``. Works in logs
+    (``a^nu`` underflows and ``K_nu`` overflows for small ``a``).
     """
     a = jnp.asarray(a)
     t_max = jnp.arccosh(jnp.maximum(60.0 / a, 1.0 + 1e-12)) + 1.0
