@@ -107,10 +107,10 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     (:func:`exported_call`), where a program unused for ``MAX_AGE_DAYS`` (30) is deleted. JAX's
     compiled programs are not size-bounded (JAX's eviction needs the ``filelock`` package: set
     ``jax_compilation_cache_max_size`` yourself if you have it); a command adds a few MB, and
-    the folder can be deleted at any time. With jaxlib
-    older than 0.12 every cache hit logs a false "Target machine feature ... is not supported"
-    error (see :func:`quiet_cache_load_log`); set ``TF_CPP_MIN_LOG_LEVEL=3`` before importing jax
-    to hide it.
+    the folder can be deleted at any time. With jaxlib older than 0.12 every cache hit logs a
+    false "Target machine feature ... is not supported" error (see
+    :func:`quiet_cache_load_log`); set ``TF_CPP_MIN_LOG_LEVEL=3`` before importing jax to hide
+    it.
 
     Args:
         path: cache folder; default :func:`compilation_cache_dir` (``$RIDE_JAX_CACHE_DIR`` or the
@@ -196,11 +196,11 @@ def _aval(leaf: Any) -> list:
     return [list(jnp.shape(leaf)), str(jnp.result_type(leaf)), weak]
 
 
-# Programs already exported or loaded in this process, by key: a repeated call dispatches at once.
 # A file in ``exported`` not used (written or loaded) for this many days is deleted when a new
 # program is written there: the folder holds what is in use, not every version ever traced.
 MAX_AGE_DAYS = 30
 
+# Programs already exported or loaded in this process, by key: a repeated call dispatches at once.
 _EXPORTED: dict[str, Callable] = {}
 
 

@@ -192,10 +192,9 @@ def test_isotropic_coherence_is_dodds_and_robson(waviness):
         np.testing.assert_allclose(reference, a * scipy.special.k1(a), rtol=1e-12)
     np.testing.assert_allclose(got, reference, atol=1e-13)
     # Far below any road band (a from 1e-6 to 1e-3), the documented 3e-9.
-    tiny = np.geomspace(1e-6, 1e-3, 50) / (2 * np.pi * 1.5)
-    a_tiny = 2 * np.pi * tiny * 1.5
+    a_tiny = np.geomspace(1e-6, 1e-3, 50)
     np.testing.assert_allclose(
-        np.asarray(rj.isotropic_coherence(tiny, 1.5, waviness)),
+        np.asarray(rj.isotropic_coherence(a_tiny / (2 * np.pi * 1.5), 1.5, waviness)),
         2 ** (1 - nu) / scipy.special.gamma(nu) * a_tiny**nu * scipy.special.kv(nu, a_tiny),
         atol=3e-9,
     )
