@@ -260,7 +260,8 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     is ``dx = Z^-1 (dr - dZ x)`` with the same factors, solved by ``lax.custom_linear_solve``:
     reverse mode then solves ``Z^T l = x_bar`` (``Z`` is symmetric: the same substitution) with
     those factors, instead of transposing the substitution's unrolled graph (which XLA fused
-    into a reverse pass 1.5x slower and 1.6x longer to compile; BENCHMARKS.md, 2026-12-17).
+    into a reverse pass 1.3-1.5x slower and about twice as long to compile on jaxlib 0.12.1,
+    2-9 % slower on 0.9.2; BENCHMARKS.md, 2026-12-17).
 
     Divisions or products. XLA materialises a division once where it re-fuses a cheap product
     (with its elimination chain) into every consumer, and the fastest mix was measured
@@ -269,7 +270,8 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     0.9.2 1.35-1.4x faster in ``lax.map`` chunks and 8-15 % slower in the sweep's plain
     ``vmap`` (``experiments/stationary_kernel_variants.py --substitution``). The value's
     multipliers are products (dividing there too slowed the 0.9.2 sweep 1.5x); the derivative's
-    are divisions (with products its transposed reverse pass cost 15x the value).
+    are divisions (with products the transposed reverse pass of before cost 15x the value; with
+    ``custom_linear_solve`` the two measured alike, 176 against 182 us a design).
     """
     shape = next(iter(rhs.values())).shape
     return _substitute(_factor(z), rhs, shape)
@@ -282,12 +284,8 @@ def _ldl_solve_jvp(primals, tangents):
     shape = next(iter(rhs.values())).shape
     factors = _factor(z, divide=True)  # divisions under differentiation (_ldl_solve)
     x = _substitute(factors, rhs, shape)
-    zero = jnp.zeros_like(x[0])
-    t = {k: drhs.get(k, zero) for k in range(N_DOF)}  # dr - dZ x, every row
-    for (i, j), d in dz.items():
-        t[i] = t[i] - d[..., None] * x[j]
-        if i != j:
-            t[j] = t[j] - d[..., None] * x[i]
+    dzx = _matvec(dz, x)
+    t = {k: drhs[k] - dzx[k] if k in drhs else -dzx[k] for k in dzx}  # dr - dZ x, every row
     dx = jax.lax.custom_linear_solve(
         functools.partial(_matvec, z),
         t,
@@ -298,12 +296,13 @@ def _ldl_solve_jvp(primals, tangents):
 
 
 def _matvec(z: dict, v: dict) -> dict:
-    """``Z v`` for the symmetric sparse ``z`` of :func:`_ldl_solve` (rows -> (n_f, n_rhs))."""
-    out = {k: jnp.zeros_like(v[k]) for k in range(N_DOF)}
+    """``Z v`` for the symmetric sparse ``z`` of :func:`_ldl_solve` (rows -> (n_f, n_rhs)):
+    every row, as every diagonal entry is in ``z``."""
+    out: dict = {}
     for (i, j), zij in z.items():
-        out[i] = out[i] + zij[..., None] * v[j]
-        if i != j:
-            out[j] = out[j] + zij[..., None] * v[i]
+        for row, col in ((i, j), (j, i)) if i != j else ((i, j),):
+            term = zij[..., None] * v[col]
+            out[row] = out[row] + term if row in out else term
     return out
 
 

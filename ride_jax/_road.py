@@ -260,8 +260,9 @@ def _bessel_k_scaled(nu, a):
     (``t_max`` where ``a cosh t = 60``). 48 panels give 1e-14 absolute for ``a >= 1e-3``,
     ``nu <= 1.5`` (on a 1.5 m track, spatial frequencies from 1e-4 cycles/m, two decades below
     ISO 8608's band), and 3e-9 at ``a = 1e-6`` (tested against scipy's ``kv``). 96 panels
-    would keep 1e-14 down to ``a = 1e-6`` at twice the cost: this is most of an isotropic
-    road's stationary response (516 against 349 us a design; BENCHMARKS.md, 2026-12-17).
+    would keep 1e-14 down to ``a = 1e-6`` at twice the cost; with them this quadrature was
+    most of an isotropic road's stationary response (516 against 349 us a design with 48;
+    BENCHMARKS.md, 2026-12-17).
     Elementwise operations only, so it is differentiable in ``a`` and ``nu``. Works in logs
     (``a^nu`` underflows and ``K_nu`` overflows for small ``a``).
     """
