@@ -272,9 +272,22 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     multipliers are products (dividing there too slowed the 0.9.2 sweep 1.5x); the derivative's
     are divisions (with products the transposed reverse pass of before cost 15x the value; with
     ``custom_linear_solve`` the two measured alike, 176 against 182 us a design).
+
+    Columns one by one. The value substitutes each right-hand side column on its own, as
+    (n_f, 1) arrays, with the factors formed once (:func:`_response` forms its outputs so, too):
+    XLA:CPU vectorises those over frequencies, where a trailing axis of 2 columns (the left and
+    right tracks of a road) made the stationary value of two tracks 3x slower on jaxlib 0.12.1
+    (210 against 72 us a design) and 1.4x on 0.9.2 (BENCHMARKS.md, 2026-12-17, eighth session).
+    The derivative keeps the columns together: split too, the gradient of two tracks was
+    1.2x slower (196 against 169 us on jaxlib 0.12.1, 212 against 179 on 0.9.2).
     """
-    shape = next(iter(rhs.values())).shape
-    return _substitute(_factor(z), rhs, shape)
+    factors = _factor(z)
+    n_f, n_rhs = next(iter(rhs.values())).shape
+    cols = [
+        _substitute(factors, {k: r[:, c : c + 1] for k, r in rhs.items()}, (n_f, 1))
+        for c in range(n_rhs)
+    ]
+    return {k: jnp.concatenate([x[k] for x in cols], axis=1) for k in cols[0]}
 
 
 @_ldl_solve.defjvp
@@ -382,22 +395,26 @@ def _response(
         force[i] = force[i] + term if i in force else term
     q = _ldl_solve(z, force)
     full = jnp.concatenate([model.state_space.C, model.state_space.D], axis=1)
-    # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
-    terms = [*(q[i] for i in range(N_DOF)), *(jw[:, None] * q[i] for i in range(N_DOF))]
-    terms += [*road_in, *(jw[:, None] * u for u in road_in)]
     # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system);
     # other channels use the state-space output rows.
     general = [ch for ch in idx if CHANNELS[ch] not in _ACC_DOF]
     entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
-    zero = jnp.zeros((omega.shape[0], road_in[0].shape[-1]), dtype=complex)
-    outs = [
-        -w2[:, None] * q[_ACC_DOF[CHANNELS[ch]]]
-        if CHANNELS[ch] in _ACC_DOF
-        else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
-        for ch in idx
-    ]
-    return jnp.stack(outs, axis=1)
+    zero = jnp.zeros((omega.shape[0], 1), dtype=complex)
+    by_column = []
+    for c in range(road_in[0].shape[1]):
+        qc = [q[i][:, c : c + 1] for i in range(N_DOF)]
+        uc = [u[:, c : c + 1] for u in road_in]
+        # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
+        terms = [*qc, *(jw[:, None] * x for x in qc), *uc, *(jw[:, None] * u for u in uc)]
+        outs = [
+            -w2[:, None] * qc[_ACC_DOF[CHANNELS[ch]]]
+            if CHANNELS[ch] in _ACC_DOF
+            else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
+            for ch in idx
+        ]
+        by_column.append(jnp.stack(outs, axis=1))
+    return jnp.concatenate(by_column, axis=2)
 
 
 # Acceleration channels and their DOF (see ride_jax._model.CHANNELS and DOF_NAMES).
