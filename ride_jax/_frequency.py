@@ -591,7 +591,9 @@ def _grid(x_k, zeta, road, speed, grid: Grid):
     local = x_k[:, None] + width[:, None] * jnp.asarray(grid.offsets)[None, :]
     outer = x_k[:, None] + jnp.asarray(grid.span)[None, :]
     pts = jnp.concatenate([local.ravel(), outer.ravel()])
-    breaks = jnp.sort(jnp.concatenate([base, jnp.clip(pts, x_lo, x_hi)]))
+    # Unstable: equal breakpoints are interchangeable, and jaxlib 0.12.1's stable sort of 127
+    # breakpoints took 8.8 us a design against 3.9 us unstable (0.9.2: 13.8 us either way).
+    breaks = jax.lax.sort(jnp.concatenate([base, jnp.clip(pts, x_lo, x_hi)]), is_stable=False)
     a, b = breaks[:-1], breaks[1:]
     xi, wi = _gauss_legendre(grid.order)
     half = 0.5 * (b - a)
