@@ -248,12 +248,25 @@ def vehicle_track_width(vehicle) -> jax.Array:
     return xp.sum(xp.asarray(vehicle.half_track), axis=-1) / 2.0
 
 
-# Trapezoid panels of _bessel_k_scaled: 48 keep 1e-14 from a = 1e-3 up (its docstring).
-_K_PANELS = 48
+# Trapezoid panels of _bessel_k_scaled: 48 keep 1e-14 from a = 1e-3 up (its docstring). Its
+# 49 nodes t_j = j h are indexed as a 7 x 7 square, j = 7 q + r (_exp_multiples).
+_K_SIDE = 7
+_K_PANELS = _K_SIDE**2 - 1
 
 
+def _exp_multiples(x):
+    """``exp(j x)`` for ``j = 0 .. _K_PANELS``, as ``(..., 7, 7)`` arrays indexed ``[q, r]``
+    with ``j = 7 q + r``: the product ``exp(7 q x) exp(r x)`` costs 14 exponentials a node
+    where ``exp(j x)`` costs 49 (2 ulp against 1)."""
+    r = np.arange(_K_SIDE)
+    x = x[..., None]
+    return jnp.exp(x * (_K_SIDE * r))[..., :, None] * jnp.exp(x * r)[..., None, :]
+
+
+@jax.custom_jvp
 def _bessel_k_scaled(nu, a):
-    """``2^(1 - nu) / Gamma(nu) a^nu K_nu(a)`` for ``a > 0``, ``nu > 0`` (1 at ``a -> 0``).
+    """``g = 2^(1 - nu) / Gamma(nu) a^nu K_nu(a)`` for ``a > 0``, ``nu > 0`` (1 at ``a -> 0``);
+    ``nu`` and ``a`` of one shape.
 
     From ``K_nu(a) = int_0^inf exp(-a cosh t) cosh(nu t) dt``: the integrand is smooth and decays
     double-exponentially, so the trapezoidal rule on ``[0, t_max]`` converges geometrically
@@ -262,19 +275,52 @@ def _bessel_k_scaled(nu, a):
     ISO 8608's band), and 3e-9 at ``a = 1e-6`` (tested against scipy's ``kv``). 96 panels
     would keep 1e-14 down to ``a = 1e-6`` at twice the cost; with them this quadrature was
     most of an isotropic road's stationary response (516 against 349 us a design with 48;
-    BENCHMARKS.md, 2026-12-17).
-    Elementwise operations only, so it is differentiable in ``a`` and ``nu``. Works in logs
-    (``a^nu`` underflows and ``K_nu`` overflows for small ``a``).
+    BENCHMARKS.md, 2026-12-17). The nodes are equally spaced, so ``cosh t`` and ``cosh nu t``
+    come from :func:`_exp_multiples`, leaving one exponential a node, ``exp(-a (cosh t - 1))``
+    (on jaxlib 0.12.1 the coherence at 252 nodes took 78-84 against 135 us).
+
+    The derivative (a custom JVP) is that of ``g`` itself, from the same nodes: by
+    ``d/da (a^nu K_nu) = -a^nu K_(nu-1)`` and ``dK_nu/dnu = int exp(-a cosh t) t sinh(nu t) dt``,
+    whose integrands are products of the value's. It agrees with mpmath to 1e-14 and its own
+    derivative to 1e-12, and reverse mode keeps three numbers a node, not 49 samples (the
+    isotropic gradient 1.2x faster on jaxlib 0.12.1, 1.7x on 0.9.2). The prefactor is formed
+    in logs (``a^nu`` underflows and ``K_nu`` overflows for small ``a``).
     """
-    a = jnp.asarray(a)
+    log_pre, h, sums = _k_quadrature(nu, a, with_derivatives=False)
+    return jnp.exp(log_pre) * h * sums[0]
+
+
+def _k_quadrature(nu, a, *, with_derivatives: bool):
+    """log of ``2^(1 - nu) / Gamma(nu) a^nu exp(-a)``, the step ``h`` and the trapezoid sums
+    ``sum(w e cosh nu t)`` (and ``sum(w e cosh (nu - 1) t)``, ``sum(w e t sinh nu t)``) with
+    ``e = exp(-a (cosh t - 1))``, of :func:`_bessel_k_scaled`."""
     t_max = jnp.arccosh(jnp.maximum(60.0 / a, 1.0 + 1e-12)) + 1.0
-    u = jnp.linspace(0.0, 1.0, _K_PANELS + 1)
-    t = t_max[..., None] * u
-    log_f = -a[..., None] * (jnp.cosh(t) - 1.0) + jnp.log(jnp.cosh(nu[..., None] * t))
-    w = jnp.ones(_K_PANELS + 1).at[0].set(0.5).at[-1].set(0.5) / _K_PANELS
-    # K_nu(a) = exp(-a) t_max sum(w exp(log_f)); combine with the log of the prefactor.
+    h = t_max / _K_PANELS
+    up, down = _exp_multiples(h), _exp_multiples(-h)
+    nu_up, nu_down = _exp_multiples(nu * h), _exp_multiples(-nu * h)
+    e = jnp.exp(-a[..., None, None] * (0.5 * (up + down) - 1.0))
+    w = np.ones((_K_SIDE, _K_SIDE))
+    w[0, 0] = w[-1, -1] = 0.5  # the trapezoid's end nodes, j = 0 and j = 48
+    we = w * e
+    sums = [jnp.sum(we * (0.5 * (nu_up + nu_down)), axis=(-2, -1))]
+    if with_derivatives:
+        j = _K_SIDE * np.arange(_K_SIDE)[:, None] + np.arange(_K_SIDE)[None, :]
+        sums.append(jnp.sum(we * (0.5 * (nu_up * down + nu_down * up)), axis=(-2, -1)))
+        sums.append(h * jnp.sum(we * (j * (0.5 * (nu_up - nu_down))), axis=(-2, -1)))
     log_pre = (1.0 - nu) * jnp.log(2.0) - jax.scipy.special.gammaln(nu) + nu * jnp.log(a) - a
-    return jnp.exp(log_pre) * t_max * jnp.sum(w * jnp.exp(log_f), axis=-1)
+    return log_pre, h, sums
+
+
+@_bessel_k_scaled.defjvp
+def _bessel_k_scaled_jvp(primals, tangents):
+    nu, a = primals
+    d_nu, d_a = tangents
+    log_pre, h, (k_nu, k_nu_1, dk_dnu) = _k_quadrature(nu, a, with_derivatives=True)
+    scale = jnp.exp(log_pre) * h
+    g = scale * k_nu
+    g_a = -scale * k_nu_1
+    g_nu = g * (jnp.log(0.5 * a) - jax.scipy.special.digamma(nu)) + scale * dk_dnu
+    return g, g_a * d_a + g_nu * d_nu
 
 
 def isotropic_coherence(n, track_width, waviness=2.0) -> jax.Array:

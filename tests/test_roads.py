@@ -199,11 +199,36 @@ def test_isotropic_coherence_is_dodds_and_robson(waviness):
         atol=3e-9,
     )
     assert float(rj.isotropic_coherence(0.0, 1.5, waviness)) == 1.0
-    # Differentiable in the track width: d/dB [a K1(a)] = -a^2 K0(a) / B for w = 2.
+    # Differentiable in the track width: d/dB [a K1(a)] = -a^2 K0(a) / B for w = 2, and
+    # d2/dB2 = (a / B)^2 (a K1(a) - K0(a)) (the derivative rule differentiated again).
     if waviness == 2.0:
         grad = jax.grad(lambda b: rj.isotropic_coherence(0.3, b, 2.0))(1.5)
         a = 2 * np.pi * 0.3 * 1.5
         assert float(grad) == pytest.approx(-(a**2) * scipy.special.k0(a) / 1.5, rel=1e-10)
+        curvature = jax.grad(jax.grad(lambda b: rj.isotropic_coherence(0.3, b, 2.0)))(1.5)
+        reference = (a / 1.5) ** 2 * (a * scipy.special.k1(a) - scipy.special.k0(a))
+        assert float(curvature) == pytest.approx(reference, rel=1e-10)
+
+
+@pytest.mark.parametrize("waviness", [1.0, 2.0])
+def test_isotropic_coherence_derivative_in_the_waviness(waviness):
+    # d gamma / dw = (1/2) dg/dnu, g = 2^(1-nu)/Gamma(nu) a^nu K_nu(a), in closed form where
+    # dK_nu/dnu is (DLMF 10.38.6-7): nu = 1/2, sqrt(pi / 2a) E1(2a) e^a, so
+    # dg/dnu = e^-a (ln 2a + gamma_E) + e^a E1(2a); nu = 1, K0(a) / a, so
+    # dg/dnu = a K1(a) (ln(a / 2) + gamma_E) + K0(a).
+    n = np.geomspace(1e-4, 30.0, 60)
+    a = 2 * np.pi * n * 1.5
+    got = np.asarray(
+        jax.vmap(jax.grad(lambda w, x: rj.isotropic_coherence(x, 1.5, w)))(
+            np.full_like(n, waviness), n
+        )
+    )
+    euler = np.euler_gamma
+    if waviness == 1.0:
+        dg = np.exp(-a) * (np.log(2 * a) + euler) + np.exp(a) * scipy.special.exp1(2 * a)
+    else:
+        dg = a * scipy.special.k1(a) * (np.log(a / 2) + euler) + scipy.special.k0(a)
+    np.testing.assert_allclose(got, dg / 2, atol=1e-13)
 
 
 def test_isotropic_stationary_response_against_a_dense_integral():
