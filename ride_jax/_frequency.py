@@ -274,20 +274,20 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     ``custom_linear_solve`` the two measured alike, 176 against 182 us a design).
 
     Columns one by one. The value substitutes each right-hand side column on its own, as
-    (n_f, 1) arrays, with the factors formed once (:func:`_response` forms its outputs so, too):
-    XLA:CPU vectorises those over frequencies, where a trailing axis of 2 columns (the left and
-    right tracks of a road) made the stationary value of two tracks 3x slower on jaxlib 0.12.1
-    (210 against 72 us a design) and 1.4x on 0.9.2 (BENCHMARKS.md, 2026-12-17, eighth session).
-    The derivative keeps the columns together: split too, the gradient of two tracks was
-    1.2x slower (196 against 169 us on jaxlib 0.12.1, 212 against 179 on 0.9.2).
+    (n_f, 1) arrays in a ``lax.map`` over the columns, with the factors formed once
+    (:func:`_response` forms its outputs column by column, too): XLA:CPU vectorises those over
+    frequencies, where a trailing axis of 2 columns (the left and right tracks of a road) made
+    the stationary value of two tracks 2-3x slower on jaxlib 0.12.1 and 1.3x on 0.9.2. The
+    substitution unrolled once per column ran faster still on 0.12.1 (76 against 110 us a
+    design, coherent tracks) but compiled 2 s longer, so the map (BENCHMARKS.md, 2026-12-17,
+    eighth session). The derivative keeps the columns together: split too, the gradient of
+    two tracks was 1.2x slower (196 against 169 us on jaxlib 0.12.1, 212 against 179 on 0.9.2).
     """
     factors = _factor(z)
-    n_f, n_rhs = next(iter(rhs.values())).shape
-    cols = [
-        _substitute(factors, {k: r[:, c : c + 1] for k, r in rhs.items()}, (n_f, 1))
-        for c in range(n_rhs)
-    ]
-    return {k: jnp.concatenate([x[k] for x in cols], axis=1) for k in cols[0]}
+    n_f = next(iter(rhs.values())).shape[0]
+    columns = {k: jnp.moveaxis(r, 1, 0)[..., None] for k, r in rhs.items()}  # (n_rhs, n_f, 1)
+    x = jax.lax.map(lambda col: _substitute(factors, col, (n_f, 1)), columns)
+    return {k: jnp.moveaxis(v[..., 0], 0, 1) for k, v in x.items()}
 
 
 @_ldl_solve.defjvp
@@ -401,7 +401,7 @@ def _response(
     entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
     zero = jnp.zeros((omega.shape[0], 1), dtype=complex)
-    by_column = []
+    by_column = []  # one right-hand side column at a time (_ldl_solve says why)
     for c in range(road_in[0].shape[1]):
         qc = [q[i][:, c : c + 1] for i in range(N_DOF)]
         uc = [u[:, c : c + 1] for u in road_in]
