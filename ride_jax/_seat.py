@@ -145,11 +145,14 @@ def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.A
     gain = _log_gain(model, jnp.asarray(grid), occupant)
     step = grid[1] - grid[0]
     x0 = jax.lax.stop_gradient(jnp.asarray(grid)[jnp.argmax(gain)])
-    d1 = jax.grad(_log_gain, argnums=1)
-    d2 = jax.grad(d1, argnums=1)
+
+    def slope(x):  # d ln|T|^2 / d ln f, forward mode (a scalar in, a scalar out)
+        return jax.jvp(lambda y: _log_gain(model, y, occupant), (x,), (jnp.ones_like(x),))[1]
 
     def newton(x, _):
-        g1, g2 = d1(model, x, occupant), d2(model, x, occupant)
+        # Forward over forward rather than reverse over reverse: in the sweep's chunks 9 %
+        # faster, its gradient 15 %, and 1.1-1.6 s less to compile (BENCHMARKS.md, 2026-12-17).
+        g1, g2 = jax.jvp(slope, (x,), (jnp.ones_like(x),))
         # Only a step towards a maximum (g2 < 0), no longer than one grid cell.
         dx = jnp.where(g2 < 0, -g1 / jnp.where(g2 < 0, g2, -1.0), 0.0)
         return x + jnp.clip(dx, -step, step), None
