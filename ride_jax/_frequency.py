@@ -277,11 +277,12 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     (n_f, 1) arrays in a ``lax.map`` over the columns, with the factors formed once
     (:func:`_response` forms its outputs column by column, too): XLA:CPU vectorises those over
     frequencies, where a trailing axis of 2 columns (the left and right tracks of a road) made
-    the stationary value of two tracks 2-3x slower on jaxlib 0.12.1 and 1.3x on 0.9.2. The
-    substitution unrolled once per column ran faster still on 0.12.1 (76 against 110 us a
-    design, coherent tracks) but compiled 2 s longer, so the map (BENCHMARKS.md, 2026-12-17,
-    eighth session). The derivative keeps the columns together: split too, the gradient of
-    two tracks was 1.2x slower (196 against 169 us on jaxlib 0.12.1, 212 against 179 on 0.9.2).
+    the stationary value of two tracks 1.9-2.5x slower on jaxlib 0.12.1 and 1.2-1.4x on 0.9.2.
+    The substitution unrolled once per column ran faster still on 0.12.1 (76 against 110-114 us
+    a design, coherent tracks) but made every two-track program compile about 2 s longer, so
+    the map (BENCHMARKS.md, 2026-12-17, eighth session). The derivative keeps the columns
+    together: split too, the gradient of two tracks was 1.2x slower (196 against 169 us on
+    jaxlib 0.12.1, 212 against 179 on 0.9.2).
     """
     factors = _factor(z)
     n_f = next(iter(rhs.values())).shape[0]

@@ -277,14 +277,16 @@ def _bessel_k_scaled(nu, a):
     most of an isotropic road's stationary response (516 against 349 us a design with 48;
     BENCHMARKS.md, 2026-12-17). The nodes are equally spaced, so ``cosh t`` and ``cosh nu t``
     come from :func:`_exp_multiples`, leaving one exponential a node, ``exp(-a (cosh t - 1))``
-    (on jaxlib 0.12.1 the coherence at 252 nodes took 78-84 against 135 us).
+    (on jaxlib 0.12.1 the coherence of a design's 252 nodes took 78-84 against 135 us).
 
     The derivative (a custom JVP) is that of ``g`` itself, from the same nodes: by
     ``d/da (a^nu K_nu) = -a^nu K_(nu-1)`` and ``dK_nu/dnu = int exp(-a cosh t) t sinh(nu t) dt``,
     whose integrands are products of the value's. It agrees with mpmath to 1e-14 and its own
-    derivative to 1e-12, and reverse mode keeps three numbers a node, not 49 samples (the
-    isotropic gradient 1.2x faster on jaxlib 0.12.1, 1.7x on 0.9.2). The prefactor is formed
-    in logs (``a^nu`` underflows and ``K_nu`` overflows for small ``a``).
+    derivative to 1e-12 (tested against closed forms: the waviness derivative at ``nu`` = 1/2
+    and 1, the track width's first and second derivatives at ``nu`` = 1), and reverse mode
+    keeps three numbers a node, not 49 samples (the isotropic gradient 1.1-1.2x faster on
+    jaxlib 0.12.1, 1.7x on 0.9.2). The prefactor is formed in logs (``a^nu`` underflows and
+    ``K_nu`` overflows for small ``a``).
     """
     log_pre, h, sums = _k_quadrature(nu, a, with_derivatives=False)
     return jnp.exp(log_pre) * h * sums[0]

@@ -151,7 +151,8 @@ def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.A
 
     def newton(x, _):
         # Forward over forward rather than reverse over reverse: in the sweep's chunks 9 %
-        # faster, its gradient 15 %, and 1.1-1.6 s less to compile (BENCHMARKS.md, 2026-12-17).
+        # faster, its gradient 15 %, and 1.1-1.6 s less to compile (jaxlib 0.9.2;
+        # BENCHMARKS.md, 2026-12-17, eighth session).
         g1, g2 = jax.jvp(slope, (x,), (jnp.ones_like(x),))
         # Only a step towards a maximum (g2 < 0), no longer than one grid cell.
         dx = jnp.where(g2 < 0, -g1 / jnp.where(g2 < 0, g2, -1.0), 0.0)
