@@ -39,7 +39,8 @@ the results are gathered back onto every host.
   hops can swap labels under round-off (:func:`ride_jax.labelled_frequencies`);
 - ``feasible`` (needs ``problem=``, a :class:`~ride_jax.DesignProblem`): ``constraint_max`` (the
   largest normalised constraint of ``problem.constraint_values``) and ``feasible`` (1 iff every
-  constraint is <= 0); the constraints use the problem's own scenarios;
+  constraint is <= 0); the constraints use the problem's own scenarios (one on the drive's own
+  road and speed takes the drive's solve: each design is solved once);
 - always: ``valid`` (1 iff every design field and every metric of the row is finite; an invalid
   design, which the model turns into NaN, gets NaN in every metric column, ``feasible`` 0 and
   ``comfort_band`` -1, and the other rows are unaffected);
@@ -425,12 +426,18 @@ def _is_time_domain(metric: str) -> bool:
     return metric == "time_metrics" or (metric.endswith(_TD_SUFFIXES) and metric not in METRICS)
 
 
-def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax.Array]:
+def _stationary_columns(
+    vehicle, road, speed, metrics, problem, shared=None
+) -> dict[str, jax.Array]:
     """Columns of the stationary metrics of one design (plain jnp: jit, vmap, jacfwd).
 
     The model is assembled once and every metric (the problem's too, in the frequency domain)
-    takes it: one assembly in the traced program instead of one per metric."""
-    from ._frequency import stationary_rms
+    takes it: one assembly in the traced program instead of one per metric. ``shared``: the
+    index of the problem's scenario on this very road and speed (:func:`_shared_scenario`), or
+    None. With ``"feasible"``, that scenario's ride metrics then come from the sweep's own solve
+    (every channel they need is added to it), and each design is solved once instead of twice.
+    """
+    from ._frequency import GRID, METRIC_CHANNELS, model_ride_metrics, stationary_rms
 
     model = as_model(vehicle)
     channels: list[str] = []
@@ -451,11 +458,24 @@ def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax
         channels.append("floor_acc")
         weights.append("Wk")
     out: dict[str, jax.Array] = {}
-    if channels:
+    known = {}
+    if shared is not None and "feasible" in metrics:
+        more = [(c, w) for c, w in zip(channels, weights, strict=True) if c not in METRIC_CHANNELS]
+        ride, rms = model_ride_metrics(
+            model, road, speed, GRID, "sparse", tuple(c for c, _ in more), tuple(w for _, w in more)
+        )
+        known[shared] = ride
+        at = {"seat_acc": ride.seat_aw, "head_acc": ride.head_aw}
+        for c in range(1, 5):
+            at[f"susp_defl_{c}"] = ride.susp_defl_rms[c - 1]
+            at[f"tyre_force_{c}"] = ride.tyre_force_rms[c - 1]
+        at.update({c: rms[i] for i, (c, _) in enumerate(more)})
+    elif channels:
         rms = stationary_rms(
             model, road, speed=speed, channels=tuple(channels), weightings=tuple(weights)
         )
         at = {c: rms[i] for i, c in enumerate(channels)}
+    if channels:
         if "seat_aw" in metrics:
             out["seat_aw"] = at["seat_acc"]
         if "head_aw" in metrics:
@@ -488,7 +508,10 @@ def _stationary_columns(vehicle, road, speed, metrics, problem) -> dict[str, jax
         for i, col in enumerate(_MODE_COLUMNS):
             out[col] = freq[i]
     if "feasible" in metrics:
-        g = problem.constraint_values(model if problem.domain == "frequency" else vehicle)
+        if problem.domain == "frequency":
+            g = problem.evaluate_metrics(model, problem.scenario_metrics(model, known=known))[1]
+        else:
+            g = problem.constraint_values(vehicle)
         out["constraint_max"] = jnp.max(g)
         out["feasible"] = jnp.all(g <= 0.0)
     return out
@@ -531,8 +554,11 @@ def _mesh(device_ids: tuple[int, ...]) -> Mesh:
 
 
 @functools.cache
-def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], problem, ids):
-    """The jitted, sharded per-chunk program (one per configuration; jit caches per shape)."""
+def _program(
+    kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], problem, ids, shared
+):
+    """The jitted, sharded per-chunk program (one per configuration; jit caches per shape);
+    ``shared`` as :func:`_stationary_columns`."""
     mesh = _mesh(ids)
     rows = NamedSharding(mesh, P("designs"))
     replicated = NamedSharding(mesh, P())
@@ -540,7 +566,7 @@ def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], p
     if kind == "metrics":
 
         def one(vehicle, road, speed):
-            return _stationary_columns(vehicle, road, speed, metrics, problem)
+            return _stationary_columns(vehicle, road, speed, metrics, problem, shared)
 
     else:
 
@@ -558,7 +584,7 @@ def _program(kind: str, metrics: tuple[str, ...], parameters: tuple[str, ...], p
     return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
 
 
-def _fingerprint(kind: str, metrics, parameters, problem, ids) -> list | None:
+def _fingerprint(kind: str, metrics, parameters, problem, ids, shared) -> list | None:
     """What determines :func:`_program`'s program beyond its arguments' shapes, or None (then
     ``exported_call`` traces every call).
 
@@ -571,7 +597,30 @@ def _fingerprint(kind: str, metrics, parameters, problem, ids) -> list | None:
     data = None if problem is None else problem.fingerprint()
     if problem is not None and data is None:
         return None
-    return ["sweep", kind, list(metrics), list(parameters), data, len(ids)]
+    return ["sweep", kind, list(metrics), list(parameters), data, len(ids), shared]
+
+
+def _shared_scenario(problem, drive: Condition) -> int | None:
+    """Index of the frequency-domain ``problem``'s first scenario on the drive's own road and
+    speed, or None: its ride metrics are then the sweep's own (:func:`_stationary_columns`).
+
+    The default sweep's feasibility is the standard problem's limits on the sweep's condition;
+    computing its ride metrics again cost as much as every other metric together (a second
+    solve of each design)."""
+    if problem is None or problem.domain != "frequency":
+        return None
+    if problem.objective_kind == "seat_total_value":  # its metrics are the seat's three axes
+        return None
+    road, speed = jax.tree.flatten(drive.road), np.asarray(drive.speed, dtype=float)
+    for i, s in enumerate(problem.scenarios):
+        other = jax.tree.flatten(s.road)
+        if (
+            other[1] == road[1]
+            and all(np.array_equal(a, b) for a, b in zip(other[0], road[0], strict=True))
+            and np.array_equal(np.asarray(s.speed, dtype=float), speed)
+        ):
+            return i
+    return None
 
 
 def _check_devices(devices) -> tuple:
@@ -733,8 +782,9 @@ def evaluate(
     ids = tuple(d.id for d in devices)
     rows = NamedSharding(_mesh(ids), P("designs"))
     treedef = jax.tree.structure(designs)
-    program = _program("metrics", stationary, (), problem, ids) if stationary else None
-    fingerprint = _fingerprint("metrics", stationary, (), problem, ids)
+    shared = _shared_scenario(problem, drive) if "feasible" in stationary else None
+    program = _program("metrics", stationary, (), problem, ids, shared) if stationary else None
+    fingerprint = _fingerprint("metrics", stationary, (), problem, ids, shared)
     td_channels = tuple(dict.fromkeys(m.rsplit("_", 1)[0] for m in timed if m != "time_metrics"))
     key = jax.random.key(drive.seed) if isinstance(drive.road, ISO8608Road) else None
     speed = jnp.asarray(drive.speed, dtype=float)
@@ -930,8 +980,8 @@ def sensitivities(
     ids = tuple(d.id for d in devices)
     rows = NamedSharding(_mesh(ids), P("designs"))
     treedef = jax.tree.structure(designs)
-    program = _program("sensitivities", names, parameters, None, ids)
-    fingerprint = _fingerprint("sensitivities", names, parameters, None, ids)
+    program = _program("sensitivities", names, parameters, None, ids, None)
+    fingerprint = _fingerprint("sensitivities", names, parameters, None, ids, None)
     speed = jnp.asarray(drive.speed, dtype=float)
     values = np.empty((n, len(columns)))
     grad = np.empty((n, len(columns), len(parameters)))

@@ -817,13 +817,14 @@ class RideMetrics:
     tyre_load_ratio: jax.Array
 
 
-_METRIC_CHANNELS = (
+# The channels of RideMetrics and their weightings, in the order model_ride_metrics solves them.
+METRIC_CHANNELS = (
     "seat_acc",
     "head_acc",
     *(f"susp_defl_{i}" for i in range(1, 5)),
     *(f"tyre_force_{i}" for i in range(1, 5)),
 )
-_METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
+METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
 
 
 def model_ride_metrics(
@@ -831,8 +832,8 @@ def model_ride_metrics(
 ) -> tuple[RideMetrics, jax.Array]:
     """:class:`RideMetrics` of an assembled model, and the r.m.s. of further ``channels``
     (names from :data:`CHANNELS`, with their ``weightings``) from the same grid and solve."""
-    idx = tuple(CHANNELS.index(c) for c in (*_METRIC_CHANNELS, *channels))
-    weights = (*_METRIC_WEIGHTS, *weightings)
+    idx = tuple(CHANNELS.index(c) for c in (*METRIC_CHANNELS, *channels))
+    weights = (*METRIC_WEIGHTS, *weightings)
     rms = model_stationary_rms(model, road, speed, idx, weights, grid, solver)
     static = model.static.tyre_load
     metrics = RideMetrics(

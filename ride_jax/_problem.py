@@ -515,7 +515,7 @@ class DesignProblem:
     # -- objective and constraints ----------------------------------------------------------------
 
     def scenario_metrics(
-        self, vehicle: Vehicle | Model, *, solver: str = "sparse"
+        self, vehicle: Vehicle | Model, *, solver: str = "sparse", known: Mapping | None = None
     ) -> tuple[Any, ...]:
         """Metrics of ``vehicle`` in every scenario (a tuple): :func:`ride_jax.ride_metrics`, or
         in the time domain :func:`ride_jax.time_metrics` (each scenario's road realisation is
@@ -524,7 +524,10 @@ class DesignProblem:
         :meth:`evaluate_with_metrics` passes).
 
         ``solver``: the frequency domain's linear solve (:func:`ride_jax.ride_metrics`; static),
-        unused in the time domain."""
+        unused in the time domain. ``known``: scenario index -> its metrics, already computed
+        (a sweep on that scenario's own road and speed: ``ride_jax.evaluate``); frequency domain
+        only."""
+        known = {} if known is None else known
         if self.domain == "frequency":
             if self.objective_kind == "seat_total_value":  # the seat's x and y axes too
                 from ._whole_body import whole_body_metrics
@@ -533,8 +536,11 @@ class DesignProblem:
             else:
                 metrics = ride_metrics
             return tuple(
-                metrics(vehicle, s.road, speed=s.speed, solver=solver) for s in self.scenarios
+                known[i] if i in known else metrics(vehicle, s.road, speed=s.speed, solver=solver)
+                for i, s in enumerate(self.scenarios)
             )
+        if known:
+            raise ValueError("known scenario metrics are for the frequency domain only")
         from ._nonlinear import time_metrics
         from ._road import for_vehicle
 

@@ -137,6 +137,27 @@ def test_rows_match_single_design_evaluations(designs, table):
         assert table["k_susp_front"][i] == designs.k_susp[i, 0]
 
 
+def test_the_problem_on_the_sweeps_own_condition_shares_its_solve(designs):
+    """A problem scenario on the drive's own road and speed takes the sweep's ride metrics
+    (one solve a design); the constraints still equal the problem's own, scenario by scenario
+    (a first scenario on another speed is solved separately)."""
+    drive = rj.Drive()
+    problem = rj.standard_problem()
+    assert _batch._shared_scenario(problem, drive) == 0  # what the table fixture runs
+    other = rj.Condition(road=drive.road, speed=60 / 3.6, label="slow")
+    both = problem.replace(scenarios=(other, rj.Condition(road=drive.road, speed=drive.speed)))
+    assert _batch._shared_scenario(both, drive) == 1
+    assert _batch._shared_scenario(both, drive.replace(speed=70 / 3.6)) is None
+    assert _batch._shared_scenario(both, drive.replace(road=rj.iso8608_road("D"))) is None
+    table = rj.evaluate(
+        designs, drive, metrics=("seat_aw", "feasible"), problem=both, progress=False
+    )
+    constraints = jax.jit(both.constraint_values)
+    for i in (0, N - 1):
+        g = np.asarray(constraints(jax.tree.map(lambda x, i=i: x[i], designs)))
+        np.testing.assert_allclose(table["constraint_max"][i], g.max(), rtol=1e-10, atol=1e-14)
+
+
 @pytest.fixture
 def without_the_cache():
     """The compilation cache off for one test: jitted programs, never exported ones (an
@@ -157,7 +178,7 @@ def test_chunked_equals_unchunked_and_compiles_once(designs, without_the_cache):
         np.testing.assert_allclose(chunked[col], whole[col], rtol=1e-12)
         np.testing.assert_array_equal(again[col], chunked[col])
     # One program; one compilation per chunk shape (N and 3), none for repeated calls.
-    assert _batch._program("metrics", metrics, (), None, ids)._cache_size() == 2
+    assert _batch._program("metrics", metrics, (), None, ids, None)._cache_size() == 2
 
 
 def test_the_program_traced_once_per_machine_gives_the_same_table(
@@ -397,19 +418,26 @@ def test_invalid_design_gives_a_nan_row_and_valid_false(designs, table):
     k = rj.FIELD_NAMES.index("k_susp")
     leaves[k][3, 0] = np.nan
     bad = jax.tree.unflatten(jax.tree.structure(designs), leaves)
-    with pytest.warns(RuntimeWarning, match="1 design"):
-        got = rj.evaluate(
-            bad,
+
+    def run(batch):
+        return rj.evaluate(
+            batch,
             rj.Drive(),
             metrics=SWEEP_METRICS,
             problem=rj.standard_problem(),
             parameters=("k_susp_front", "c_susp", "k_seat"),
             progress=False,
         )
+
+    with pytest.warns(RuntimeWarning, match="1 design"):
+        got = run(bad)
+    # The same program as `got`'s: the fixture's may be the jitted one where this test runs the
+    # exported one (an earlier test switched the cache on), which may round differently.
+    good = run(designs)
     assert list(got["valid"]) == [True, True, True, False, True, True, True]
     assert "valid" in table and table["valid"].all()
     assert np.isnan(got["seat_aw"][3]) and np.isnan(got["f_seat_hz"][3])
     assert not got["feasible"][3] and got["comfort_band"][3] == -1
     rows = [0, 1, 2, 4, 5, 6]  # the other designs of the batch are untouched
     for col in ("seat_aw", "susp_defl_rms_1", "constraint_max", "f_seat_hz"):
-        np.testing.assert_array_equal(got[col][rows], table[col][rows])
+        np.testing.assert_array_equal(got[col][rows], good[col][rows])

@@ -75,6 +75,16 @@ def test_problem_file_round_trip(tmp_path):
         assert "@class B 110 km/h" in q.constraint_names[-2]
 
 
+def test_known_scenario_metrics_are_used_as_given():
+    p = rj.standard_problem()
+    v = p.vehicle
+    given = rj.ride_metrics(v, rj.iso8608_road("D"), speed=10.0)  # not the scenario's own
+    (m,) = p.scenario_metrics(v, known={0: given})
+    assert m is given
+    with pytest.raises(ValueError, match="frequency domain only"):
+        p.replace(domain="time").scenario_metrics(v, known={0: given})
+
+
 def test_fingerprint_only_where_the_data_determines_the_programs():
     """The key of a traced program kept on disk: a frequency-domain DesignProblem's dict; None
     for a time-domain problem (road files) and for a subclass (its own methods, its parent's

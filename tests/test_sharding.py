@@ -33,7 +33,7 @@ SCRIPT = textwrap.dedent(
     sharded = rj.evaluate(designs, metrics=metrics, chunk=4, progress=False)
     single = rj.evaluate(designs, metrics=metrics, chunk=4, devices=devices[:1], progress=False)
     ids = tuple(d.id for d in devices)
-    program = _batch._program("metrics", metrics, (), None, ids)
+    program = _batch._program("metrics", metrics, (), None, ids, None)
     leaves, n = _batch._host_leaves(designs)
     mesh_rows = _batch.NamedSharding(_batch._mesh(ids), _batch.P("designs"))
     batch = _batch._put(_batch._chunk(leaves, 0, 4, n), mesh_rows, jax.tree.structure(designs))
