@@ -47,11 +47,18 @@ _SEARCH_POINTS = 241
 _NEWTON_STEPS = 8
 
 
-def _chain_response(model: Model, freq_hz: jax.Array, occupant: str = "driver") -> jax.Array:
+def _chain_response(
+    model: Model, freq_hz: jax.Array, occupant: str = "driver", *, eliminate: bool = False
+) -> jax.Array:
     """Complex ``seat / floor`` at ``freq_hz`` (any shape), from the model's chain block.
 
     ``occupant`` names the chain (``"driver"``: DOFs 0-2 for the paper's body, plus the middle
     segments of a biodynamic one; an extra occupant's own DOFs, ``Model.layout``).
+    ``eliminate``: ``[Z^-1]_seat,seat`` as one over the seat's last pivot (:func:`_last_pivot`),
+    elementwise over the frequencies, instead of LAPACK's solve per frequency: the resonance's
+    241-point search 8-10x faster. Its derivatives compile into larger programs than the solve's
+    (the Newton steps differentiate it twice: 2.8 -> 7.0 s for the resonance's gradient on
+    jaxlib 0.9.2), so only the search, which takes none, uses it.
     """
     chain = model.layout.chain(occupant)
     block = np.array(chain.dofs)  # body segments, then the seat mass (last)
@@ -59,10 +66,28 @@ def _chain_response(model: Model, freq_hz: jax.Array, occupant: str = "driver") 
     w = 2 * jnp.pi * jnp.asarray(freq_hz, dtype=float)[..., None, None]
     z = K - w**2 * M + 1j * w * C
     seat = int(np.flatnonzero(block == chain.dofs[-1])[0])
+    k, c = model.elements.k[chain.elements[-1]], model.elements.c[chain.elements[-1]]
+    if eliminate:
+        return (k + 1j * w[..., 0, 0] * c) / _last_pivot(z, seat)
     rhs = jnp.zeros((len(block),), dtype=complex).at[seat].set(1.0)
     col = jnp.linalg.solve(z, jnp.broadcast_to(rhs, z.shape[:-1])[..., None])[..., 0]
-    k, c = model.elements.k[chain.elements[-1]], model.elements.c[chain.elements[-1]]
     return (k + 1j * w[..., 0, 0] * c) * col[..., seat]
+
+
+def _last_pivot(z: jax.Array, last: int) -> jax.Array:
+    """``1 / [Z^-1]_last,last`` of small matrices ``z`` (..., n, n): the pivot left when every
+    other row is eliminated first (Gaussian elimination without pivoting, as the stationary
+    response's sparse solve; unrolled over the static n, elementwise over the batch)."""
+    n = z.shape[-1]
+    order = [i for i in range(n) if i != last] + [last]
+    a = {(i, j): z[..., i, j] for i in range(n) for j in range(n)}
+    for step, k in enumerate(order[:-1]):
+        rest = order[step + 1 :]
+        for i in rest:
+            factor = a[(i, k)] / a[(k, k)]
+            for j in rest:
+                a[(i, j)] = a[(i, j)] - factor * a[(k, j)]
+    return a[(last, last)]
 
 
 @functools.partial(jax.jit, static_argnames=("occupant",))
@@ -131,8 +156,8 @@ def apparent_mass(vehicle: Vehicle | Model, freq_hz, *, occupant: str = "driver"
     return _apparent_mass_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
 
 
-def _log_gain(model: Model, x: jax.Array, occupant: str = "driver") -> jax.Array:
-    return jnp.log(jnp.abs(_chain_response(model, jnp.exp(x), occupant)) ** 2)
+def _log_gain(model: Model, x: jax.Array, occupant: str = "driver", eliminate=False) -> jax.Array:
+    return jnp.log(jnp.abs(_chain_response(model, jnp.exp(x), occupant, eliminate=eliminate)) ** 2)
 
 
 def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.Array]:
@@ -142,7 +167,7 @@ def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.A
     (implicit function theorem), so the result is differentiable in every vehicle field.
     """
     grid = np.linspace(np.log(_SEARCH_HZ[0]), np.log(_SEARCH_HZ[1]), _SEARCH_POINTS)
-    gain = _log_gain(model, jnp.asarray(grid), occupant)
+    gain = _log_gain(model, jnp.asarray(grid), occupant, eliminate=True)  # no derivative
     step = grid[1] - grid[0]
     x0 = jax.lax.stop_gradient(jnp.asarray(grid)[jnp.argmax(gain)])
 

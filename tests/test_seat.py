@@ -84,6 +84,19 @@ def test_seat_factor_against_time_domain_ratio():
     assert aw[0] / aw[1] == pytest.approx(float(m.seat_factor), rel=0.08)
 
 
+@pytest.mark.parametrize("n, last", [(3, 2), (5, 1)])
+def test_last_pivot_is_one_over_the_inverse_diagonal(n, last):
+    """The resonance search's elementwise pivot against numpy's inverse (batches of
+    complex symmetric, diagonally dominant matrices, as the chain's dynamic stiffness)."""
+    from ride_jax._seat import _last_pivot
+
+    rng = np.random.default_rng(n)
+    a = rng.normal(size=(4, n, n)) + 1j * rng.normal(size=(4, n, n))
+    z = a + np.swapaxes(a, -1, -2) + 4 * n * np.eye(n)
+    expected = 1.0 / np.linalg.inv(z)[:, last, last]
+    np.testing.assert_allclose(_last_pivot(z, last), expected, rtol=1e-13)
+
+
 def test_bad_input():
     v = rj.paper_vehicle()
     with pytest.raises(ValueError, match="ISO8608Road"):
