@@ -461,6 +461,8 @@ def _stationary_columns(
     known = {}
     if shared is not None and "feasible" in metrics:
         more = [(c, w) for c, w in zip(channels, weights, strict=True) if c not in METRIC_CHANNELS]
+        # GRID and the sparse solve: what DesignProblem.scenario_metrics takes (ride_metrics'
+        # defaults), so the shared metrics are the problem's own.
         ride, rms = model_ride_metrics(
             model, road, speed, GRID, "sparse", tuple(c for c, _ in more), tuple(w for _, w in more)
         )

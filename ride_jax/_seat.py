@@ -55,10 +55,10 @@ def _chain_response(
     ``occupant`` names the chain (``"driver"``: DOFs 0-2 for the paper's body, plus the middle
     segments of a biodynamic one; an extra occupant's own DOFs, ``Model.layout``).
     ``eliminate``: ``[Z^-1]_seat,seat`` as one over the seat's last pivot (:func:`_last_pivot`),
-    elementwise over the frequencies, instead of LAPACK's solve per frequency: the resonance's
-    241-point search 8-10x faster. Its derivatives compile into larger programs than the solve's
-    (the Newton steps differentiate it twice: 2.8 -> 7.0 s for the resonance's gradient on
-    jaxlib 0.9.2), so only the search, which takes none, uses it.
+    elementwise over the frequencies, instead of LAPACK's solve per frequency: with it for the
+    241-point search, the resonance ran 8-10x faster. Its derivatives compile into larger
+    programs than the solve's (the Newton steps differentiate it twice: 2.8 -> 7.0 s for the
+    resonance's gradient on jaxlib 0.9.2), so only the search, which takes none, uses it.
     """
     chain = model.layout.chain(occupant)
     block = np.array(chain.dofs)  # body segments, then the seat mass (last)
@@ -156,7 +156,7 @@ def apparent_mass(vehicle: Vehicle | Model, freq_hz, *, occupant: str = "driver"
     return _apparent_mass_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
 
 
-def _log_gain(model: Model, x: jax.Array, occupant: str = "driver", eliminate=False) -> jax.Array:
+def _log_gain(model: Model, x: jax.Array, occupant: str = "driver", eliminate: bool = False):
     return jnp.log(jnp.abs(_chain_response(model, jnp.exp(x), occupant, eliminate=eliminate)) ** 2)
 
 

@@ -30,8 +30,8 @@ def designs():
     return rj.sample(RANGES, N, method="lhs", seed=1)
 
 
-@pytest.fixture(scope="module")
-def table(designs):
+def sweep_table(designs):
+    """What ``ride-jax sweep`` evaluates, on the standard problem's own condition."""
     return rj.evaluate(
         designs,
         rj.Drive(),
@@ -40,6 +40,11 @@ def table(designs):
         parameters=("k_susp_front", "c_susp", "k_seat"),
         progress=False,
     )
+
+
+@pytest.fixture(scope="module")
+def table(designs):
+    return sweep_table(designs)
 
 
 # --- sampling --------------------------------------------------------------------------------
@@ -370,13 +375,16 @@ def test_pareto_front():
 # --- command line --------------------------------------------------------------------------------
 
 
-def test_cli_sweep_rows_match_evaluate(tmp_path, capsys, table):
+def test_cli_sweep_rows_match_evaluate(tmp_path, capsys, designs):
     out = tmp_path / "sweep.csv"
     argv = ["sweep", "--n", str(N), "--seed", "1", "--out", str(out), "--plot", "--quiet"]
     argv += ["--tracks", "identical"]  # the table's (standard problem's) tracks; CLI: isotropic
     for r in RANGES:
         argv += ["--vary", r]
     assert main(argv) == 0
+    # After the command, as it ran: the compilation cache on, so both run the exported program
+    # (the `table` fixture's jitted one may round 1 ulp apart).
+    table = sweep_table(designs)
     with open(out) as fh:
         rows = list(csv.reader(fh))
     header, data = rows[0], np.array(rows[1:], dtype=float)
@@ -412,28 +420,18 @@ def test_cli_sweep_bad_input(argv, match, capsys, tmp_path):
 
 
 def test_invalid_design_gives_a_nan_row_and_valid_false(designs, table):
-    # Same metrics and batch shape as the `table` fixture: the compiled program is reused.
+    # Same metrics and batch shape as the `table` fixture.
     # As a traced batch would carry it: the constructor's check is bypassed on purpose.
     leaves = [np.array(leaf) for leaf in jax.tree.leaves(designs)]
     k = rj.FIELD_NAMES.index("k_susp")
     leaves[k][3, 0] = np.nan
     bad = jax.tree.unflatten(jax.tree.structure(designs), leaves)
 
-    def run(batch):
-        return rj.evaluate(
-            batch,
-            rj.Drive(),
-            metrics=SWEEP_METRICS,
-            problem=rj.standard_problem(),
-            parameters=("k_susp_front", "c_susp", "k_seat"),
-            progress=False,
-        )
-
     with pytest.warns(RuntimeWarning, match="1 design"):
-        got = run(bad)
+        got = sweep_table(bad)
     # The same program as `got`'s: the fixture's may be the jitted one where this test runs the
     # exported one (an earlier test switched the cache on), which may round differently.
-    good = run(designs)
+    good = sweep_table(designs)
     assert list(got["valid"]) == [True, True, True, False, True, True, True]
     assert "valid" in table and table["valid"].all()
     assert np.isnan(got["seat_aw"][3]) and np.isnan(got["f_seat_hz"][3])

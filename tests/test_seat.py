@@ -94,7 +94,8 @@ def test_last_pivot_is_one_over_the_inverse_diagonal(n, last):
     a = rng.normal(size=(4, n, n)) + 1j * rng.normal(size=(4, n, n))
     z = a + np.swapaxes(a, -1, -2) + 4 * n * np.eye(n)
     expected = 1.0 / np.linalg.inv(z)[:, last, last]
-    np.testing.assert_allclose(_last_pivot(z, last), expected, rtol=1e-13)
+    got = jax.jit(_last_pivot, static_argnums=1)(z, last)  # traced, as the search runs it
+    np.testing.assert_allclose(np.asarray(got), expected, rtol=1e-13)
 
 
 def test_bad_input():
