@@ -611,7 +611,9 @@ def _shared_scenario(problem, drive: Condition) -> int | None:
     solve of each design)."""
     if problem is None or problem.domain != "frequency":
         return None
-    if problem.objective_kind == "seat_total_value":  # its metrics are the seat's three axes
+    from ._frequency import ride_metrics
+
+    if problem.frequency_metrics is not ride_metrics:  # not the metrics the sweep solves
         return None
     road, speed = jax.tree.flatten(drive.road), np.asarray(drive.speed, dtype=float)
     for i, s in enumerate(problem.scenarios):

@@ -514,6 +514,17 @@ class DesignProblem:
 
     # -- objective and constraints ----------------------------------------------------------------
 
+    @property
+    def frequency_metrics(self) -> Callable[..., Any]:
+        """The function a frequency-domain scenario's metrics come from:
+        :func:`ride_jax.ride_metrics`, or :func:`ride_jax.whole_body_metrics` for the
+        ``"seat_total_value"`` objective (the seat's x and y axes too)."""
+        if self.objective_kind == "seat_total_value":
+            from ._whole_body import whole_body_metrics
+
+            return whole_body_metrics
+        return ride_metrics
+
     def scenario_metrics(
         self, vehicle: Vehicle | Model, *, solver: str = "sparse", known: Mapping | None = None
     ) -> tuple[Any, ...]:
@@ -529,12 +540,7 @@ class DesignProblem:
         only."""
         known = {} if known is None else known
         if self.domain == "frequency":
-            if self.objective_kind == "seat_total_value":  # the seat's x and y axes too
-                from ._whole_body import whole_body_metrics
-
-                metrics = whole_body_metrics
-            else:
-                metrics = ride_metrics
+            metrics = self.frequency_metrics
             return tuple(
                 known[i] if i in known else metrics(vehicle, s.road, speed=s.speed, solver=solver)
                 for i, s in enumerate(self.scenarios)

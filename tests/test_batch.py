@@ -154,6 +154,10 @@ def test_the_problem_on_the_sweeps_own_condition_shares_its_solve(designs):
     assert _batch._shared_scenario(both, drive) == 1
     assert _batch._shared_scenario(both, drive.replace(speed=70 / 3.6)) is None
     assert _batch._shared_scenario(both, drive.replace(road=rj.iso8608_road("D"))) is None
+    # Metrics other than ride_metrics' (the seat's three axes; the time domain): never shared.
+    seat_axes = problem.replace(objective_kind="seat_total_value")
+    assert _batch._shared_scenario(seat_axes, drive) is None
+    assert _batch._shared_scenario(problem.replace(domain="time"), drive) is None
     table = rj.evaluate(
         designs, drive, metrics=("seat_aw", "feasible"), problem=both, progress=False
     )
