@@ -19,6 +19,12 @@ about 3 min each). Prints microseconds per design
 
     python experiments/stationary_kernel_variants.py [--designs 4096] [--chunk 64] [--jacobian]
 
+``--eigh`` times only the grid's 10 x 10 eigenproblem (``ride_jax._frequency._modal_resonances``
+takes LAPACK's ``eigh``, one call a design) against a cyclic Jacobi written in jax (round-robin
+ordering: five disjoint rotations at a time, six sweeps), in ``jax.lax.map`` chunks::
+
+    python experiments/stationary_kernel_variants.py --eigh --chunk 2048 --designs 8192
+
 ``--substitution`` times only the library's back substitution, by divisions by the pivots
 (``ride_jax._frequency._ldl_solve``), against the products with their reciprocals it used before::
 
@@ -231,6 +237,89 @@ def compare_substitution(batch, args) -> int:
     return 0
 
 
+def _round_robin(n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n - 1`` rounds of ``n / 2`` disjoint pairs ``(p, q)``, together every pair once."""
+    players, rounds = list(range(n)), []
+    for _ in range(n - 1):
+        pairs = [sorted((players[i], players[n - 1 - i])) for i in range(n // 2)]
+        rounds.append(tuple(np.array(side) for side in zip(*pairs, strict=True)))
+        players = [players[0], players[-1], *players[1:-1]]
+    return rounds
+
+
+def jacobi_eigh(a: jax.Array, sweeps: int = 6) -> tuple[jax.Array, jax.Array]:
+    """Eigenvalues (ascending) and eigenvectors of a batch of symmetric ``a`` (B, n, n; n even)
+    by ``sweeps`` cyclic Jacobi sweeps, each ``n - 1`` rounds of ``n / 2`` rotations at once,
+    with the batch on the last (vectorised) axis. (The same per matrix, vmapped, ran 3-4x
+    slower: its innermost axis is a matrix row of 10.)"""
+    n = a.shape[-1]
+    rounds = _round_robin(n)
+
+    def rotate(x, c, s, p, q, axis):  # x (n, n, B); c, s (n / 2, B)
+        inv = np.argsort(np.concatenate([p, q]))
+        xp, xq = jnp.take(x, p, axis), jnp.take(x, q, axis)
+        c, s = (c[:, None], s[:, None]) if axis == 0 else (c[None], s[None])
+        return jnp.take(jnp.concatenate([c * xp - s * xq, s * xp + c * xq], axis), inv, axis)
+
+    def sweep(_, av):
+        a, v = av
+        for p, q in rounds:
+            apq = a[p, q]
+            zero = apq == 0
+            tau = (a[q, q] - a[p, p]) / (2 * jnp.where(zero, 1.0, apq))
+            t = jnp.sign(tau) / (jnp.abs(tau) + jnp.sqrt(1 + tau * tau))
+            t = jnp.where(zero, 0.0, jnp.where(tau == 0, 1.0, t))
+            c = 1 / jnp.sqrt(1 + t * t)
+            a = rotate(rotate(a, c, t * c, p, q, 0), c, t * c, p, q, 1)
+            v = rotate(v, c, t * c, p, q, 1)
+        return a, v
+
+    a = jnp.moveaxis(a, 0, -1)
+    v = jnp.broadcast_to(jnp.eye(n, dtype=a.dtype)[:, :, None], a.shape)
+    a, v = jax.lax.fori_loop(0, sweeps, sweep, (a, v))
+    w, v = jnp.diagonal(a), jnp.moveaxis(v, -1, 0)  # (B, n), (B, n, n)
+    order = jnp.argsort(w, axis=-1)
+    return jnp.take_along_axis(w, order, -1), jnp.take_along_axis(v, order[:, None, :], -1)
+
+
+def compare_eigh(batch, args) -> int:
+    """The grid's eigenproblem ``M^-1/2 K M^-1/2`` by LAPACK and by :func:`jacobi_eigh`."""
+
+    def scaled_stiffness(vehicle):
+        m = as_model(vehicle).matrices
+        s = 1.0 / jnp.sqrt(jnp.diag(m.M))
+        return s[:, None] * m.K * s[None, :]
+
+    a = jax.block_until_ready(jax.jit(jax.vmap(scaled_stiffness))(batch))
+    reference = np.linalg.eigvalsh(np.asarray(a))
+
+    def jacobi(a):  # chunks of args.chunk matrices, each chunk one batched Jacobi
+        out = jax.lax.map(jacobi_eigh, a.reshape(-1, args.chunk, *a.shape[1:]))
+        return jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), out)
+
+    programs = {
+        "LAPACK eigh": lambda a: jax.lax.map(jnp.linalg.eigh, a, batch_size=args.chunk),
+        "jacobi": jacobi,
+    }
+    for name, program in programs.items():
+        run = jax.jit(program)
+        t0 = time.perf_counter()
+        compiled = run.lower(a).compile()
+        compile_s = time.perf_counter() - t0
+        best = np.inf
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            w, _ = jax.block_until_ready(compiled(a))
+            best = min(best, time.perf_counter() - t0)
+        err = float(np.max(np.abs(np.asarray(w) / reference - 1)))
+        print(
+            f"{name:12s} {best / args.designs * 1e6:7.2f} us a design, compile {compile_s:4.1f} s,"
+            f" eigenvalues within {err:.1e} of numpy's",
+            flush=True,
+        )
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--designs", type=int, default=4096)
@@ -243,11 +332,16 @@ def main(argv=None) -> int:
         action="store_true",
         help="only the library's back substitution by products and by divisions",
     )
+    parser.add_argument(
+        "--eigh", action="store_true", help="only the grid's eigenproblem: LAPACK and Jacobi"
+    )
     args = parser.parse_args(argv)
     options = {"xla_cpu_use_fusion_emitters": True} if args.emitter else None
     batch = random_designs(args.designs, seed=0)
     if args.substitution:
         return compare_substitution(batch, args)
+    if args.eigh:
+        return compare_eigh(batch, args)
     programs, reference = {}, None
     for sort_name, sort in (("sort", jnp.sort), ("bitonic", bitonic_sort)):
         for solve in ("complex", "real"):
