@@ -764,6 +764,7 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
     resp = keep = None  # the time method's response, for _comfort_seat_axes
     stationary = None  # the frequency method's values, for _comfort_seat_axes
     if args.method == "frequency":
+        from ._frequency import REPORT_SOLVER
         from ._model import static_equilibrium
         from ._whole_body import stationary_comfort
 
@@ -775,7 +776,8 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
         # One compiled program for every stationary number (four before: ride_metrics,
         # seat_metrics, the seat axes, seat_resonance); static loads come from numpy.
         stationary = {
-            k: float(v) for k, v in stationary_comfort(vehicle, road, speed=speed).items()
+            k: float(v)
+            for k, v in stationary_comfort(vehicle, road, speed=speed, solver=REPORT_SOLVER).items()
         }
         seat = {"aw": stationary["seat_aw"]}
         head = {"aw": stationary["head_aw"]}

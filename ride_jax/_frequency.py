@@ -86,6 +86,12 @@ __all__ = [
 # The linear solve of the stationary response (static; see the module docstring).
 SOLVERS = ("sparse", "dense")
 
+# The solve of a report on one design (``ride-jax comfort``, the seat PSD figure): its cost is
+# compilation, and LAPACK's LU compiles in about half the time of the unrolled elimination
+# (the comfort program 1.0-1.7 against 1.9-2.4 s on jaxlib 0.9.2, 2.0-2.6 against 3.9-4.5 s
+# on 0.12.1), for a few milliseconds more of running (BENCHMARKS.md, 2026-12-18).
+REPORT_SOLVER = "dense"
+
 # Elimination order: driver chain (head, body, seat), wheels, then the body (bounce, pitch, roll).
 _ORDER = (0, 1, 2, 6, 7, 8, 9, 3, 4, 5)
 _WHEEL_ROWS = (6, 7, 8, 9)
@@ -695,9 +701,9 @@ def _stationary_rms_jit(vehicle, road, speed, idx, weightings, grid, solver):
     return model_stationary_rms(as_model(vehicle), road, speed, idx, weightings, grid, solver)
 
 
-@functools.partial(jax.jit, static_argnames=("idx", "weightings"))
-def _stationary_psd_jit(vehicle, road, speed, f, idx, weightings):
-    return _output_psd(as_model(vehicle), road, speed, f, idx, weightings)
+@functools.partial(jax.jit, static_argnames=("idx", "weightings", "solver"))
+def _stationary_psd_jit(vehicle, road, speed, f, idx, weightings, solver):
+    return _output_psd(as_model(vehicle), road, speed, f, idx, weightings, solver)
 
 
 def _normalise_weightings(weightings, n: int) -> tuple[str | None, ...]:
@@ -776,6 +782,7 @@ def stationary_psd(
     speed,
     channels: tuple[str, ...],
     weightings: tuple[str | None, ...] | str | None = None,
+    solver: str = "sparse",
 ) -> jax.Array:
     """One-sided PSD of (weighted) output channels at ``freq_hz`` on an ISO 8608 road.
 
@@ -790,8 +797,10 @@ def stationary_psd(
     wts = _normalise_weightings(weightings, len(channels))
     _check_speed(speed)
     check_frequencies(freq_hz)
+    _check_solver(solver)
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
-    return _stationary_psd_jit(vehicle, road, jnp.asarray(speed, dtype=float), f, idx, wts)
+    speed = jnp.asarray(speed, dtype=float)
+    return _stationary_psd_jit(vehicle, road, speed, f, idx, wts, solver)
 
 
 @exportable  # returned by exported programs (the optimiser's, the comfort program)

@@ -17,7 +17,7 @@ import numpy as np
 from . import _paper
 from ._batch import pareto_front
 from ._comfort import ANNEX_C_BANDS, MAIN_BAND_EDGES
-from ._frequency import stationary_psd, stationary_rms, transmissibility
+from ._frequency import REPORT_SOLVER, stationary_psd, stationary_rms, transmissibility
 from ._io import atomic_path
 from ._modes import modes
 from ._weighting import weighting
@@ -685,12 +685,13 @@ def _psd_frequencies(f_range: tuple[float, float]) -> np.ndarray:
 
 def _psd_curves(vehicle, road, speed, channel: str, f: np.ndarray):
     """Unweighted and Wk-weighted PSD of ``channel`` at ``f``, and its a_w."""
+    options = dict(speed=speed, solver=REPORT_SOLVER)  # one design: compile time is the cost
     raw, wk = np.asarray(
         stationary_psd(
-            vehicle, road, f, speed=speed, channels=(channel, channel), weightings=(None, "Wk")
+            vehicle, road, f, channels=(channel, channel), weightings=(None, "Wk"), **options
         )
     ).T
-    a_w = float(stationary_rms(vehicle, road, speed=speed, channels=(channel,), weightings="Wk")[0])
+    a_w = float(stationary_rms(vehicle, road, channels=(channel,), weightings="Wk", **options)[0])
     return raw, wk, a_w
 
 

@@ -200,20 +200,23 @@ _COMFORT_ROWS: tuple[tuple[str, str, str | None], ...] = (
 )
 
 
-@functools.partial(jax.jit, static_argnames=("grid",))
-def _stationary_comfort_jit(vehicle, road, speed, grid):
+@functools.partial(jax.jit, static_argnames=("grid", "solver"))
+def _stationary_comfort_jit(vehicle, road, speed, grid, solver):
     # One program, one model, one frequency kernel for every channel (the quadrature nodes
     # depend on the design only), and the seat resonance beside it: compiled (or loaded from
     # the persistent cache) once per command instead of once per metric.
     model = as_model(vehicle)
     idx = channel_index(tuple(r[1] for r in _COMFORT_ROWS))
-    rms = model_stationary_rms(model, road, speed, idx, tuple(r[2] for r in _COMFORT_ROWS), grid)
+    weightings = tuple(r[2] for r in _COMFORT_ROWS)
+    rms = model_stationary_rms(model, road, speed, idx, weightings, grid, solver)
     out = {key: rms[i] for i, (key, _, _) in enumerate(_COMFORT_ROWS)}
     out["resonance_hz"], out["transmissibility_peak"] = seat_resonance(model)
     return out
 
 
-def stationary_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> dict[str, jax.Array]:
+def stationary_comfort(
+    vehicle, road, *, speed, grid: Grid = GRID, solver: str = "sparse"
+) -> dict[str, jax.Array]:
     """Every stationary number of a comfort report on an ISO 8608 road, in one compiled call.
 
     The values of :func:`ride_jax.ride_metrics`, :func:`ride_jax.seat_metrics`,
@@ -228,6 +231,8 @@ def stationary_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> dict[str, 
         road: :class:`~ride_jax.ISO8608Road`.
         speed: forward speed, m/s (> 0).
         grid: quadrature :class:`~ride_jax.Grid` (static).
+        solver: the linear solve (static), as :func:`ride_jax.stationary_rms`'s.
+            ``ride-jax comfort`` takes ``"dense"``, which compiles faster for one design.
 
     Returns:
         dict of scalars: ``seat_aw``, ``head_aw``, ``floor_aw`` (Wk), ``seat_aw_x``,
@@ -241,13 +246,15 @@ def stationary_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> dict[str, 
     if not isinstance(road, ISO8608Road):
         raise ValueError(f"stationary_comfort needs an ISO8608Road, got {type(road).__name__}")
     check_positive("speed", speed, "m/s")
+    _check_solver(solver)
     if is_concrete(speed):  # jnp.asarray of a Python float compiles a convert_element_type
         speed = np.asarray(speed, dtype=float)
     # A concrete design (the command line, a notebook cell) with the cache on: traced once per
     # machine (tracing and lowering took 5 of the 8 s of a warm `ride-jax comfort`).
     args = (vehicle, road, jnp.asarray(speed, dtype=float))
-    fingerprint = ["stationary_comfort", dataclasses.asdict(grid)]
-    return exported_call(_stationary_comfort_jit, args, dict(grid=grid), fingerprint=fingerprint)
+    fingerprint = ["stationary_comfort", dataclasses.asdict(grid), solver]
+    static = dict(grid=grid, solver=solver)
+    return exported_call(_stationary_comfort_jit, args, static, fingerprint=fingerprint)
 
 
 def axis_keys(aw: Mapping[str, float]) -> dict:

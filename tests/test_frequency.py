@@ -155,6 +155,15 @@ def test_dense_solver_matches_the_reference_and_the_sparse_solver():
     }
     np.testing.assert_allclose(rms["dense"], _numpy_rms(v, road, 14.0, CH, WT), rtol=5e-3)
     np.testing.assert_allclose(rms["dense"], rms["sparse"], rtol=1e-11)
+    # The PSD too (the seat PSD figure takes the dense solve, REPORT_SOLVER).
+    f = np.array([0.5, 1.2, 4.0, 9.5])
+    psd = {
+        s: np.asarray(
+            F.stationary_psd(v, road, f, speed=14.0, channels=CH, weightings=WT, solver=s)
+        )
+        for s in F.SOLVERS
+    }
+    np.testing.assert_allclose(psd["dense"], psd["sparse"], rtol=1e-11)
 
     def metrics(k):
         m = F.ride_metrics(v.replace(k_susp=k), road, speed=14.0, solver="dense")
@@ -168,6 +177,8 @@ def test_dense_solver_matches_the_reference_and_the_sparse_solver():
         np.testing.assert_allclose(jac[:, i], fd, rtol=1e-5, atol=1e-9 * np.max(np.abs(fd)))
     with pytest.raises(ValueError, match="solver must be one of sparse, dense, got 'lu'"):
         F.ride_metrics(v, road, speed=14.0, solver="lu")
+    with pytest.raises(ValueError, match="solver must be one of sparse, dense, got 'lu'"):
+        F.stationary_psd(v, road, f, speed=14.0, channels=CH, solver="lu")
 
 
 def _with_lightest_damping(v, zeta):

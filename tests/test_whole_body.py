@@ -92,6 +92,20 @@ def test_the_comfort_commands_program_loaded_or_traced(watch_exported_calls):
         assert float(traced[key]) == pytest.approx(float(value), rel=1e-12), key
 
 
+def test_the_comfort_program_by_either_solve():
+    """`ride-jax comfort` takes the dense solve (REPORT_SOLVER, which compiles faster): both
+    solves give every number of the program to round-off; an unknown solve is named."""
+    from ride_jax import _whole_body
+
+    road = rj.iso8608_road("C", tracks="independent")
+    sparse = _whole_body.stationary_comfort(CAR, road, speed=20.0)
+    dense = _whole_body.stationary_comfort(CAR, road, speed=20.0, solver="dense")
+    for key, value in sparse.items():
+        assert float(dense[key]) == pytest.approx(float(value), rel=1e-11), key
+    with pytest.raises(ValueError, match="solver must be one of sparse, dense, got 'lu'"):
+        _whole_body.stationary_comfort(CAR, road, speed=20.0, solver="lu")
+
+
 def test_h_seat_default_and_validation():
     v = rj.paper_vehicle()
     assert float(v.h_seat) == 0.0
