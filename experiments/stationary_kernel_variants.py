@@ -250,7 +250,7 @@ def _round_robin(n: int) -> list[tuple[np.ndarray, np.ndarray]]:
 def jacobi_eigh(a: jax.Array, sweeps: int = 6) -> tuple[jax.Array, jax.Array]:
     """Eigenvalues (ascending) and eigenvectors of a batch of symmetric ``a`` (B, n, n; n even)
     by ``sweeps`` cyclic Jacobi sweeps, each ``n - 1`` rounds of ``n / 2`` rotations at once,
-    with the batch on the last (vectorised) axis. (The same per matrix, vmapped, ran 3-4x
+    with the batch on the last (vectorised) axis. (The same per matrix, vmapped, ran 2-5x
     slower: its innermost axis is a matrix row of 10.)"""
     n = a.shape[-1]
     rounds = _round_robin(n)
