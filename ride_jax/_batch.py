@@ -434,8 +434,8 @@ def _stationary_columns(
     The model is assembled once and every metric (the problem's too, in the frequency domain)
     takes it: one assembly in the traced program instead of one per metric. ``shared``: the
     index of the problem's scenario on this very road and speed (:func:`_shared_scenario`), or
-    None. With ``"feasible"``, that scenario's ride metrics then come from the sweep's own solve
-    (every channel they need is added to it), and each design is solved once instead of twice.
+    None (always None without ``"feasible"``). That scenario's ride metrics then come from the
+    sweep's own solve (every channel they need is added to it): each design is solved once.
     """
     from ._frequency import GRID, METRIC_CHANNELS, model_ride_metrics, stationary_rms
 
@@ -458,20 +458,15 @@ def _stationary_columns(
         channels.append("floor_acc")
         weights.append("Wk")
     out: dict[str, jax.Array] = {}
-    known = {}
-    if shared is not None and "feasible" in metrics:
+    known = None
+    if shared is not None:
         more = [(c, w) for c, w in zip(channels, weights, strict=True) if c not in METRIC_CHANNELS]
+        names, wts = tuple(c for c, _ in more), tuple(w for _, w in more)
         # GRID and the sparse solve: what DesignProblem.scenario_metrics takes (ride_metrics'
         # defaults), so the shared metrics are the problem's own.
-        ride, rms = model_ride_metrics(
-            model, road, speed, GRID, "sparse", tuple(c for c, _ in more), tuple(w for _, w in more)
-        )
-        known[shared] = ride
-        at = {"seat_acc": ride.seat_aw, "head_acc": ride.head_aw}
-        for c in range(1, 5):
-            at[f"susp_defl_{c}"] = ride.susp_defl_rms[c - 1]
-            at[f"tyre_force_{c}"] = ride.tyre_force_rms[c - 1]
-        at.update({c: rms[i] for i, (c, _) in enumerate(more)})
+        ride, rms = model_ride_metrics(model, road, speed, GRID, "sparse", names, wts)
+        known = {shared: ride}
+        at = {c: rms[i] for i, c in enumerate((*METRIC_CHANNELS, *names))}
     elif channels:
         rms = stationary_rms(
             model, road, speed=speed, channels=tuple(channels), weightings=tuple(weights)
@@ -510,10 +505,8 @@ def _stationary_columns(
         for i, col in enumerate(_MODE_COLUMNS):
             out[col] = freq[i]
     if "feasible" in metrics:
-        if problem.domain == "frequency":
-            g = problem.evaluate_metrics(model, problem.scenario_metrics(model, known=known))[1]
-        else:
-            g = problem.constraint_values(vehicle)
+        design = model if problem.domain == "frequency" else vehicle
+        g = problem.evaluate_with_metrics(design, known=known)[1]
         out["constraint_max"] = jnp.max(g)
         out["feasible"] = jnp.all(g <= 0.0)
     return out
@@ -609,10 +602,12 @@ def _shared_scenario(problem, drive: Condition) -> int | None:
     The default sweep's feasibility is the standard problem's limits on the sweep's condition;
     computing its ride metrics again cost as much as every other metric together (a second
     solve of each design)."""
-    if problem is None or problem.domain != "frequency":
-        return None
     from ._frequency import ride_metrics
+    from ._problem import DesignProblem
 
+    # A subclass may compute its metrics its own way (the rule of DesignProblem.fingerprint).
+    if type(problem) is not DesignProblem or problem.domain != "frequency":
+        return None
     if problem.frequency_metrics is not ride_metrics:  # not the metrics the sweep solves
         return None
     road, speed = jax.tree.flatten(drive.road), np.asarray(drive.speed, dtype=float)

@@ -839,8 +839,9 @@ METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
 def model_ride_metrics(
     model: Model, road, speed, grid, solver, channels=(), weightings=()
 ) -> tuple[RideMetrics, jax.Array]:
-    """:class:`RideMetrics` of an assembled model, and the r.m.s. of further ``channels``
-    (names from :data:`CHANNELS`, with their ``weightings``) from the same grid and solve."""
+    """:class:`RideMetrics` of an assembled model, and the r.m.s. of every channel solved:
+    :data:`METRIC_CHANNELS`, then the further ``channels`` (names from :data:`CHANNELS`, with
+    their ``weightings``), from the same grid and solve."""
     idx = tuple(CHANNELS.index(c) for c in (*METRIC_CHANNELS, *channels))
     weights = (*METRIC_WEIGHTS, *weightings)
     rms = model_stationary_rms(model, road, speed, idx, weights, grid, solver)
@@ -853,7 +854,7 @@ def model_ride_metrics(
         static_tyre_load=static,
         tyre_load_ratio=rms[6:10] / static,
     )
-    return metrics, rms[10:]
+    return metrics, rms
 
 
 @functools.partial(jax.jit, static_argnames=("grid", "solver"))

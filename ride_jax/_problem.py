@@ -644,9 +644,12 @@ class DesignProblem:
         """
         return self.evaluate_with_metrics(vehicle, solver=solver)[:2]
 
-    def evaluate_with_metrics(self, vehicle: Vehicle, *, solver: str = "sparse") -> tuple:
+    def evaluate_with_metrics(
+        self, vehicle: Vehicle, *, solver: str = "sparse", known: Mapping | None = None
+    ) -> tuple:
         """:meth:`evaluate` and the :meth:`scenario_metrics` it came from, ``(objective,
-        constraints, metrics)``: what the optimiser evaluates at each design.
+        constraints, metrics)``: what the optimiser evaluates at each design. ``known`` as
+        :meth:`scenario_metrics` (a sweep's own solve of a scenario, ``ride_jax.evaluate``).
 
         In the frequency domain the model is assembled once, here, and shared by every
         scenario's metrics, the constraints and the design check (a traced program then holds
@@ -655,7 +658,9 @@ class DesignProblem:
         """
         if self.domain == "frequency":
             vehicle = as_model(vehicle)
-        metrics = self.scenario_metrics(vehicle, solver=solver)
+        # ``known`` only when given: a subclass's scenario_metrics may not take it.
+        given = {} if known is None else {"known": known}
+        metrics = self.scenario_metrics(vehicle, solver=solver, **given)
         return (*self.evaluate_metrics(vehicle, metrics), metrics)
 
     def evaluate_metrics(self, vehicle: Vehicle | Model, metrics: Sequence[Any]) -> tuple:

@@ -35,6 +35,7 @@ from ._checks import check_positive, is_concrete
 from ._comfort import comfort_band, comfort_metrics, total_value
 from ._frequency import (
     GRID,
+    METRIC_CHANNELS,
     Grid,
     RideMetrics,
     _check_road,
@@ -179,7 +180,8 @@ def whole_body_metrics(
 def _whole_body_metrics_jit(vehicle, road, speed, grid, solver):
     # One model, one grid and one solve for the ride metrics and the seat's x and y axes.
     axes, weightings = SEAT_AXIS_CHANNELS[:2], SEAT_AXIS_WEIGHTINGS[:2]
-    m, xy = model_ride_metrics(as_model(vehicle), road, speed, grid, solver, axes, weightings)
+    m, rms = model_ride_metrics(as_model(vehicle), road, speed, grid, solver, axes, weightings)
+    xy = rms[len(METRIC_CHANNELS) :]
     total = jnp.sqrt(xy[0] ** 2 + xy[1] ** 2 + m.seat_aw**2)
     fields = {f.name: getattr(m, f.name) for f in dataclasses.fields(RideMetrics)}
     return WholeBodyMetrics(**fields, seat_aw_x=xy[0], seat_aw_y=xy[1], seat_total_value=total)

@@ -7,6 +7,7 @@ check is in ``test_sharding.py``.
 """
 
 import csv
+import dataclasses
 import math
 import os
 import stat
@@ -158,6 +159,12 @@ def test_the_problem_on_the_sweeps_own_condition_shares_its_solve(designs):
     seat_axes = problem.replace(objective_kind="seat_total_value")
     assert _batch._shared_scenario(seat_axes, drive) is None
     assert _batch._shared_scenario(problem.replace(domain="time"), drive) is None
+
+    class Mine(rj.DesignProblem):  # a subclass may compute its metrics its own way
+        pass
+
+    mine = Mine(**{f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)})
+    assert _batch._shared_scenario(mine, drive) is None
     table = rj.evaluate(
         designs, drive, metrics=("seat_aw", "feasible"), problem=both, progress=False
     )
