@@ -151,6 +151,16 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
 # --- traced programs (jax.export) --------------------------------------------------------------
 
 
+# XLA's options for a program that evaluates one design once (``ride-jax comfort``'s report, a
+# figure's curves), whose cost is its compile: LLVM's optimisation of the emitted code off, as
+# the test suite compiles (tests/conftest.py). XLA's own passes are unchanged and, without
+# fast-math, LLVM reorders no floating-point arithmetic: the comfort program's values moved by
+# 5e-15 (the seat-PSD figure's curves by 1e-12 at single frequencies: its exp and pow are
+# emitted differently), its compile fell from 2.8-3.6 to 1.7-1.9 s (jaxlib 0.12.1) and from 1.8
+# to 1.1 s (0.9.2), and its run grew from 2 to 4 ms (BENCHMARKS.md, 2026-12-18, eleventh
+# session).
+ONE_DESIGN_OPTIONS = {"xla_backend_optimization_level": 0}
+
 # The modules whose classes are :func:`exportable`: a deserialised program's output needs them
 # registered, so :func:`exported_call` imports these first (the decorator refuses any other).
 EXPORTABLE_MODULES = ("_frequency", "_whole_body")
@@ -205,7 +215,12 @@ _EXPORTED: dict[str, Callable] = {}
 
 
 def exported_call(
-    jitted: Callable, args: tuple, static: dict[str, Any], *, fingerprint: Any
+    jitted: Callable,
+    args: tuple,
+    static: dict[str, Any],
+    *,
+    fingerprint: Any,
+    compiler_options: dict[str, Any] | None = None,
 ) -> Any:
     """``jitted(*args, **static)``, traced once per machine instead of once per process.
 
@@ -230,6 +245,9 @@ def exported_call(
             values (names, numbers), never arrays, whose text numpy abbreviates. A file that
             cannot be read back (a half-written, corrupted or older-format one) is traced and
             written again. Writing a file deletes those not used for :data:`MAX_AGE_DAYS`.
+        compiler_options: XLA options (``jax.jit``'s) for the program of concrete arguments,
+            with or without the cache (e.g. :data:`ONE_DESIGN_OPTIONS`); under a
+            transformation the enclosing program's options hold.
 
     Returns:
         The output of ``jitted``.
@@ -243,10 +261,14 @@ def exported_call(
     # The program takes the arguments' leaves, so their classes (a Vehicle, a road) need no
     # serialisation of their own: the tree structure is part of the key instead.
     leaves, tree = jax.tree.flatten(args)
-    if fingerprint is None or not cache or not all(map(is_concrete, leaves)):
+    concrete = all(map(is_concrete, leaves))
+    if fingerprint is None or not cache or not concrete:
+        if concrete and compiler_options:
+            return _with_options(jitted, tuple(static), _frozen(compiler_options))(*args, **static)
         return jitted(*args, **static)
     record = {
         "fingerprint": fingerprint,
+        "compiler_options": compiler_options,
         "args": str(tree),
         "avals": [_aval(a) for a in leaves],
         "jax": jax.__version__,
@@ -275,8 +297,20 @@ def exported_call(
             exported = jax.export.export(flat)(*leaves)
             _write_quietly(path, exported.serialize)
             _prune_unused(path.parent)
-        call = _EXPORTED[key] = jax.jit(exported.call)
+        call = _EXPORTED[key] = jax.jit(exported.call, compiler_options=compiler_options)
     return call(*leaves)
+
+
+def _frozen(options: dict[str, Any]) -> tuple:
+    return tuple(sorted(options.items()))
+
+
+@functools.cache
+def _with_options(jitted: Callable, static: tuple[str, ...], options: tuple) -> Callable:
+    """``jitted`` compiled with XLA ``options`` (one wrapper per combination: its own jit cache)."""
+    import jax
+
+    return jax.jit(jitted, static_argnames=static, compiler_options=dict(options))
 
 
 @functools.cache

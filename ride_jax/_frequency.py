@@ -60,8 +60,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._cache import exportable
-from ._checks import check_positive
+from ._cache import ONE_DESIGN_OPTIONS, exportable, exported_call
+from ._checks import check_positive, is_concrete
 from ._model import CHANNELS, N_DOF, N_ROAD, Model, as_model, assemble, channel_names
 from ._road import ISO8608Road, iso8608_psd, track_coherence
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
@@ -801,6 +801,43 @@ def stationary_psd(
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
     speed = jnp.asarray(speed, dtype=float)
     return _stationary_psd_jit(vehicle, road, speed, f, idx, wts, solver)
+
+
+@functools.partial(jax.jit, static_argnames=("idx", "solver"))
+def _psd_curves_jit(vehicle, road, speed, f, idx, solver):
+    model = as_model(vehicle)
+    psd = _output_psd(model, road, speed, f, idx * 2, (None, "Wk"), solver)
+    a_w = model_stationary_rms(model, road, speed, idx, ("Wk",), GRID, solver)[0]
+    return psd[:, 0], psd[:, 1], a_w, jnp.sqrt(weighting_squared("Wk", f))
+
+
+def psd_curves(vehicle, road, freq_hz, *, speed, channel: str, solver: str = REPORT_SOLVER):
+    """A PSD figure's data for one design: the unweighted and the Wk-weighted PSD of
+    ``channel`` at ``freq_hz`` (as :func:`stationary_psd`), its Wk-weighted r.m.s. (as
+    :func:`stationary_rms`) and ``|Wk|`` at ``freq_hz``, as one program.
+
+    A concrete design with the compilation cache on runs a program traced once per machine
+    (:func:`ride_jax._cache.exported_call`): tracing and lowering the three programs took
+    0.8-1.5 s of every ``ride-jax optimise`` (BENCHMARKS.md, 2026-12-18, eleventh session).
+    One design, so compilation is its cost: LAPACK's LU by default (``REPORT_SOLVER``) and, for
+    a concrete design, LLVM's optimisation off (``ride_jax._cache.ONE_DESIGN_OPTIONS``).
+
+    Returns:
+        ``(psd (n_f,), weighted psd (n_f,), a_w (), |Wk| (n_f,))``.
+    """
+    _check_road(road)
+    _check_speed(speed)
+    check_frequencies(freq_hz)
+    _check_solver(solver)
+    idx = channel_index((channel,), vehicle)
+    f = np.ravel(np.asarray(freq_hz, dtype=float)) if is_concrete(freq_hz) else freq_hz
+    speed = np.asarray(speed, dtype=float) if is_concrete(speed) else speed
+    args = (vehicle, road, speed, f)
+    fingerprint = ["psd_curves", idx, solver, dataclasses.asdict(GRID)]
+    static = dict(idx=idx, solver=solver)
+    return exported_call(
+        _psd_curves_jit, args, static, fingerprint=fingerprint, compiler_options=ONE_DESIGN_OPTIONS
+    )
 
 
 @exportable  # returned by exported programs (the optimiser's, the comfort program)

@@ -17,10 +17,9 @@ import numpy as np
 from . import _paper
 from ._batch import pareto_front
 from ._comfort import ANNEX_C_BANDS, MAIN_BAND_EDGES
-from ._frequency import REPORT_SOLVER, stationary_psd, stationary_rms, transmissibility
+from ._frequency import psd_curves, transmissibility
 from ._io import atomic_path
 from ._modes import modes
-from ._weighting import weighting
 
 __all__ = [
     "new_figure",
@@ -684,15 +683,9 @@ def _psd_frequencies(f_range: tuple[float, float]) -> np.ndarray:
 
 
 def _psd_curves(vehicle, road, speed, channel: str, f: np.ndarray):
-    """Unweighted and Wk-weighted PSD of ``channel`` at ``f``, and its a_w."""
-    options = dict(speed=speed, solver=REPORT_SOLVER)  # one design: compile time is the cost
-    raw, wk = np.asarray(
-        stationary_psd(
-            vehicle, road, f, channels=(channel, channel), weightings=(None, "Wk"), **options
-        )
-    ).T
-    a_w = float(stationary_rms(vehicle, road, channels=(channel,), weightings="Wk", **options)[0])
-    return raw, wk, a_w
+    """Unweighted and Wk-weighted PSD of ``channel`` at ``f``, its a_w, and |Wk| at ``f``."""
+    raw, wk, a_w, w_k = psd_curves(vehicle, road, f, speed=speed, channel=channel)
+    return np.asarray(raw), np.asarray(wk), float(a_w), np.asarray(w_k)
 
 
 def prepare_figures(vehicle=None, road=None, *, speed: float | None = None) -> None:
@@ -704,7 +697,6 @@ def prepare_figures(vehicle=None, road=None, *, speed: float | None = None) -> N
     if vehicle is not None:
         f = _psd_frequencies(SEAT_PSD_RANGE_HZ)
         _psd_curves(vehicle, road, speed, "seat_acc", f)
-        np.asarray(weighting("Wk", f))
 
 
 def plot_seat_psd(
@@ -740,7 +732,7 @@ def plot_seat_psd(
     fig, ax = new_figure(width=7.5, height=4.4)
     what = "seat" if channel == "seat_acc" else "head"
     for k, (name, vehicle) in enumerate(designs.items()):
-        raw, wk, a_w = _psd_curves(vehicle, road, speed, channel, f)
+        raw, wk, a_w, w_k = _psd_curves(vehicle, road, speed, channel, f)
         tag = f"{name}: " if name else ""
         ax.loglog(f, raw, color=f"C{k}", lw=0.9, ls="--", alpha=0.8, label=f"{tag}unweighted")
         ax.loglog(f, wk, color=f"C{k}", lw=1.6, label=f"{tag}Wk weighted, a_w = {a_w:.3f} m/s$^2$")
@@ -750,7 +742,7 @@ def plot_seat_psd(
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel(f"{what} acceleration PSD ((m/s$^2$)$^2$/Hz)")
     twin = ax.twinx()
-    twin.semilogx(f, np.asarray(weighting("Wk", f)), color="0.45", lw=1.0, ls=":")
+    twin.semilogx(f, w_k, color="0.45", lw=1.0, ls=":")
     twin.set_ylim(0.0, 1.25)
     ticks = [t for t in (0.5, 1, 2, 5, 10, 20, 50, 80) if f_range[0] <= t <= f_range[1]]
     ax.set_xticks(ticks, [f"{t:g}" for t in ticks])

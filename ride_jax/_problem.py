@@ -627,10 +627,13 @@ class DesignProblem:
     @functools.cached_property
     def constraint_names(self) -> tuple[str, ...]:
         """Names of the entries of :meth:`constraint_values`, in order (from
-        :meth:`named_constraints`, traced abstractly: nothing is computed)."""
+        :meth:`named_constraints`, traced abstractly: nothing is computed). The trace takes the
+        dense solve: the names do not depend on the solver, and the unrolled elimination took
+        0.3 s longer to trace, once per process (BENCHMARKS.md, 2026-12-18, eleventh session)."""
 
         def named():
-            return self.named_constraints(self.vehicle, self.scenario_metrics(self.vehicle))
+            metrics = self.scenario_metrics(self.vehicle, solver="dense")
+            return self.named_constraints(self.vehicle, metrics)
 
         return jax.eval_shape(named).names
 

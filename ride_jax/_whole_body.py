@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._cache import exportable, exported_call
+from ._cache import ONE_DESIGN_OPTIONS, exportable, exported_call
 from ._checks import check_positive, is_concrete
 from ._comfort import comfort_band, comfort_metrics, total_value
 from ._frequency import (
@@ -226,7 +226,8 @@ def stationary_comfort(
     :func:`ride_jax.seat_resonance`, from one program instead of four (what ``ride-jax comfort``
     reads); jit-able, vmappable, differentiable. A concrete design with the compilation cache
     on (:func:`ride_jax.enable_compilation_cache`) runs a program traced once per machine and
-    kept in the cache, as the optimiser's is.
+    kept in the cache, as the optimiser's is. A concrete design's program is compiled for one
+    run (``ride_jax._cache.ONE_DESIGN_OPTIONS``: LLVM's optimisation off; equal to 5e-15).
 
     Arguments:
         vehicle: a single :class:`~ride_jax.Vehicle` or its :class:`~ride_jax.Model`.
@@ -256,7 +257,13 @@ def stationary_comfort(
     args = (vehicle, road, jnp.asarray(speed, dtype=float))
     fingerprint = ["stationary_comfort", dataclasses.asdict(grid), solver]
     static = dict(grid=grid, solver=solver)
-    return exported_call(_stationary_comfort_jit, args, static, fingerprint=fingerprint)
+    return exported_call(
+        _stationary_comfort_jit,
+        args,
+        static,
+        fingerprint=fingerprint,
+        compiler_options=ONE_DESIGN_OPTIONS,
+    )
 
 
 def axis_keys(aw: Mapping[str, float]) -> dict:

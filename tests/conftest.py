@@ -71,10 +71,10 @@ def watch_exported_calls(monkeypatch):
         calls = []
         real = module.exported_call
 
-        def spy(jitted, args, static, *, fingerprint):
+        def spy(jitted, args, static, *, fingerprint, **options):
             name = None if fingerprint is None else fingerprint[0]
             calls.append((name, all(map(is_concrete, jax.tree.leaves(args)))))
-            return real(jitted, args, static, fingerprint=fingerprint)
+            return real(jitted, args, static, fingerprint=fingerprint, **options)
 
         monkeypatch.setattr(module, "exported_call", spy)
         rj.enable_compilation_cache()

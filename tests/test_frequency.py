@@ -415,6 +415,8 @@ def test_plot_transmissibility_and_seat_psd_draw_the_reference_curves():
     psd = g * np.abs(h[:, 0] + h[:, 1]) ** 2
     np.testing.assert_allclose(raw.get_ydata(), psd, rtol=1e-9)
     np.testing.assert_allclose(wk.get_ydata(), psd * np.asarray(weighting("Wk", f)) ** 2, rtol=1e-9)
+    (dotted,) = fig.axes[1].get_lines()  # |Wk| on the right axis, from the figure's one program
+    np.testing.assert_allclose(dotted.get_ydata(), np.asarray(weighting("Wk", f)), rtol=1e-12)
     a_w = _numpy_rms(v, road, speed, ("seat_acc",), ("Wk",))[0]
     # The label rounds to 3 decimals: it must be the reference to within that rounding (plus the
     # quadrature's accuracy), not the same digits (the reference may sit on a rounding edge).

@@ -277,6 +277,31 @@ def test_exported_call_without_the_cache_is_a_plain_call(tmp_path):
     assert not (tmp_path / "cache").exists()
 
 
+@pytest.mark.parametrize("cached", [True, False])
+def test_exported_call_compiles_concrete_arguments_with_its_options(tmp_path, cached):
+    # XLA refuses an option it does not know: so the options reach the compile of concrete
+    # arguments, with the cache on (the exported program) and off (the plain program), and
+    # under a transformation the enclosing program's options hold instead.
+    import jax
+
+    program = jax.jit(lambda x, *, k: x * k, static_argnames=("k",))
+    x = np.arange(3.0)
+    call = lambda x, **options: _cache.exported_call(  # noqa: E731
+        program, (x,), {"k": 2.0}, fingerprint=["options test", cached], **options
+    )
+    before = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path) if cached else None)
+    try:
+        with pytest.raises(Exception, match="xla_no_such_option"):
+            call(x, compiler_options={"xla_no_such_option": 1})
+        np.testing.assert_array_equal(call(x, compiler_options=_cache.ONE_DESIGN_OPTIONS), 2 * x)
+        traced = jax.jit(lambda x: call(x, compiler_options={"xla_no_such_option": 1}))
+        np.testing.assert_array_equal(traced(x), 2 * x)
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
+    assert (tmp_path / "exported").exists() == cached
+
+
 def test_an_exportable_class_outside_the_listed_modules_is_refused():
     """exported_call imports EXPORTABLE_MODULES before it deserialises a program, so a class in
     any other module could not be rebuilt from a loaded program: the decorator says so."""
