@@ -5,6 +5,12 @@ Each command runs in a fresh interpreter (as a user runs it), with an empty comp
 filled). The yardstick, ``python -c "import jax"``, is measured in the same run, so the ratios
 compare like with like on a loaded machine too. Times are the best of ``--repeat`` runs.
 
+The commands run from this checkout (``PYTHONPATH``), with ride_jax's bytecode compiled first
+(``compileall``), as an installed package has it (pip compiles it at install) and as jax's own
+modules have it: with ``PYTHONDONTWRITEBYTECODE`` set (as on the development VMs) every run of a
+command would otherwise compile ride_jax's source again, 0.2-0.4 s that ``import jax`` does not
+pay (``--no-bytecode`` measures that).
+
 ``--profile`` adds, per command, where an empty-cache run spends its time: the number of
 programs compiled and the seconds in tracing, lowering to MLIR and XLA's backend compile (from
 ``jax.monitoring``), with the slowest programs by name.
@@ -15,6 +21,7 @@ programs compiled and the seconds in tracing, lowering to MLIR and XLA's backend
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import platform
@@ -100,9 +107,15 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true", help="where compile time goes")
     parser.add_argument("--only", metavar="CMD", action="append", help="only these commands")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument(
+        "--no-bytecode", action="store_true", help="do not compile ride_jax's bytecode first"
+    )
     args = parser.parse_args()
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1, got {args.repeat}")
+    if not args.no_bytecode:
+        # Written under ride_jax/__pycache__ (git-ignored) for this interpreter's version.
+        compileall.compile_dir(ROOT / "ride_jax", quiet=1)
     import jax
 
     py = sys.executable
@@ -147,6 +160,7 @@ def main() -> None:
         "import_jax_s": import_jax,
         "commands": rows,
         "repeat": args.repeat,
+        "ride_jax_bytecode": not args.no_bytecode,
         "jax": jax.__version__,
         "python": platform.python_version(),
         "cpus": os.cpu_count(),
