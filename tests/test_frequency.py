@@ -424,6 +424,29 @@ def test_plot_transmissibility_and_seat_psd_draw_the_reference_curves():
     assert abs(shown - a_w) <= 5e-4 + 1e-3 * a_w, (shown, a_w)
 
 
+def test_the_psd_figures_program_is_traced_once_per_machine(watch_exported_calls):
+    """plot_seat_psd's curves (F.psd_curves): with the cache on, one exported program for a
+    concrete design; its PSDs against the numpy reference response, its a_w against the dense
+    numpy integral, its |Wk| against weighting()."""
+    from pathlib import Path
+
+    calls = watch_exported_calls(F)
+    v, road, speed = rj.paper_vehicle(), iso8608_road("C", tracks="independent"), 20.0
+    f = np.geomspace(0.5, 40.0, 9)
+    raw, wk, a_w, w_k = F.psd_curves(v, road, f, speed=speed, channel="head_acc")
+    assert calls == [("psd_curves", True)]
+    assert list(Path(jax.config.jax_compilation_cache_dir, "exported").glob("*.jax"))
+    h = track_response_reference(v, f, speed, ("head_acc",))[:, 0]
+    g = 256e-6 * (f / speed / 0.1) ** -2.0 / speed
+    psd = g * (np.abs(h[:, 0]) ** 2 + np.abs(h[:, 1]) ** 2)  # independent tracks
+    np.testing.assert_allclose(raw, psd, rtol=1e-9)
+    np.testing.assert_allclose(wk, psd * np.asarray(weighting("Wk", f)) ** 2, rtol=1e-9)
+    np.testing.assert_allclose(w_k, np.asarray(weighting("Wk", f)), rtol=1e-12)
+    # GRID's validated worst error is 0.21 % (module docstring), on far lighter damping.
+    reference = _numpy_rms(v, road, speed, ("head_acc",), ("Wk",))[0]
+    assert float(a_w) == pytest.approx(reference, rel=2.5e-3)
+
+
 def test_ride_metrics_assembles_the_model_once(monkeypatch):
     from ride_jax import _model
 
