@@ -7,7 +7,8 @@ solve, many small fusions) is hit hardest under ``jacfwd`` x ``vmap`` (the batch
 the optimiser's L-BFGS program before it took the dense solve, ``ride_jax._optimise.SOLVER``).
 ``--xla_cpu_use_fusion_emitters=false`` (the code generation of jaxlib 0.9.0) cuts XLA's compile
 of the (sparse) ride metrics' Jacobian over 8 designs from 13.0 s to 7.6 s (their value: 4.1 s
-to 2.5 s) and the whole test suite's CPU time by 28 %; run times move by up to 30 % either way
+to 2.5 s) on the Intel Xeon VM, and from 4.6 s to 2.9 s (value 2.4 s to 1.9 s) on the AMD EPYC VM
+(2026-12-18), and the whole test suite's CPU time by 28 %; run times move by up to 30 % either way
 from run to run, results agree to 7e-13 (quiet 2-core VM; ``experiments/xla_cpu_fusion_emitter.py``
 reproduces it, BENCHMARKS.md has the figures). Of the programs measured, one compiles slower
 with it: the reverse-mode gradient of a batched ``stationary_rms`` (``benchmark_frequency.py``:
