@@ -11,7 +11,7 @@ import contextlib
 import dataclasses
 import json
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 # Only light modules at the top: ``ride-jax --help`` must answer without importing jax.
@@ -489,14 +489,18 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     scen = problem.scenarios[0]
     psd = isinstance(scen.road, ISO8608Road)  # a time-domain problem may start on an event
     # The optimiser's program runs for seconds without the GIL: meanwhile import matplotlib and
-    # load the seat-PSD figure's programs, so that the figures are drawn at once afterwards.
+    # load the seat-PSD figure's program, so that the figures are drawn at once afterwards.
     initial = problem.vehicle_from_design(jnp.asarray(problem.initial_design())) if psd else None
-    prepared = _in_background(lambda: prepare_figures(initial, scen.road, speed=scen.speed))
     try:
-        result = optimise(problem, starts=args.starts, method=args.method, progress=progress)
+        result = optimise(
+            problem,
+            starts=args.starts,
+            method=args.method,
+            progress=progress,
+            while_running=lambda: prepare_figures(initial, scen.road, speed=scen.speed),
+        )
     except OptimisationNaNError as err:
         raise ValueError(str(err)) from None
-    prepared.join()
     data = result.to_dict()
     shown = out
     out = staged_dir(out, what="--out")  # a hidden folder beside it until the command ends
@@ -1316,20 +1320,6 @@ def _interrupted(signum=None, frame=None) -> None:
     with contextlib.suppress(Exception):
         print(f"{_COMMAND[0]}: interrupted", file=sys.stderr, flush=True)
     os._exit(EXIT_INTERRUPTED)
-
-
-def _in_background(work: Callable[[], object]):
-    """Start ``work()`` in a daemon thread and return the thread (to ``join``). Only for work
-    done again in the foreground: its errors are dropped here and raised there."""
-    import threading
-
-    def run() -> None:
-        with contextlib.suppress(Exception):
-            work()
-
-    thread = threading.Thread(target=run, name="ride-jax-prepare", daemon=True)
-    thread.start()
-    return thread
 
 
 def _run_interruptibly(func, args: argparse.Namespace) -> int:

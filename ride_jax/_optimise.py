@@ -735,6 +735,7 @@ def solve(
     objective_tol: float = 1e-7,
     rho0: float = 10.0,
     progress: Callable[[str], None] | None = None,
+    while_running: Callable[[], object] | None = None,
 ) -> SolveResult:
     """Minimise ``f(x)`` subject to ``g(x) <= 0`` and bounds, from several starts at once.
 
@@ -775,6 +776,9 @@ def solve(
         progress: called with a line when the program starts and with a summary line at the end
             (the optimisation runs as one program: there is nothing to report between its
             iterations).
+        while_running: called once, with no arguments, when the program has been dispatched
+            and before its result is read: work done there (importing, drawing, loading other
+            programs) overlaps the optimisation, which runs in XLA's threads without the GIL.
 
     Returns:
         :class:`SolveResult`.
@@ -834,6 +838,12 @@ def solve(
     out = exported_call(
         _solve_program, args, dict(static, evaluator=wrapped), fingerprint=fingerprint
     )
+    if while_running is not None:
+        # Dispatched, not finished: the caller's work runs beside the program here rather than
+        # beside its loading, which holds the GIL (a warm `ride-jax optimise` on Python 3.13:
+        # 4.90 against 5.46 s median with its figures' preparation in a background thread
+        # started with the command; BENCHMARKS.md, 2026-12-18, eleventh session).
+        while_running()
     out = jax.tree.map(np.asarray, out)
     f = out["f"].astype(float)
     g = out["g"].astype(float).reshape(n_starts, -1)
@@ -1033,6 +1043,7 @@ def optimise(
     max_outer: int = 20,
     max_inner: int | None = None,
     progress: Callable[[str], None] | None = None,
+    while_running: Callable[[], object] | None = None,
 ) -> OptimiseResult:
     """Optimise a design problem: the best feasible design over several vmapped starts.
 
@@ -1046,6 +1057,7 @@ def optimise(
         max_outer, max_inner: iteration limits (see :func:`solve`).
         progress: called with a line when the (one-program) optimisation starts and with a
             summary line when it ends.
+        while_running: called once while the optimisation runs (see :func:`solve`).
 
     Returns:
         :class:`OptimiseResult` (status ``"infeasible"`` with the least-violating design when no
@@ -1069,6 +1081,7 @@ def optimise(
         max_outer=max_outer,
         max_inner=max_inner,
         progress=progress,
+        while_running=while_running,
     )
     n_nan = int(np.sum(sol.nan))
     if sol.best < 0:

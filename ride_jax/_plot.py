@@ -691,8 +691,8 @@ def _psd_curves(vehicle, road, speed, channel: str, f: np.ndarray):
 def prepare_figures(vehicle=None, road=None, *, speed: float | None = None) -> None:
     """Import matplotlib and, given a design, compile (or load) the programs
     :func:`plot_seat_psd` runs by default for designs shaped like ``vehicle``; nothing is drawn.
-    A command calls it in the background while its main computation runs, so that its figures
-    are drawn at once afterwards."""
+    A command calls it while its main computation runs (``ride-jax optimise``: the optimiser's
+    ``while_running``), so that its figures are drawn at once afterwards."""
     _pyplot()
     if vehicle is not None:
         f = _psd_frequencies(SEAT_PSD_RANGE_HZ)

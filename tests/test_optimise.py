@@ -47,6 +47,25 @@ def test_solver_matches_closed_form(method):
     assert np.all(r.multipliers > 0)
 
 
+def test_while_running_is_called_once_the_program_is_dispatched(monkeypatch):
+    # The command line loads its figures' program there, beside the optimiser's run: once,
+    # after the program is dispatched and before its result is read; the result is still the
+    # closed form's.
+    from ride_jax import _optimise
+
+    events = []
+    dispatch = _optimise.exported_call
+    monkeypatch.setattr(
+        _optimise,
+        "exported_call",
+        lambda *a, **k: (events.append("dispatched"), dispatch(*a, **k))[1],
+    )
+    starts = np.array([[1.0, 1.0], [5.0, 5.0], [0.2, 9.0]])
+    r = solve(quadratic, [0.1, 0.1], [10, 10], starts, while_running=lambda: events.append("run"))
+    assert events == ["dispatched", "run"]
+    np.testing.assert_allclose(r.x, [[2.5, 0.5]] * 3, atol=1e-4)
+
+
 def test_solver_reports_nan_and_never_returns_it():
     def bad(x, _aux):  # NaN for x0 < 2 (minimum near x0 = 2.77): the second start begins in it
         return (x[0] - 2.8) ** 2 + 0.1 * jnp.sqrt(x[0] - 2.0) + (x[1] - 2) ** 2, jnp.zeros((0,))
