@@ -6,7 +6,10 @@ round 2, and so on. Each run is a fresh interpreter (as a user runs the command)
 checkout on ``PYTHONPATH``; its wall time and its user + system CPU time are recorded. With a
 warm cache (the default) every checkout gets a cache folder of its own, filled by one run first;
 ``--empty`` gives every run a new empty folder. A checkout may carry ``XLA_FLAGS`` after an
-``@``. Prints best and median per checkout.
+``@``. Prints best and median per checkout. ride_jax's bytecode is not compiled first (as
+``benchmark_latency.py`` does): with ``PYTHONDONTWRITEBYTECODE`` set every checkout pays the same
+0.2-0.4 s a run for it, so differences hold and absolute times are that much above an
+installed package's.
 
     python experiments/ab_latency.py --rounds 5 old=/path/to/old new=. -- optimise --quiet
     python experiments/ab_latency.py --empty --rounds 4 old=../old new=. -- comfort

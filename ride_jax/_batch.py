@@ -603,10 +603,10 @@ def _shared_scenario(problem, drive: Condition) -> int | None:
     computing its ride metrics again cost as much as every other metric together (a second
     solve of each design)."""
     from ._frequency import ride_metrics
-    from ._problem import DesignProblem
 
-    # A subclass may compute its metrics its own way (the rule of DesignProblem.fingerprint).
-    if type(problem) is not DesignProblem or problem.domain != "frequency":
+    # Only a plain frequency-domain DesignProblem: a subclass may compute its metrics its own
+    # way (DesignProblem.fingerprint's rule, asked rather than repeated).
+    if problem is None or problem.fingerprint() is None:
         return None
     if problem.frequency_metrics is not ride_metrics:  # not the metrics the sweep solves
         return None

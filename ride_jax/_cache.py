@@ -9,11 +9,11 @@ The compilation cache skips XLA's compile, not the tracing and lowering before i
 optimiser's program (the model under ``vmap(jacfwd)`` inside a ``while_loop``) those take 8 of
 a warm ``ride-jax optimise``'s 20 s, and 5 of a warm ``comfort``'s 8 s, so :func:`exported_call`
 also keeps the commands' programs traced (the optimiser's solve, the stationary comfort
-program, ``simulate``'s and the sweep's), as :mod:`jax.export` serialisations in the
-``exported`` subfolder: a repeated run deserialises one (a fraction of a second) and JAX's cache
-then supplies the compiled code. Every edit or upgrade of ride_jax, jax or jaxlib gives its
-programs new keys, so a program not used for :data:`MAX_AGE_DAYS` is deleted when a new one is
-written (using one, by loading it, renews it).
+program, the seat-PSD figure's curves, ``simulate``'s and the sweep's), as :mod:`jax.export`
+serialisations in the ``exported`` subfolder: a repeated run deserialises one (a fraction of a
+second) and JAX's cache then supplies the compiled code. Every edit or upgrade of ride_jax, jax
+or jaxlib gives its programs new keys, so a program not used for :data:`MAX_AGE_DAYS` is deleted
+when a new one is written (using one, by loading it, renews it).
 """
 
 from __future__ import annotations
@@ -264,7 +264,8 @@ def exported_call(
     concrete = all(map(is_concrete, leaves))
     if fingerprint is None or not cache or not concrete:
         if concrete and compiler_options:
-            return _with_options(jitted, tuple(static), _frozen(compiler_options))(*args, **static)
+            options = tuple(sorted(compiler_options.items()))
+            return _with_options(jitted, tuple(static), options)(*args, **static)
         return jitted(*args, **static)
     record = {
         "fingerprint": fingerprint,
@@ -299,10 +300,6 @@ def exported_call(
             _prune_unused(path.parent)
         call = _EXPORTED[key] = jax.jit(exported.call, compiler_options=compiler_options)
     return call(*leaves)
-
-
-def _frozen(options: dict[str, Any]) -> tuple:
-    return tuple(sorted(options.items()))
 
 
 @functools.cache

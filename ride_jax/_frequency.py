@@ -806,9 +806,10 @@ def stationary_psd(
 @functools.partial(jax.jit, static_argnames=("idx", "solver"))
 def _psd_curves_jit(vehicle, road, speed, f, idx, solver):
     model = as_model(vehicle)
-    psd = _output_psd(model, road, speed, f, idx * 2, (None, "Wk"), solver)
+    psd = _output_psd(model, road, speed, f, idx, (None,), solver)[:, 0]
+    wk2 = weighting_squared("Wk", f)  # _output_psd's weighted PSD is the unweighted times this
     a_w = model_stationary_rms(model, road, speed, idx, ("Wk",), GRID, solver)[0]
-    return psd[:, 0], psd[:, 1], a_w, jnp.sqrt(weighting_squared("Wk", f))
+    return psd, psd * wk2, a_w, jnp.sqrt(wk2)
 
 
 def psd_curves(vehicle, road, freq_hz, *, speed, channel: str, solver: str = REPORT_SOLVER):

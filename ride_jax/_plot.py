@@ -728,11 +728,16 @@ def plot_seat_psd(
     if channel not in ("seat_acc", "head_acc"):
         raise ValueError(f"channel must be 'seat_acc' or 'head_acc', got {channel!r}")
     designs = vehicles if isinstance(vehicles, dict) else {"": vehicles}
+    if not designs:
+        raise ValueError("vehicles must hold at least one design, got an empty dict")
     f = _psd_frequencies(f_range)
+    curves = {
+        name: _psd_curves(vehicle, road, speed, channel, f) for name, vehicle in designs.items()
+    }
+    w_k = next(iter(curves.values()))[3]  # |Wk| at f: the same for every design
     fig, ax = new_figure(width=7.5, height=4.4)
     what = "seat" if channel == "seat_acc" else "head"
-    for k, (name, vehicle) in enumerate(designs.items()):
-        raw, wk, a_w, w_k = _psd_curves(vehicle, road, speed, channel, f)
+    for k, (name, (raw, wk, a_w, _)) in enumerate(curves.items()):
         tag = f"{name}: " if name else ""
         ax.loglog(f, raw, color=f"C{k}", lw=0.9, ls="--", alpha=0.8, label=f"{tag}unweighted")
         ax.loglog(f, wk, color=f"C{k}", lw=1.6, label=f"{tag}Wk weighted, a_w = {a_w:.3f} m/s$^2$")

@@ -422,6 +422,8 @@ def test_plot_transmissibility_and_seat_psd_draw_the_reference_curves():
     # quadrature's accuracy), not the same digits (the reference may sit on a rounding edge).
     shown = float(re.search(r"a_w = ([0-9.]+)", wk.get_label()).group(1))
     assert abs(shown - a_w) <= 5e-4 + 1e-3 * a_w, (shown, a_w)
+    with pytest.raises(ValueError, match="vehicles must hold at least one design"):
+        rj.plot_seat_psd({}, road, speed=speed)
 
 
 def test_the_psd_figures_program_is_traced_once_per_machine(watch_exported_calls):
