@@ -347,16 +347,21 @@ def _dense_response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[i
     jw = (1j * omega)[:, None, None]
     u = jnp.stack(road_in, axis=1)  # (n_f, 4, n_rhs)
     z = K[None] - (omega**2)[:, None, None] * M[None] + jw * C[None]
-    q = jnp.linalg.solve(z, (K_road[None] + jw * C_road[None]) @ u)  # (n_f, n, n_rhs)
+    q = jnp.linalg.solve(z, _apply(K_road[None] + jw * C_road[None], u))  # (n_f, n, n_rhs)
     n = M.shape[-1]
     rows = jnp.asarray(np.array(idx))
     c_out, d_out = model.state_space.C[rows], model.state_space.D[rows]
-    return (
-        c_out[None, :, :n] @ q
-        + c_out[None, :, n:] @ (jw * q)
-        + d_out[None, :, :N_ROAD] @ u
-        + d_out[None, :, N_ROAD:] @ (jw * u)
+    return _apply(c_out[None, :, :n] + jw * c_out[None, :, n:], q) + _apply(
+        d_out[None, :, :N_ROAD] + jw * d_out[None, :, N_ROAD:], u
     )
+
+
+def _apply(a: jax.Array, v: jax.Array) -> jax.Array:
+    """``a @ v`` per frequency, ``a`` (n_f or 1, r, c) and ``v`` (n_f, c, n_rhs), as a broadcast
+    product summed over ``c``, which XLA:CPU fuses with its operands. As batched matrix products
+    (``dot_general`` over frequencies) the optimiser's model Jacobian over 8 designs ran 44 against
+    23 ms on jaxlib 0.12.1 (BENCHMARKS.md, 2026-12-18, twelfth session)."""
+    return jnp.sum(a[..., None] * v[:, None, :, :], axis=2)
 
 
 def _gather(matrix: jax.Array, index: list[tuple[int, int]]) -> list[jax.Array]:
