@@ -99,10 +99,11 @@ class Evaluator:
 # The stationary response's linear solve in the optimiser's program, by method (SOLVERS of
 # ride_jax._frequency). A solve's wall time is its compilation plus its evaluations. L-BFGS
 # converges in about a hundred evaluations of a few starts, so with an empty cache compilation
-# dominates: LAPACK's LU compiles about twice as fast as the unrolled sparse elimination under
-# vmap(jacfwd) (the standard problem's program: 13-15 s against 27 s from trace to executable)
-# for about 1 s more of running at 8 starts. Adam takes thousands of evaluations, each about 1.8
-# times as fast with the sparse elimination (BENCHMARKS.md). One entry per METHODS.
+# dominates: LAPACK's LU compiles faster than the unrolled sparse elimination under
+# vmap(jacfwd) (the standard problem's first run, trace to result: 10-14 s against 12-17 s) and
+# runs 1-2 s longer at 8 starts (1.3-2.7 against 0.6-0.8 s, BENCHMARKS.md, 2026-12-18, twelfth
+# session). Adam takes thousands of evaluations, each about 1.8 times as fast with the sparse
+# elimination. One entry per METHODS.
 SOLVER = {"lbfgs": "dense", "adam": "sparse"}
 
 
