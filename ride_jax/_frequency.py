@@ -17,7 +17,7 @@ XLA compiles it slowly, most of all under ``jacfwd``. ``solver="dense"`` solves 
 by LAPACK's LU per frequency (``jnp.linalg.solve``, as for a vehicle with extra occupants): a few
 times slower per design, but a smaller program that compiles in about half the time under
 ``jacfwd`` (the standard problem's metrics and their Jacobian over 8 designs, from trace to
-executable: 5.0-5.5 s against 10-14 s; a run 24-32 against 6-9 ms on jaxlib 0.12.1). The L-BFGS
+executable: 5-8 s against 10-14 s; a run 23-32 against 6-8 ms on jaxlib 0.12.1). The L-BFGS
 optimiser, which evaluates a handful of starts about a hundred times and whose wall time is
 mostly compilation, uses it (``ride_jax._optimise.SOLVER``). Both agree to round-off
 (``tests/test_frequency.py``).
