@@ -69,10 +69,13 @@ def array_module(*trees: Any):
 def as_jax_arrays(tree: Any) -> Any:
     """``tree`` with every leaf a jax array: the way back from :func:`array_module`'s numpy.
 
-    A device transfer only; ``np.asarray`` first because ``jnp.asarray`` of a numpy or Python
-    scalar compiles a ``convert_element_type`` program.
+    A device transfer only (``jax.device_put``, the same dtype as ``jnp.asarray``): an eager
+    ``jnp.asarray`` compiles a program, of a Python scalar a ``convert_element_type`` and, on
+    jax 0.12, of any numpy array a ``stage`` for each new shape (14 of them in a ``ride-jax
+    comfort``: 0.27 s with an empty cache and 0.09-0.11 s with a warm one, against 0.02 s for
+    the transfers; BENCHMARKS.md, 2026-12-18, twelfth session).
     """
-    return jax.tree.map(lambda a: jnp.asarray(np.asarray(a)), tree)
+    return jax.tree.map(lambda a: jax.device_put(np.asarray(a)), tree)
 
 
 def _message(name: str, rule: str, unit: str, shown: Any) -> str:

@@ -447,8 +447,6 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     import json as _json
     from pathlib import Path
 
-    import jax.numpy as jnp
-
     from ._io import check_writable_dir, staged_dir, write_text_atomic
     from ._optimise import OptimisationNaNError, optimise
     from ._plot import plot_optimisation_history, plot_seat_psd, prepare_figures
@@ -490,7 +488,7 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     psd = isinstance(scen.road, ISO8608Road)  # a time-domain problem may start on an event
     # The optimiser's program runs for seconds without the GIL: meanwhile import matplotlib and
     # load the seat-PSD figure's program, so that the figures are drawn at once afterwards.
-    initial = problem.vehicle_from_design(jnp.asarray(problem.initial_design())) if psd else None
+    initial = problem.vehicle_from_design(problem.initial_design()) if psd else None
     try:
         result = optimise(
             problem,

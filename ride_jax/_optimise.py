@@ -40,6 +40,7 @@ import numpy as np
 import optax
 
 from ._cache import exported_call
+from ._checks import as_jax_arrays
 from ._design import from_design, to_design, unit_to_value
 from ._problem import DesignProblem, comfort_value
 from ._vehicle import Vehicle
@@ -815,12 +816,13 @@ def solve(
             f"{x0.shape[1]} variables as one compiled program (compiled on a problem's first "
             "run, then loaded from the compilation cache)..."
         )
+    starts, low, high, logs = as_jax_arrays((x0, lower, upper, log_scale))
     args = (
-        jnp.asarray(x0),
+        starts,
         aux_b,
-        jnp.asarray(lower),
-        jnp.asarray(upper),
-        jnp.asarray(log_scale),
+        low,
+        high,
+        logs,
         float(rho0),
         float(feasibility_tol),
         float(objective_tol),

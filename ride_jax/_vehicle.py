@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import RULE_TEXT, array_module, check_rule, holds, is_concrete
+from ._checks import RULE_TEXT, array_module, as_jax_arrays, check_rule, holds, is_concrete
 from ._io import read_toml_or_json, write_text_atomic
 from ._occupants import (
     BODY_MODELS,
@@ -209,7 +209,7 @@ def _as_field(name: str, value: Any) -> jax.Array:
         raise ValueError(f"{name} must be a number, got {value!r}")
     try:
         if array_module(value) is np:  # numpy first: jnp.asarray(1.0) compiles a program
-            arr = jnp.asarray(np.asarray(value, dtype=jnp.result_type(float)))
+            arr = as_jax_arrays(np.asarray(value, dtype=jnp.result_type(float)))
         else:
             arr = jnp.asarray(value, dtype=jnp.result_type(float))
     except (TypeError, ValueError) as err:
@@ -222,7 +222,7 @@ def _as_field(name: str, value: Any) -> jax.Array:
             # numpy for a concrete value: an eager jnp.broadcast_to compiles a program.
             xp, a = (np, np.asarray(arr)) if concrete else (jnp, arr)
             a = xp.broadcast_to(a[..., None] if a.ndim == 0 else a, (*a.shape[:-1], 4))
-            arr = jnp.asarray(a)
+            arr = as_jax_arrays(a) if concrete else a
         elif arr.shape[-1] != 4:
             raise ValueError(
                 f"{name} is per corner: give 1 or 4 values (front left, front right, "
