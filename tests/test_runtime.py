@@ -127,6 +127,35 @@ def test_repeated_command_loads_its_programs_from_the_cache(tmp_path):
     assert not (tmp_path / "xdg").exists() and not (tmp_path / "home").exists()
 
 
+def test_a_concrete_vehicle_and_its_model_compile_no_program():
+    # A vehicle from Python numbers and its assembled model are numpy work and device transfers:
+    # no XLA program (jnp.asarray of a numpy array compiles a "stage" program per shape on jax
+    # 0.12: 13 here before as_jax_arrays transferred). A fresh interpreter, as programs compiled
+    # earlier in this process would hide one.
+    script = textwrap.dedent(
+        """
+        import jax
+        jax.config.update("jax_enable_x64", True)
+        compiled = []
+        def listen(name, secs, **kwargs):
+            if name == "/jax/core/compile/backend_compile_duration":
+                compiled.append(name)
+        jax.monitoring.register_event_duration_secs_listener(listen)
+        import ride_jax as rj
+        vehicle = rj.paper_vehicle().replace(k_susp=[15e3, 15.5e3, 16e3, 16.5e3], c_seat=480.0)
+        model = rj.assemble(vehicle)
+        print(len(compiled), model.matrices.M.dtype, type(model.matrices.K).__module__)
+        """
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT), RIDE_JAX_CACHE_DIR="")
+    run = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    count, dtype, module = run.stdout.split()
+    assert (count, dtype) == ("0", "float64") and module.startswith("jax")
+
+
 def test_empty_cache_variable_switches_the_cache_off(tmp_path):
     env = _env(tmp_path, "")
     events, _ = _run(["modes"], env)
