@@ -57,6 +57,9 @@ def main() -> None:
     parser.add_argument("checkouts", nargs="+", metavar="LABEL=CHECKOUT[@XLA_FLAGS]")
     args = parser.parse_args(sys.argv[1:split])
     argv = sys.argv[split + 1 :]
+    bad = [item for item in args.checkouts if "=" not in item]
+    if bad:
+        sys.exit(f"each checkout is LABEL=PATH[@XLA_FLAGS], got {bad[0]!r}")
     checkouts = dict(item.split("=", 1) for item in args.checkouts)
     with tempfile.TemporaryDirectory() as tmp:
         caches = {label: os.path.join(tmp, f"cache-{label}") for label in checkouts}

@@ -348,16 +348,17 @@ def _dense_response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[i
     jw = (1j * omega)[:, None, None]
     u = jnp.stack(road_in, axis=1)  # (n_f, 4, n_rhs)
     z = K[None] - (omega**2)[:, None, None] * M[None] + jw * C[None]
-    q = jnp.linalg.solve(z, _apply(K_road[None] + jw * C_road[None], u))  # (n_f, n, n_rhs)
+    force = _batched_matmul(K_road[None] + jw * C_road[None], u)
+    q = jnp.linalg.solve(z, force)  # (n_f, n, n_rhs)
     n = M.shape[-1]
     rows = jnp.asarray(np.array(idx))
     c_out, d_out = model.state_space.C[rows], model.state_space.D[rows]
-    return _apply(c_out[None, :, :n] + jw * c_out[None, :, n:], q) + _apply(
-        d_out[None, :, :N_ROAD] + jw * d_out[None, :, N_ROAD:], u
-    )
+    from_q = _batched_matmul(c_out[None, :, :n] + jw * c_out[None, :, n:], q)
+    from_u = _batched_matmul(d_out[None, :, :N_ROAD] + jw * d_out[None, :, N_ROAD:], u)
+    return from_q + from_u
 
 
-def _apply(a: jax.Array, v: jax.Array) -> jax.Array:
+def _batched_matmul(a: jax.Array, v: jax.Array) -> jax.Array:
     """``a @ v`` per frequency, ``a`` (n_f or 1, r, c) and ``v`` (n_f, c, n_rhs), as a broadcast
     product summed over ``c``, which XLA:CPU fuses with its operands. As batched matrix products
     (``dot_general`` over frequencies) the optimiser's model Jacobian over 8 designs ran 44 against

@@ -153,8 +153,8 @@ def _values_jit(evaluator: Evaluator, x: jax.Array, aux: Any):
 
 
 def _batched_aux(aux: Any, size: int):
-    return jax.tree.map(
-        lambda leaf: jnp.asarray(np.broadcast_to(leaf, (size, *np.shape(leaf)[1:]))), aux
+    return as_jax_arrays(
+        jax.tree.map(lambda leaf: np.broadcast_to(leaf, (size, *np.shape(leaf)[1:])), aux)
     )
 
 
@@ -805,7 +805,7 @@ def solve(
                 None if evaluator.fingerprint is None else ["no aux", evaluator.fingerprint]
             ),
         )
-        aux_b = jnp.zeros(n_starts)
+        aux_b = as_jax_arrays(np.zeros(n_starts))
     else:
         wrapped, aux_b = evaluator, _batched_aux(aux, n_starts)
     if progress is not None:
@@ -1104,8 +1104,8 @@ def optimise(
             f"(worst: {problem.constraint_names[worst]} = {sol.constraints[b, worst]:+.3g})"
         )
     x_init = xs[0]
-    vehicle = problem.vehicle_from_design(jnp.asarray(sol.x[b]))
-    vehicle_init = problem.vehicle_from_design(jnp.asarray(x_init))
+    vehicle = problem.vehicle_from_design(sol.x[b])
+    vehicle_init = problem.vehicle_from_design(x_init)
     # Metrics come from the solver's own (compiled) evaluations: no second compile.
     pick = lambda tree, i: jax.tree.map(lambda leaf: leaf[i], tree)  # noqa: E731
     metrics_init, metrics_fin = pick(sol.extras_initial, 0), pick(sol.extras, b)
@@ -1241,14 +1241,14 @@ def optimise_pareto_front(
         problem.lower,
         problem.upper,
         np.tile(xs, (2, 1)),
-        aux=jnp.asarray(lanes),
+        aux=lanes,
         log_scale=problem.log_scale,
         method=method,
         max_outer=max_outer,
     )
 
     def measure_of(x):
-        vehicle = problem.vehicle_from_design(jnp.asarray(x))
+        vehicle = problem.vehicle_from_design(x)
         return float(jnp.max(_measure(problem, problem.scenario_metrics(vehicle), against)))
 
     def best_of(lane):
