@@ -19,9 +19,13 @@ design (``cost_analysis``) and the flop rate that makes, against the machine's p
 ``/proc/cpuinfo`` (cores x GHz x double flops per cycle of its widest FMA, two FMA units
 assumed; the clock from the model name, else the kernel's ``cpu MHz``).
 
+``--occupants`` gives every design two extra occupants (a passenger on the paper's seat and body,
+a rear passenger on Boileau-Rakheja's four-mass body: 18 DOFs in all) and still reports the
+driver's seat and head; ``--solver dense`` times LAPACK's LU instead of the sparse elimination.
+
 Usage::
 
-    python experiments/benchmark_frequency.py [--designs 10000] [--json]
+    python experiments/benchmark_frequency.py [--designs 10000] [--occupants] [--solver S] [--json]
 """
 
 from __future__ import annotations
@@ -45,11 +49,19 @@ from ride_jax._batch import DEFAULT_CHUNK  # noqa: E402
 CHANNELS = ("seat_acc", "head_acc")
 
 
-def random_designs(n: int, seed: int, spread: float = 0.5) -> rj.Vehicle:
+# The extra occupants of ``--occupants`` (those of tests/test_occupants.py).
+OCCUPANTS = (
+    rj.Occupant(name="passenger", x=0.1, y=-0.45, h=0.05, m_seat=9.0, c_seat=80.0),
+    rj.Occupant(name="rear", x=-0.9, y=0.35, h=-0.05, body="boileau-rakheja", k_seat=2.0e4),
+)
+
+
+def random_designs(n: int, seed: int, spread: float = 0.5, occupants=()) -> rj.Vehicle:
     """A batch of ``n`` designs: stiffness, damping and mass fields scaled by log-uniform factors
-    in ``[1 / (1 + spread), 1 + spread]`` around the paper's vehicle."""
+    in ``[1 / (1 + spread), 1 + spread]`` around the paper's vehicle (with ``occupants``, the
+    same for every design)."""
     rng = np.random.default_rng(seed)
-    base = rj.paper_vehicle()
+    base = rj.paper_vehicle().replace(occupants=tuple(occupants))
     names = (
         "k_susp c_susp k_tyre k_seat c_seat k_body c_body k_head c_head m_sprung I_roll I_pitch "
         "m_unsprung"
@@ -63,7 +75,10 @@ def random_designs(n: int, seed: int, spread: float = 0.5) -> rj.Vehicle:
         else:
             value = np.broadcast_to(value, (n, *value.shape)).copy()
         fields[name] = jnp.asarray(value)
-    return jax.tree.unflatten(jax.tree.structure(base), [fields[n] for n in rj.FIELD_NAMES])
+    leaves = [fields[name] for name in rj.FIELD_NAMES]
+    for o in base.occupants:  # the occupants' leaves follow the vehicle's, batched alike
+        leaves += [np.broadcast_to(a, (n, *np.shape(a))) for a in jax.tree.leaves(o)]
+    return jax.tree.unflatten(jax.tree.structure(base), leaves)
 
 
 def _wk_squared_numpy(f: np.ndarray) -> np.ndarray:
@@ -85,6 +100,7 @@ def numpy_aw(mats, rows, wheelbase, speed, gd_n0, n_nodes):
     """Straightforward per-design numpy: complex solve vectorised over a plain log grid."""
     M, C, K, Kr, Cr = mats
     c_out, d_out = rows
+    n_dof = M.shape[-1]
     x = np.linspace(np.log(0.01 * speed), np.log(10.0 * speed), n_nodes + 1)
     f = np.exp(x)
     w = 2 * np.pi * f
@@ -93,7 +109,7 @@ def numpy_aw(mats, rows, wheelbase, speed, gd_n0, n_nodes):
     e = np.exp(-1j * w * wheelbase / speed)
     u = np.stack([np.ones_like(e), np.ones_like(e), e, e], axis=-1)[:, :, None]  # identical
     q = np.linalg.solve(Z, (Kr[None] + jw * Cr[None]) @ u)
-    y = c_out[None, :, :10] @ q + c_out[None, :, 10:] @ (jw * q)
+    y = c_out[None, :, :n_dof] @ q + c_out[None, :, n_dof:] @ (jw * q)
     y = y + d_out[None, :, :4] @ u + d_out[None, :, 4:] @ (jw * u)
     n = f / speed
     g = gd_n0 * (n / 0.1) ** -2.0 / speed
@@ -169,6 +185,12 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--grad-chunk", type=int, default=64, help="designs per chunk of the gradient (0: all)"
     )
+    parser.add_argument(
+        "--occupants", action="store_true", help="two extra occupants in every design (18 DOFs)"
+    )
+    parser.add_argument(
+        "--solver", choices=("sparse", "dense"), default="sparse", help="the linear solve"
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
@@ -176,11 +198,17 @@ def main(argv=None) -> int:
     road = rj.iso8608_road(args.road)
     gd = float(road.gd_n0)
 
+    occupants = OCCUPANTS if args.occupants else ()
+
     def aw(v):
-        return rj.stationary_rms(v, road, speed=speed, channels=CHANNELS, weightings="Wk")
+        return rj.stationary_rms(
+            v, road, speed=speed, channels=CHANNELS, weightings="Wk", solver=args.solver
+        )
 
     # --- accuracy: a validation sample, lightly damped designs included -------------------------
-    val = random_designs(40, seed=1, spread=1.0)
+    val = random_designs(40, seed=1, spread=1.0, occupants=occupants)
+    g = rj.GRID  # its nodes: GRID.n_nodes for the paper's ten modes, more with extra DOFs
+    n_nodes = g.order * (g.n_base + len(rj.dof_names(val)) * (len(g.offsets) + len(g.span)))
     light = jax.tree.map(lambda a: a, val)
     for name in ("c_susp", "c_seat", "c_body", "c_head"):
         light = light.replace(**{name: getattr(val, name) * 0.35})
@@ -212,13 +240,10 @@ def main(argv=None) -> int:
             break
     if n_np is None:
         n_np, err_np = n, err
-    say(
-        f"worst error: ride_jax {err_jax:.2e} ({rj.GRID.n_nodes} nodes), "
-        f"numpy {err_np:.2e} ({n_np} nodes)"
-    )
+    say(f"worst error: ride_jax {err_jax:.2e} ({n_nodes} nodes), numpy {err_np:.2e} ({n_np} nodes)")
 
     # --- ride_jax throughput --------------------------------------------------------------------
-    batch = random_designs(args.designs, seed=0)
+    batch = random_designs(args.designs, seed=0, occupants=occupants)
     total_aw = lambda v: jnp.sum(aw(v))  # noqa: E731
 
     def chunked(f, size):
@@ -277,7 +302,7 @@ def main(argv=None) -> int:
         "peak_gflops": peak,
         "cpu_model": cpu_model,
         "load_average_1min": os.getloadavg()[0],
-        "ride_jax_nodes": rj.GRID.n_nodes,
+        "ride_jax_nodes": n_nodes,
         "numpy_nodes": n_np,
         "worst_error_ride_jax": err_jax,
         "worst_error_numpy": err_np,
@@ -286,6 +311,8 @@ def main(argv=None) -> int:
         "road_class": args.road,
         "chunk": args.chunk,
         "grad_chunk": args.grad_chunk,
+        "occupants": len(occupants),
+        "solver": args.solver,
         "cpu_count": os.cpu_count(),
         "jax_version": jax.__version__,
     }

@@ -129,8 +129,9 @@ class Cx:
 
 def real_psd(model, road, speed, f, weightings):
     """Seat and head weighted PSD with the library's elimination order, in real arithmetic."""
-    pairs, road_rows, _ = F._patterns()
-    m_pairs, c_pairs = F._matrix_patterns()
+    lay = model.layout
+    pairs, road_rows, _ = F._patterns(lay)
+    m_pairs, c_pairs = F._matrix_patterns(lay)
     M, C, K, K_road, C_road = model.matrices
     omega = 2 * jnp.pi * f
     zero = jnp.zeros_like(omega)
@@ -148,8 +149,8 @@ def real_psd(model, road, speed, f, weightings):
     for i, j in road_rows:
         term = Cx(K_road[(i, j)] + zero, omega * C_road[(i, j)]) * wheel[j]
         r[i] = r[i] + term if i in r else term
-    sched, a, inv, mult = F._schedule(), dict(z), {}, {}
-    for k in F._ORDER:  # factor
+    sched, order, a, inv, mult = F._schedule(lay), F._order(lay), dict(z), {}, {}
+    for k in order:  # factor
         inv[k] = a[(k, k)].inverse()
         mult[k] = {i: a[F._key(i, k)] * inv[k] for i in sched[k]}
         for p, i in enumerate(sched[k]):
@@ -157,17 +158,18 @@ def real_psd(model, road, speed, f, weightings):
                 update = mult[k][i] * a[F._key(j, k)]
                 key = F._key(i, j)
                 a[key] = a[key] - update if key in a else -update
-    for k in F._ORDER:  # forward substitution
+    for k in order:  # forward substitution
         if k in r:
             for i in sched[k]:
                 r[i] = r[i] - mult[k][i] * r[k] if i in r else -(mult[k][i] * r[k])
     x: dict = {}
-    for k in reversed(F._ORDER):  # back substitution
+    for k in reversed(order):  # back substitution
         acc = r.get(k, Cx(zero, zero))
         for j in sched[k]:
             acc = acc - a[F._key(k, j)] * x[j]
         x[k] = acc * inv[k]
-    acc2 = jnp.stack([x[F._ACC_DOF["seat_acc"]].abs2(), x[F._ACC_DOF["head_acc"]].abs2()], -1)
+    seat, head = (F._acc_dofs(lay)[i] for i in IDX)  # IDX: seat_acc, head_acc
+    acc2 = jnp.stack([x[seat].abs2(), x[head].abs2()], -1)
     g = rj.iso8608_psd(road, f / speed) / speed
     return g[:, None] * acc2 * (omega**4)[:, None] * F._weight_sq(weightings, f)
 
@@ -193,16 +195,16 @@ def compare_substitution(batch, args) -> int:
     chunk = jax.tree.map(lambda a: a[: args.chunk], batch)
     saved = F._ldl_solve
 
-    def by_products(z, rhs):
+    def by_products(lay, z, rhs):
         """The library's factors and substitutions (written out here, as the library has
         only the dividing form), with ``x_k = acc_k * (1 / a_kk)`` in the back pass."""
-        a, mult = F._factor(z)
-        sched, r = F._schedule(), dict(rhs)
-        for k in F._ORDER:
+        a, mult = F._factor(lay, z)
+        sched, r = F._schedule(lay), dict(rhs)
+        for k in F._order(lay):
             if k in r:
                 r.update({i: r.get(i, 0.0) - mult[k][i][..., None] * r[k] for i in sched[k]})
         x = {}
-        for k in reversed(F._ORDER):
+        for k in reversed(F._order(lay)):
             acc = r.get(k, 0.0)
             for j in sched[k]:
                 acc = acc - a[F._key(k, j)][..., None] * x[j]

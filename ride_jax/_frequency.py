@@ -1,26 +1,27 @@
 """Frequency-domain ride response: exact transfer functions from the road and the stationary
 random response on an ISO 8608 road.
 
-**Transfer functions.** At each frequency the dynamic stiffness ``Z = K - w^2 M + j w C`` is
-complex symmetric and sparse (the driver chain hangs off the body, each wheel touches only the
-body, its tyre and its anti-roll-bar partner). It is factorised by an unrolled sparse
-``L D L^T`` elimination (wheels and driver chain first, the 3x3 body block last; no fill-in), so a
-frequency costs a few hundred complex operations and no LAPACK call, vectorised over frequencies
-and, under ``jax.vmap``, over designs. No pivoting is needed: every pivot carries the damping of
-its element (``j w c``), which is nonzero for a damped design. Outputs are the model's
-:data:`ride_jax.CHANNELS`, computed with the state-space output rows (``y = C x + D w``), so the
-frequency response agrees with :func:`ride_jax.state_space` exactly.
+**Transfer functions.** At each frequency the dynamic stiffness ``Z = K - w^2 M + j w C`` is complex
+symmetric and sparse (each occupant's chain hangs off the body, each wheel touches only the body,
+its tyre and its anti-roll-bar partner). It is factorised by an unrolled sparse ``L D L^T``
+elimination (each chain head first, then the wheels, the 3x3 body block last; no fill-in), whose
+pattern comes from the model's :class:`~ride_jax._model.Layout`: the paper's car, extra occupants
+and a biodynamic driver alike. A frequency costs a few hundred complex operations and no LAPACK
+call, vectorised over frequencies and, under ``jax.vmap``, over designs. No pivoting is needed:
+every pivot carries the damping of its element (``j w c``), which is nonzero for a damped design.
+Outputs are the model's :data:`ride_jax.CHANNELS`, computed with the state-space output rows
+(``y = C x + D w``), so the frequency response agrees with :func:`ride_jax.state_space` exactly.
 
-**Two solvers, one system.** ``solver="sparse"`` (the default) is the unrolled elimination
-above: the fastest per design, so sweeps and batches use it, but the unrolled graph is large and
-XLA compiles it slowly, most of all under ``jacfwd``. ``solver="dense"`` solves the same system
-by LAPACK's LU per frequency (``jnp.linalg.solve``, as for a vehicle with extra occupants): a few
-times slower per design, but a smaller program that compiles in about half the time under
-``jacfwd`` (the standard problem's metrics and their Jacobian over 8 designs, from trace to
-executable: 5-8 s against 10-14 s; a run 23-32 against 6-8 ms on jaxlib 0.12.1). The L-BFGS
-optimiser, which evaluates a handful of starts about a hundred times and whose wall time is
-mostly compilation, uses it (``ride_jax._optimise.SOLVER``). Both agree to round-off
-(``tests/test_frequency.py``).
+**Two solvers, one system.** ``solver="sparse"`` (the default) is the unrolled elimination above:
+the fastest per design, so sweeps and batches use it, but the unrolled graph is large and XLA
+compiles it slowly, most of all under ``jacfwd``. ``solver="dense"`` solves the same system by
+LAPACK's LU per frequency (``jnp.linalg.solve``): a few times slower per design (the paper's car;
+20-50x with two extra occupants, where the LU of 18 x 18 matrices dominates), but a smaller program
+that compiles in about half the time under ``jacfwd`` (the standard problem's metrics and their
+Jacobian over 8 designs, from trace to executable: 5-8 s against 10-14 s; a run 23-32 against 6-8 ms
+on jaxlib 0.12.1). The L-BFGS optimiser, which evaluates a handful of starts about a hundred times
+and whose wall time is mostly compilation, uses it (``ride_jax._optimise.SOLVER``). Both agree to
+round-off (``tests/test_frequency.py``).
 
 **Road input.** Corner order 1 front left, 2 front right, 3 rear right, 4 rear left. The rear
 wheels see their track delayed by ``L / v`` (``exp(-j w L / v)``, exact). The left and right tracks
@@ -63,7 +64,8 @@ import numpy as np
 
 from ._cache import ONE_DESIGN_OPTIONS, exportable, exported_call
 from ._checks import check_positive, is_concrete
-from ._model import CHANNELS, N_DOF, N_ROAD, Model, as_model, assemble, channel_names
+from ._model import CHANNELS, N_DOF, N_ROAD, Layout, Model, as_model, assemble, channel_names
+from ._occupants import Occupant
 from ._road import ISO8608Road, iso8608_psd, track_coherence
 from ._vehicle import FIELD_NAMES, PER_CORNER, Vehicle
 from ._weighting import WEIGHTINGS, check_frequencies, weighting_squared
@@ -93,9 +95,9 @@ SOLVERS = ("sparse", "dense")
 # on 0.12.1), for a few milliseconds more of running (BENCHMARKS.md, 2026-12-18).
 REPORT_SOLVER = "dense"
 
-# Elimination order: driver chain (head, body, seat), wheels, then the body (bounce, pitch, roll).
-_ORDER = (0, 1, 2, 6, 7, 8, 9, 3, 4, 5)
+# The paper car's DOFs by role (ride_jax._model.DOF_NAMES); every layout keeps them.
 _WHEEL_ROWS = (6, 7, 8, 9)
+_BODY_ROWS = (3, 4, 5)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,33 +141,50 @@ GRID = Grid()
 
 
 @functools.cache
-def _structure() -> tuple[np.ndarray, ...]:
-    """M, C, K, K_road, C_road and the output rows [C D] of a vehicle with every field nonzero and
-    generic, as numpy arrays: their nonzeros are the model's structural nonzeros.
+def _structure(lay: Layout) -> tuple[np.ndarray, ...]:
+    """M, C, K, K_road, C_road and the output rows [C D] of a vehicle of layout ``lay`` with
+    every field nonzero and generic, as numpy arrays: their nonzeros are the structural nonzeros
+    of every model of that layout (the paper's car, extra occupants, a biodynamic driver).
 
     :func:`assemble` of a concrete vehicle runs in numpy: no program is compiled (a compiled
     ``assemble`` cost 1.4 s before the first stationary response of a process).
     """
     rng = np.random.default_rng(0)
+    generic = lambda *shape: 1.0 + rng.random(shape)  # noqa: E731
     with jax.ensure_compile_time_eval():  # concrete leaves even while a caller is being traced
-        generic = Vehicle(
-            **{name: 1.0 + rng.random(4 if name in PER_CORNER else ()) for name in FIELD_NAMES}
+        occupants = tuple(
+            Occupant(
+                name=chain.name,
+                body=chain.body,
+                **{f: generic() for f in ("x", "y", "h", "m_seat", "k_seat", "c_seat")},
+                **{f: generic(len(chain.dofs) - 1) for f in ("m_body", "k_body", "c_body")},
+            )
+            for chain in lay.chains[1:]
         )
-        model = assemble(generic)
+        model = assemble(
+            Vehicle(
+                **{name: generic(*((4,) if name in PER_CORNER else ())) for name in FIELD_NAMES},
+                occupants=occupants,
+                driver_body=lay.chains[0].body,
+            )
+        )
+    if model.layout != lay:
+        raise AssertionError(f"the generic vehicle's layout differs from {lay}")
     out = (*model.matrices, model.state_space.C, model.state_space.D)
     return tuple(np.asarray(a) for a in out)
 
 
 @functools.cache
-def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]]:
-    """Structural nonzeros of the model.
+def _patterns(lay: Layout) -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]]:
+    """Structural nonzeros of the models of layout ``lay``.
 
     Returns ``(pairs (i <= j) of Z, (row, wheel) pairs of the road forcing, nonzero columns of
     each output row in [q, q', u, u'])``.
     """
-    m, c, k, kr, cr, c_out, d_out = _structure()
+    m, c, k, kr, cr, c_out, d_out = _structure(lay)
+    n = lay.n_dof
     z = (m != 0) | (c != 0) | (k != 0)
-    pairs = frozenset((i, j) for i in range(N_DOF) for j in range(i, N_DOF) if z[i, j])
+    pairs = frozenset((i, j) for i in range(n) for j in range(i, n) if z[i, j])
     road = tuple((int(i), int(j)) for i, j in zip(*np.nonzero((kr != 0) | (cr != 0)), strict=True))
     full = np.concatenate([c_out, d_out], axis=1)
     cols = tuple(tuple(int(j) for j in np.flatnonzero(row != 0)) for row in full)
@@ -173,11 +192,12 @@ def _patterns() -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]
 
 
 @functools.cache
-def _matrix_patterns() -> tuple[frozenset, frozenset]:
+def _matrix_patterns(lay: Layout) -> tuple[frozenset, frozenset]:
     """Structural nonzero pairs (i <= j) of M and of C."""
-    m, c = _structure()[:2]
+    m, c = _structure(lay)[:2]
+    n = lay.n_dof
     pick = lambda a: frozenset(  # noqa: E731
-        (i, j) for i in range(N_DOF) for j in range(i, N_DOF) if a[i, j] != 0
+        (i, j) for i in range(n) for j in range(i, n) if a[i, j] != 0
     )
     return pick(m), pick(c)
 
@@ -187,17 +207,28 @@ def _key(i: int, j: int) -> tuple[int, int]:
 
 
 @functools.cache
-def _schedule() -> dict[int, tuple[int, ...]]:
+def _order(lay: Layout) -> tuple[int, ...]:
+    """Elimination order: each occupant's chain from the head down to its seat mass (the
+    driver's first), the wheels, then the body (bounce, pitch, roll). Each chain DOF then
+    touches only the next one down, and the seat mass and the wheels only the body block and
+    the anti-roll-bar partner, so the elimination adds no fill-in outside the 3 x 3 body block.
+    For the paper's car: 0, 1, 2 (head, body, seat), 6-9, then 3, 4, 5."""
+    chains = tuple(d for chain in lay.chains for d in chain.dofs)
+    return (*chains, *_WHEEL_ROWS, *_BODY_ROWS)
+
+
+@functools.cache
+def _schedule(lay: Layout) -> dict[int, tuple[int, ...]]:
     """Symbolic elimination: the not-yet-eliminated neighbours of each pivot (fill-in included)."""
-    pairs = _patterns()[0]
-    adj: dict[int, set[int]] = {i: set() for i in range(N_DOF)}
+    pairs = _patterns(lay)[0]
+    adj: dict[int, set[int]] = {i: set() for i in range(lay.n_dof)}
     for i, j in pairs:
         if i != j:
             adj[i].add(j)
             adj[j].add(i)
     done: set[int] = set()
     sched = {}
-    for k in _ORDER:
+    for k in _order(lay):
         nb = sorted(adj[k] - done)
         sched[k] = tuple(nb)
         for i in nb:
@@ -213,14 +244,14 @@ def _reciprocal(p: jax.Array) -> jax.Array:
     return jnp.conj(p) * (1.0 / (p.real * p.real + p.imag * p.imag))
 
 
-def _factor(z: dict, divide: bool = False) -> tuple[dict, dict]:
+def _factor(lay: Layout, z: dict, divide: bool = False) -> tuple[dict, dict]:
     """Numeric ``L D L^T`` factors: the updated entries (the pivots on the diagonal) and the
     multipliers ``L[i, k]``, formed by divisions by the pivots or (``divide=False``) by products
     with their reciprocals (``_ldl_solve`` says which is used where)."""
-    sched = _schedule()
+    sched = _schedule(lay)
     a = dict(z)
     mult = {}
-    for k in _ORDER:
+    for k in _order(lay):
         nb = sched[k]
         if divide:
             mult[k] = {i: a[_key(i, k)] / a[(k, k)] for i in nb}
@@ -235,13 +266,13 @@ def _factor(z: dict, divide: bool = False) -> tuple[dict, dict]:
     return a, mult
 
 
-def _substitute(factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
+def _substitute(lay: Layout, factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
     """Forward substitution with the multipliers and back substitution dividing by the pivots;
     ``rhs`` rows (..., n_rhs), others 0."""
     a, mult = factors
-    sched = _schedule()
+    sched = _schedule(lay)
     r = dict(rhs)
-    for k in _ORDER:
+    for k in _order(lay):
         if k in r:
             step = {}
             for i in sched[k]:
@@ -250,7 +281,7 @@ def _substitute(factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -
                 )
             r.update(step)
     x: dict = {}
-    for k in reversed(_ORDER):
+    for k in reversed(_order(lay)):
         acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
         for j in sched[k]:
             acc = acc - a[_key(k, j)][..., None] * x[j]
@@ -258,17 +289,19 @@ def _substitute(factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -
     return x
 
 
-@jax.custom_jvp
-def _ldl_solve(z: dict, rhs: dict) -> dict:
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
     """Solve ``Z x = r`` for complex symmetric sparse ``Z`` by unrolled elimination.
 
-    ``z`` maps index pairs (i <= j) to arrays (n_f,); ``rhs`` maps rows to arrays (n_f, n_rhs)
-    (missing rows are zero). Returns the solution as a dict row -> (n_f, n_rhs). The derivative
-    is ``dx = Z^-1 (dr - dZ x)`` with the same factors, solved by ``lax.custom_linear_solve``:
-    reverse mode then solves ``Z^T l = x_bar`` (``Z`` is symmetric: the same substitution) with
-    those factors, instead of transposing the substitution's unrolled graph (which XLA fused
-    into a reverse pass 1.3-1.5x slower and about twice as long to compile on jaxlib 0.12.1,
-    2-9 % slower on 0.9.2; BENCHMARKS.md, 2026-12-17).
+    ``lay`` (static) is the models' :class:`~ride_jax._model.Layout`, which fixes the pattern
+    and the elimination order; ``z`` maps index pairs (i <= j) to arrays (n_f,); ``rhs`` maps
+    rows to arrays (n_f, n_rhs) (missing rows are zero). Returns the solution as a dict row ->
+    (n_f, n_rhs). The derivative is ``dx = Z^-1 (dr - dZ x)`` with the same factors, solved by
+    ``lax.custom_linear_solve``: reverse mode then solves ``Z^T l = x_bar`` (``Z`` is
+    symmetric: the same substitution) with those factors, instead of transposing the
+    substitution's unrolled graph (which XLA fused into a reverse pass 1.3-1.5x slower and
+    about twice as long to compile on jaxlib 0.12.1, 2-9 % slower on 0.9.2; BENCHMARKS.md,
+    2026-12-17).
 
     Divisions or products. XLA materialises a division once where it re-fuses a cheap product
     (with its elimination chain) into every consumer, and the fastest mix was measured
@@ -291,26 +324,26 @@ def _ldl_solve(z: dict, rhs: dict) -> dict:
     together: split too, the gradient of two tracks was 1.2x slower (196 against 169 us on
     jaxlib 0.12.1, 212 against 179 on 0.9.2).
     """
-    factors = _factor(z)
+    factors = _factor(lay, z)
     n_f = next(iter(rhs.values())).shape[0]
     columns = {k: jnp.moveaxis(r, 1, 0)[..., None] for k, r in rhs.items()}  # (n_rhs, n_f, 1)
-    x = jax.lax.map(lambda col: _substitute(factors, col, (n_f, 1)), columns)
+    x = jax.lax.map(lambda col: _substitute(lay, factors, col, (n_f, 1)), columns)
     return {k: jnp.moveaxis(v[..., 0], 0, 1) for k, v in x.items()}
 
 
 @_ldl_solve.defjvp
-def _ldl_solve_jvp(primals, tangents):
+def _ldl_solve_jvp(lay, primals, tangents):
     z, rhs = primals
     dz, drhs = tangents
     shape = next(iter(rhs.values())).shape
-    factors = _factor(z, divide=True)  # divisions under differentiation (_ldl_solve)
-    x = _substitute(factors, rhs, shape)
+    factors = _factor(lay, z, divide=True)  # divisions under differentiation (_ldl_solve)
+    x = _substitute(lay, factors, rhs, shape)
     dzx = _matvec(dz, x)
     t = {k: drhs[k] - dzx[k] if k in drhs else -dzx[k] for k in dzx}  # dr - dZ x, every row
     dx = jax.lax.custom_linear_solve(
         functools.partial(_matvec, z),
         t,
-        lambda _, r: _substitute(factors, r, shape),
+        lambda _, r: _substitute(lay, factors, r, shape),
         symmetric=True,
     )
     return x, dx
@@ -341,9 +374,9 @@ def channel_index(channels: tuple[str, ...], vehicle=None) -> tuple[int, ...]:
 
 
 def _dense_response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...]):
-    """:func:`_response` by a dense complex solve, for any number of DOFs (extra occupants,
-    a biodynamic driver): ``q = Z^-1 (K_road + j w C_road) u`` per frequency, outputs from the
-    state-space rows ``C [q, j w q] + D [u, j w u]``."""
+    """:func:`_response` by a dense complex solve (``solver="dense"``), for any layout:
+    ``q = Z^-1 (K_road + j w C_road) u`` per frequency, outputs from the state-space rows
+    ``C [q, j w q] + D [u, j w u]``."""
     M, C, K, K_road, C_road = model.matrices
     jw = (1j * omega)[:, None, None]
     u = jnp.stack(road_in, axis=1)  # (n_f, 4, n_rhs)
@@ -385,11 +418,11 @@ def _response(
 
     Returns complex (n_f, len(idx), n_rhs).
     """
-    # Extra occupants: not the ten-DOF sparse pattern.
-    if solver == "dense" or model.layout.n_dof != N_DOF:
+    if solver == "dense":
         return _dense_response(model, omega, road_in, idx)
-    pairs, road, cols = _patterns()
-    m_pairs, c_pairs = _matrix_patterns()
+    lay = model.layout
+    pairs, road, cols = _patterns(lay)
+    m_pairs, c_pairs = _matrix_patterns(lay)
     M, C, K, K_road, C_road = model.matrices
     jw = 1j * omega
     w2 = omega**2
@@ -407,23 +440,24 @@ def _response(
     for (i, j), k_, c_ in zip(road, kr, cr, strict=True):
         term = (k_ + jw * c_)[:, None] * road_in[j]
         force[i] = force[i] + term if i in force else term
-    q = _ldl_solve(z, force)
+    q = _ldl_solve(lay, z, force)
     full = jnp.concatenate([model.state_space.C, model.state_space.D], axis=1)
     # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system);
     # other channels use the state-space output rows.
-    general = [ch for ch in idx if CHANNELS[ch] not in _ACC_DOF]
+    acc_dof = _acc_dofs(lay)
+    general = [ch for ch in idx if ch not in acc_dof]
     entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
     zero = jnp.zeros((omega.shape[0], 1), dtype=complex)
     by_column = []  # one right-hand side column at a time (_ldl_solve says why)
     for c in range(road_in[0].shape[1]):
-        qc = [q[i][:, c : c + 1] for i in range(N_DOF)]
+        qc = [q[i][:, c : c + 1] for i in range(lay.n_dof)]
         uc = [u[:, c : c + 1] for u in road_in]
         # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
         terms = [*qc, *(jw[:, None] * x for x in qc), *uc, *(jw[:, None] * u for u in uc)]
         outs = [
-            -w2[:, None] * qc[_ACC_DOF[CHANNELS[ch]]]
-            if CHANNELS[ch] in _ACC_DOF
+            -w2[:, None] * qc[acc_dof[ch]]
+            if ch in acc_dof
             else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
             for ch in idx
         ]
@@ -431,16 +465,19 @@ def _response(
     return jnp.concatenate(by_column, axis=2)
 
 
-# Acceleration channels and their DOF (see ride_jax._model.CHANNELS and DOF_NAMES).
-_ACC_DOF = {
-    "head_acc": 0,
-    "body_acc": 1,
-    "seat_acc": 2,
-    "bounce_acc": 3,
-    "pitch_acc": 4,
-    "roll_acc": 5,
-    **{f"wheel_acc_{i}": 5 + i for i in range(1, 5)},
-}
+@functools.cache
+def _acc_dofs(lay: Layout) -> dict[int, int]:
+    """Channel index -> DOF of each absolute-acceleration channel of layout ``lay``: the paper's
+    ``head_acc`` ... ``wheel_acc_4`` and every extra occupant's ``head_acc@name``,
+    ``body_acc@name`` and ``seat_acc@name`` (ride_jax._model.CHANNELS, OCCUPANT_CHANNELS)."""
+    paper = ("head_acc", "body_acc", "seat_acc", "bounce_acc", "pitch_acc", "roll_acc")
+    dofs = {name: dof for dof, name in enumerate(paper)}
+    dofs.update({f"wheel_acc_{i}": 5 + i for i in range(1, 5)})
+    for chain in lay.chains[1:]:
+        head, body, seat = chain.dofs[0], chain.dofs[-2], chain.dofs[-1]
+        dofs.update({f"head_acc@{chain.name}": head, f"body_acc@{chain.name}": body})
+        dofs[f"seat_acc@{chain.name}"] = seat
+    return {lay.channels.index(name): dof for name, dof in dofs.items()}
 
 
 def _check_speed(speed) -> None:

@@ -36,6 +36,7 @@ from ._comfort import comfort_band, comfort_metrics, total_value
 from ._frequency import (
     GRID,
     METRIC_CHANNELS,
+    REPORT_SOLVER,
     Grid,
     RideMetrics,
     _check_road,
@@ -383,6 +384,8 @@ def occupant_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> list[dict]:
     for name in names:
         channels += [*occupant_axis_channels(name), f"head_acc@{name}"]
         weights += [*SEAT_AXIS_WEIGHTINGS, "Wk"]
+    # One design: LAPACK's LU compiles faster than the sparse elimination of an occupant car
+    # (its first call 9-14 against 17-24 s, two occupants; BENCHMARKS.md, 2026-12-18).
     rms = np.asarray(
         stationary_rms(
             vehicle,
@@ -391,6 +394,7 @@ def occupant_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> list[dict]:
             channels=tuple(channels),
             weightings=tuple(weights),
             grid=grid,
+            solver=REPORT_SOLVER,
         ),
         dtype=float,
     ).reshape(len(names), 4)

@@ -15,6 +15,7 @@ from helpers import (
 
 import ride_jax as rj
 from ride_jax import _frequency as F
+from ride_jax._model import layout
 from ride_jax._road import iso8608_road, track_coherence
 from ride_jax._weighting import weighting
 
@@ -452,7 +453,7 @@ def test_the_psd_figures_program_is_traced_once_per_machine(watch_exported_calls
 def test_ride_metrics_assembles_the_model_once(monkeypatch):
     from ride_jax import _model
 
-    F._patterns()  # the structural pattern is cached once per process; warm it first
+    F._patterns(layout(rj.paper_vehicle()))  # cached once per process; warm it first
     calls = []
     real = _model._elements
     monkeypatch.setattr(_model, "_elements", lambda *a: calls.append(1) or real(*a))
@@ -469,14 +470,15 @@ def test_solve_second_derivatives_match_the_dense_closed_form():
     # (ride_jax._frequency._matvec) only second derivatives use.
     M, C, K, K_road, C_road = (np.asarray(a) for a in rj.matrices(rj.paper_vehicle()))
     omega = 2 * np.pi * np.array([0.7, 1.3, 4.0, 11.0])
-    pairs = sorted(F._patterns()[0])
+    lay = layout(rj.paper_vehicle())
+    pairs = sorted(F._patterns(lay)[0])
     r = (K_road + 1j * omega[:, None, None] * C_road)[:, :, 0]  # (n_f, 10): wheel 1 moves
 
     def solve(s):
         z = {(i, j): K[i, j] - omega**2 * M[i, j] + 1j * omega * s * C[i, j] for i, j in pairs}
         z = {p: jnp.asarray(v) for p, v in z.items()}
         rhs = {i: jnp.asarray(r[:, i : i + 1]) for i in range(10) if np.any(r[:, i])}
-        x = F._ldl_solve(z, rhs)
+        x = F._ldl_solve(lay, z, rhs)
         return jnp.stack([x[i][:, 0] for i in range(10)], axis=-1)
 
     d2 = jax.jacfwd(jax.jacfwd(solve))(1.0)

@@ -167,11 +167,20 @@ def test_matrices_match_energy_reference(driver_body):
     assert model.layout.n_dof == 10 + (2 if driver_body != "paper" else 0) + 3 + 5
 
 
-def test_frequency_response_matches_reference():
-    got = np.asarray(rj.frequency_response(TWO, F_CHECK, channels=OCC_CHANNELS))
-    ref = ref_frequency_response(TWO, F_CHECK, OCC_CHANNELS)
+@pytest.mark.parametrize("driver_body", ["paper", "boileau-rakheja"])
+def test_frequency_response_matches_reference(driver_body):
+    # Both solves of the occupant car (18 or 20 DOFs) against numpy's dense solve of the
+    # separately written matrices: the sparse elimination (frequency_response's) along the
+    # layout's chains, and LAPACK's LU (solver="dense").
+    v = TWO.replace(driver_body=driver_body)
+    ref = ref_frequency_response(v, F_CHECK, OCC_CHANNELS)
     scale = np.max(np.abs(ref), axis=(0, 2), keepdims=True)
-    assert np.max(np.abs(got - ref) / scale) <= 1e-10
+    sparse = np.asarray(rj.frequency_response(v, F_CHECK, channels=OCC_CHANNELS))
+    assert np.max(np.abs(sparse - ref) / scale) <= 1e-10
+    unit = tuple(np.broadcast_to(np.eye(4, dtype=complex)[i], (len(F_CHECK), 4)) for i in range(4))
+    idx = tuple(rj.channel_names(v).index(c) for c in OCC_CHANNELS)
+    dense = np.asarray(_dense_response(assemble(v), 2 * np.pi * F_CHECK, unit, idx))
+    assert np.max(np.abs(dense - ref) / scale) <= 1e-10
 
 
 def test_simulate_matches_lsim():
