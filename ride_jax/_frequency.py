@@ -16,7 +16,7 @@ Outputs are the model's :data:`ride_jax.CHANNELS`, computed with the state-space
 the fastest per design, so sweeps and batches use it, but the unrolled graph is large and XLA
 compiles it slowly, most of all under ``jacfwd``. ``solver="dense"`` solves the same system by
 LAPACK's LU per frequency (``jnp.linalg.solve``): a few times slower per design (the paper's car;
-20-50x with two extra occupants, where the LU of 18 x 18 matrices dominates), but a smaller program
+16-44x with two extra occupants, where the LU of 18 x 18 matrices dominates), but a smaller program
 that compiles in about half the time under ``jacfwd`` (the standard problem's metrics and their
 Jacobian over 8 designs, from trace to executable: 5-8 s against 10-14 s; a run 23-32 against 6-8 ms
 on jaxlib 0.12.1). The L-BFGS optimiser, which evaluates a handful of starts about a hundred times

@@ -385,7 +385,7 @@ def occupant_comfort(vehicle, road, *, speed, grid: Grid = GRID) -> list[dict]:
         channels += [*occupant_axis_channels(name), f"head_acc@{name}"]
         weights += [*SEAT_AXIS_WEIGHTINGS, "Wk"]
     # One design: LAPACK's LU compiles faster than the sparse elimination of an occupant car
-    # (its first call 9-14 against 17-24 s, two occupants; BENCHMARKS.md, 2026-12-18).
+    # (two occupants, first call: 3.9-4.1 against 6.1-6.3 s on jaxlib 0.12.1; BENCHMARKS.md).
     rms = np.asarray(
         stationary_rms(
             vehicle,
