@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
@@ -58,6 +59,23 @@ __all__ = [
 
 METHODS = ("lbfgs", "adam")
 FEASIBILITY_TOL = 1e-6  # on normalised constraints: 20 mm limit -> 20 nm
+
+# In float32 the standard problem (jaxlib 0.12.1) took 42-66 s and 13 outer iterations to the
+# same objective to five digits, against 3 s and 5 in float64 (BENCHMARKS.md, 2026-12-18): the
+# tolerances below are float64's. The command line always runs in float64.
+FLOAT32_WARNING = (
+    "the optimiser runs in float32 (jax_enable_x64 is off), but its tolerances are set for "
+    "float64: expect many more iterations (the standard problem: 15-20 times as long); call "
+    "jax.config.update('jax_enable_x64', True) before any computation"
+)
+
+
+def _warn_if_float32() -> None:
+    """:data:`FLOAT32_WARNING` for the caller of a public optimiser entry point."""
+    if not jax.config.jax_enable_x64:
+        warnings.warn(FLOAT32_WARNING, UserWarning, stacklevel=3)
+
+
 ACTIVE_TOL = 1e-3  # a constraint within 0.1 % of its limit is reported active
 
 
@@ -1069,9 +1087,15 @@ def optimise(
     Raises:
         ValueError: for a bad method, ``starts`` or ``x0``.
         OptimisationNaNError: if every start produced NaN (nothing is returned).
+
+    Warns:
+        UserWarning: without ``jax_enable_x64`` (JAX's float32 default): the tolerances are set
+            for float64, and the run takes far longer to meet them
+            (``ride_jax._optimise.FLOAT32_WARNING``).
     """
     if not isinstance(problem, DesignProblem):
         raise ValueError(f"problem must be a DesignProblem, got {type(problem).__name__}")
+    _warn_if_float32()
     t0 = time.perf_counter()
     xs = start_designs(problem, starts, x0=x0, seed=seed)
     sol = solve(
@@ -1224,6 +1248,7 @@ def optimise_pareto_front(
         raise ValueError(f"points must be an integer >= 2, got {points!r}")
     if problem.objective_kind != "comfort":
         raise ValueError("optimise_pareto_front needs a problem with objective 'comfort'")
+    _warn_if_float32()
     solver = _solver(method)
     t0 = time.perf_counter()
     xs = start_designs(problem, starts, seed=seed)

@@ -44,3 +44,27 @@ def test_float32_main_metrics_and_table3_frequencies_match_float64():
     np.testing.assert_allclose(f32["seat_aw"], float(m.seat_aw), rtol=FLOAT32_RTOL)
     np.testing.assert_allclose(f32["head_aw"], float(m.head_aw), rtol=FLOAT32_RTOL)
     np.testing.assert_allclose(f32["frequencies"], rj.labelled_frequencies(v), rtol=FLOAT32_RTOL)
+
+
+_OPTIMISE = """
+import warnings
+import ride_jax as rj
+warnings.simplefilter("error", UserWarning)  # the warning stops a run before it starts
+for run in (rj.optimise, rj.optimise_pareto_front):
+    try:
+        run(rj.standard_problem())
+    except UserWarning as w:
+        print("warned:", w)
+"""
+
+
+def test_optimise_warns_in_float32():
+    # Its tolerances are float64's: in float32 the standard problem took about 15x as long.
+    env = {**os.environ, "JAX_ENABLE_X64": "0", "PYTHONPATH": str(Path(__file__).parents[1])}
+    out = subprocess.run(
+        [sys.executable, "-c", _OPTIMISE], env=env, capture_output=True, text=True, check=True
+    )
+    lines = out.stdout.strip().splitlines()[-2:]
+    for line in lines:  # rj.optimise, then rj.optimise_pareto_front
+        assert line.startswith("warned: the optimiser runs in float32"), out.stdout + out.stderr
+        assert "jax_enable_x64" in line
