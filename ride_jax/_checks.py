@@ -78,6 +78,16 @@ def as_jax_arrays(tree: Any) -> Any:
     return jax.tree.map(lambda a: jax.device_put(np.asarray(a)), tree)
 
 
+def as_float_array(value: Any) -> jax.Array:
+    """``value`` as a float array of JAX's default float dtype: a concrete value by numpy and a
+    device transfer (:func:`as_jax_arrays`: no XLA program compiled), a traced one by
+    ``jnp.asarray``. Raises numpy's TypeError or ValueError for what is not a number."""
+    dtype = jnp.result_type(float)
+    if array_module(value) is np:
+        return as_jax_arrays(np.asarray(value, dtype=dtype))
+    return jnp.asarray(value, dtype=dtype)
+
+
 def _message(name: str, rule: str, unit: str, shown: Any) -> str:
     unit = f" {unit}" if unit else ""
     if rule == "real":

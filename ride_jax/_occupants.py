@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import check_rule, holds, is_concrete
+from ._checks import array_module, as_float_array, check_rule, holds, is_concrete
 
 __all__ = [
     "BODY_MODELS",
@@ -189,7 +189,7 @@ class Occupant:
         if isinstance(value, str | bytes | bool):
             raise ValueError(f"{where} must be a number, got {value!r}")
         try:
-            arr = jnp.asarray(value, dtype=jnp.result_type(float))
+            arr = as_float_array(value)  # numpy first: an eager jnp.asarray compiles a program
         except (TypeError, ValueError) as err:
             raise ValueError(f"{where} must be a number, got {value!r}") from err
         unit, rule, _ = _FIELDS[field]
@@ -287,11 +287,13 @@ jax.tree_util.register_pytree_with_keys(
 
 
 def occupant_is_valid(o: Occupant) -> jax.Array:
-    """Traceable validity of an occupant (batch shape of its scalar fields): every field's rule."""
-    ok = jnp.asarray(True)
+    """Traceable validity of an occupant (batch shape of its scalar fields): every field's rule.
+    numpy for a concrete occupant, as :func:`ride_jax._vehicle.is_valid`."""
+    xp = array_module(o)
+    ok = xp.asarray(True)
     for field in _LEAVES:
         good = holds(getattr(o, field), _FIELDS[field][1])
-        ok = ok & (jnp.all(good, axis=-1) if field in _CHAIN_FIELDS else good)
+        ok = ok & (xp.all(good, axis=-1) if field in _CHAIN_FIELDS else good)
     return ok
 
 

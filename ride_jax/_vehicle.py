@@ -30,7 +30,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import RULE_TEXT, array_module, as_jax_arrays, check_rule, holds, is_concrete
+from ._checks import (
+    RULE_TEXT,
+    array_module,
+    as_float_array,
+    as_jax_arrays,
+    check_rule,
+    holds,
+    is_concrete,
+)
 from ._io import read_toml_or_json, write_text_atomic
 from ._occupants import (
     BODY_MODELS,
@@ -208,10 +216,7 @@ def _as_field(name: str, value: Any) -> jax.Array:
     if isinstance(value, str | bytes) or value is None:
         raise ValueError(f"{name} must be a number, got {value!r}")
     try:
-        if array_module(value) is np:  # numpy first: jnp.asarray(1.0) compiles a program
-            arr = as_jax_arrays(np.asarray(value, dtype=jnp.result_type(float)))
-        else:
-            arr = jnp.asarray(value, dtype=jnp.result_type(float))
+        arr = as_float_array(value)  # numpy first: jnp.asarray(1.0) compiles a program
     except (TypeError, ValueError) as err:
         raise ValueError(f"{name} must be a number, got {value!r}") from err
     concrete = is_concrete(arr)

@@ -144,6 +144,9 @@ def test_a_concrete_vehicle_and_its_model_compile_no_program():
         import ride_jax as rj
         vehicle = rj.paper_vehicle().replace(k_susp=[15e3, 15.5e3, 16e3, 16.5e3], c_seat=480.0)
         model = rj.assemble(vehicle)
+        # And with an extra occupant (5 programs before its fields and validity went by numpy).
+        rear = rj.Occupant(name="rear", x=-0.9, y=0.35, body="boileau-rakheja", k_seat=2.0e4)
+        rj.assemble(vehicle.replace(occupants=(rear,)))
         print(len(compiled), model.matrices.M.dtype, type(model.matrices.K).__module__)
         """
     )
