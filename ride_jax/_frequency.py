@@ -453,7 +453,7 @@ def _response(
     for c in range(road_in[0].shape[1]):
         qc = [q[i][:, c : c + 1] for i in range(lay.n_dof)]
         uc = [u[:, c : c + 1] for u in road_in]
-        # Columns of ``full``: q (0-9), q' (10-19), u (20-23), u' (24-27).
+        # Columns of ``full``: q (0 to n-1), q' (n to 2n-1), u (the next 4), u' (the last 4).
         terms = [*qc, *(jw[:, None] * x for x in qc), *uc, *(jw[:, None] * u for u in uc)]
         outs = [
             -w2[:, None] * qc[acc_dof[ch]]
@@ -473,10 +473,10 @@ def _acc_dofs(lay: Layout) -> dict[int, int]:
     paper = ("head_acc", "body_acc", "seat_acc", "bounce_acc", "pitch_acc", "roll_acc")
     dofs = {name: dof for dof, name in enumerate(paper)}
     dofs.update({f"wheel_acc_{i}": 5 + i for i in range(1, 5)})
-    for chain in lay.chains[1:]:
-        head, body, seat = chain.dofs[0], chain.dofs[-2], chain.dofs[-1]
-        dofs.update({f"head_acc@{chain.name}": head, f"body_acc@{chain.name}": body})
-        dofs[f"seat_acc@{chain.name}"] = seat
+    for chain in lay.chains[1:]:  # the head, the segment on the seat, the seat mass
+        picked = (chain.dofs[0], chain.dofs[-2], chain.dofs[-1])
+        for name, dof in zip(("head", "body", "seat"), picked, strict=True):
+            dofs[f"{name}_acc@{chain.name}"] = dof
     return {lay.channels.index(name): dof for name, dof in dofs.items()}
 
 

@@ -59,10 +59,12 @@ __all__ = [
 
 METHODS = ("lbfgs", "adam")
 FEASIBILITY_TOL = 1e-6  # on normalised constraints: 20 mm limit -> 20 nm
+ACTIVE_TOL = 1e-3  # a constraint within 0.1 % of its limit is reported active
 
-# In float32 the standard problem (jaxlib 0.12.1) took 42-66 s and 13 outer iterations to the
-# same objective to five digits, against 3 s and 5 in float64 (BENCHMARKS.md, 2026-12-18): the
-# tolerances below are float64's. The command line always runs in float64.
+# The tolerances (FEASIBILITY_TOL, solve's grad_tol and objective_tol) are float64's: in float32
+# the standard problem (jaxlib 0.12.1) took 42-66 s and 13 outer iterations to the same objective
+# to five digits, against about 3 s and 5 in float64 (docs/model.md, "Precision"). The command
+# line always runs in float64.
 FLOAT32_WARNING = (
     "the optimiser runs in float32 (jax_enable_x64 is off), but its tolerances are set for "
     "float64: expect many more iterations (the standard problem: 15-20 times as long); call "
@@ -74,9 +76,6 @@ def _warn_if_float32() -> None:
     """:data:`FLOAT32_WARNING` for the caller of a public optimiser entry point."""
     if not jax.config.jax_enable_x64:
         warnings.warn(FLOAT32_WARNING, UserWarning, stacklevel=3)
-
-
-ACTIVE_TOL = 1e-3  # a constraint within 0.1 % of its limit is reported active
 
 
 class OptimisationNaNError(FloatingPointError):
