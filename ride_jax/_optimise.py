@@ -966,7 +966,9 @@ class OptimiseResult:
         vehicle, vehicle_initial: the optimised and the starting vehicle.
         objective, objective_initial: objective values.
         constraint_values, constraint_values_initial: (n_constraints,) normalised (<= 0 feasible).
-        active: names of constraints within ``ACTIVE_TOL`` of their limit.
+        constraint_names: the names of ``constraint_values``' entries (the problem's
+            :attr:`~ride_jax.DesignProblem.constraint_names`); active: those within
+            ``ACTIVE_TOL`` of their limit.
         initial, final: :func:`metrics_summary` before and after (comfort bands included).
         iterations: outer iterations; inner_iterations: inner steps of the chosen start.
         n_starts, n_feasible_starts, n_nan_starts: start counts.
@@ -985,6 +987,7 @@ class OptimiseResult:
     objective_initial: float
     constraint_values: np.ndarray
     constraint_values_initial: np.ndarray
+    constraint_names: tuple[str, ...]
     active: tuple[str, ...]
     initial: dict[str, Any]
     final: dict[str, Any]
@@ -1013,7 +1016,7 @@ class OptimiseResult:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (the ``ride-jax optimise --json`` output)."""
-        names = self.problem.constraint_names
+        names = self.constraint_names
         return {
             "feasible": self.feasible,
             "status": self.status,
@@ -1119,24 +1122,24 @@ def optimise(
     if n_nan:
         messages.append(f"{n_nan} of {starts} starts produced NaN and were discarded")
     b = sol.best
+    # Metrics come from the solver's own (compiled) evaluations: no second compile, and the
+    # constraints' names from their shapes.
+    pick = lambda tree, i: jax.tree.map(lambda leaf: leaf[i], tree)  # noqa: E731
+    metrics_init, metrics_fin = pick(sol.extras_initial, 0), pick(sol.extras, b)
+    names = problem.constraint_names_of(metrics_fin)
     feasible = bool(sol.feasible[b])
     if not feasible:
         worst = int(np.argmax(sol.constraints[b]))
         messages.append(
             "infeasible: no start met every constraint; the least-violating design is returned "
-            f"(worst: {problem.constraint_names[worst]} = {sol.constraints[b, worst]:+.3g})"
+            f"(worst: {names[worst]} = {sol.constraints[b, worst]:+.3g})"
         )
     x_init = xs[0]
     vehicle = problem.vehicle_from_design(sol.x[b])
     vehicle_init = problem.vehicle_from_design(x_init)
-    # Metrics come from the solver's own (compiled) evaluations: no second compile.
-    pick = lambda tree, i: jax.tree.map(lambda leaf: leaf[i], tree)  # noqa: E731
-    metrics_init, metrics_fin = pick(sol.extras_initial, 0), pick(sol.extras, b)
     f_init, g_init = sol.objective_initial[0], sol.constraints_initial[0]
     f_fin, g_fin = sol.objective[b], sol.constraints[b]
-    active = tuple(
-        n for n, gi in zip(problem.constraint_names, g_fin, strict=True) if abs(gi) <= ACTIVE_TOL
-    )
+    active = tuple(n for n, gi in zip(names, g_fin, strict=True) if abs(gi) <= ACTIVE_TOL)
     return OptimiseResult(
         problem=problem,
         status="feasible" if feasible else "infeasible",
@@ -1148,6 +1151,7 @@ def optimise(
         objective_initial=float(f_init),
         constraint_values=g_fin,
         constraint_values_initial=np.asarray(g_init),
+        constraint_names=names,
         active=active,
         initial=metrics_summary(
             problem, vehicle_init, metrics_init, objective=f_init, constraints=g_init

@@ -629,13 +629,18 @@ class DesignProblem:
         """Names of the entries of :meth:`constraint_values`, in order (from
         :meth:`named_constraints`, traced abstractly: nothing is computed). The trace takes the
         dense solve: the names do not depend on the solver, and the unrolled elimination took
-        0.3 s longer to trace, once per process (BENCHMARKS.md, 2026-12-18, eleventh session)."""
+        0.3 s longer to trace, once per process (BENCHMARKS.md, 2026-12-18, eleventh session).
+        With metrics in hand, :meth:`constraint_names_of` skips the model's trace."""
+        metrics = jax.eval_shape(lambda: self.scenario_metrics(self.vehicle, solver="dense"))
+        return self.constraint_names_of(metrics)
 
-        def named():
-            metrics = self.scenario_metrics(self.vehicle, solver="dense")
-            return self.named_constraints(self.vehicle, metrics)
-
-        return jax.eval_shape(named).names
+    def constraint_names_of(self, metrics: Sequence[Any]) -> tuple[str, ...]:
+        """:attr:`constraint_names` from :meth:`scenario_metrics` output already computed (their
+        shapes only: arrays or ``jax.ShapeDtypeStruct``), tracing :meth:`named_constraints`
+        alone (what :func:`ride_jax.optimise` does with its own metrics: the model's abstract
+        trace took 0.21 s of a warm ``ride-jax optimise``)."""
+        shapes = jax.tree.map(lambda a: jax.ShapeDtypeStruct(np.shape(a), a.dtype), metrics)
+        return jax.eval_shape(lambda m: self.named_constraints(self.vehicle, m), shapes).names
 
     def evaluate(self, vehicle: Vehicle, *, solver: str = "sparse") -> tuple[jax.Array, jax.Array]:
         """Objective and constraint values from one evaluation of the metrics (``solver`` as

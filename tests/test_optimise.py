@@ -354,6 +354,9 @@ def test_infeasible_problem_is_reported():
     # at 1e8, do not move it: every start stops after 9 or 10 of the 20 outer iterations.
     assert r.iterations in (9, 10) and not r.converged
     assert any("infeasible" in m for m in r.messages)
+    assert r.constraint_names == problem.constraint_names
+    worst = r.constraint_names[int(np.argmax(r.constraint_values))]
+    assert any(f"(worst: {worst} = " in m for m in r.messages)
     # Least violating: the stiffest spring, 0.030 (6)^-0.2 / 0.020 - 1 = +5.5 % at every corner.
     assert r.x[0] == pytest.approx(6e4, rel=1e-3)
     assert np.max(r.constraint_values) == pytest.approx(1.5 * 6**-0.2 - 1, rel=1e-3)

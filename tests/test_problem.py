@@ -267,6 +267,7 @@ def test_constraint_names_aligned_with_hand_values(two_scenarios):
     expected["seat_frequency"] = min(f_seat / 0.5 - 1, 1 - f_seat / 4.0)
     got = dict(zip(p.constraint_names, map(float, p.constraint_values(v)), strict=True))
     assert tuple(got) == p.constraint_names and set(got) == set(expected)
+    assert p.constraint_names_of(ms) == p.constraint_names  # from metrics in hand (optimise's)
     for name, value in expected.items():
         assert got[name] == pytest.approx(value, rel=1e-10, abs=1e-12), name
 
