@@ -78,13 +78,14 @@ def as_jax_arrays(tree: Any) -> Any:
     return jax.tree.map(lambda a: jax.device_put(np.asarray(a)), tree)
 
 
-def as_float_array(value: Any) -> jax.Array:
-    """``value`` as a float array of JAX's default float dtype: a concrete value by numpy and a
-    device transfer (:func:`as_jax_arrays`: no XLA program compiled), a traced one by
-    ``jnp.asarray``. Raises numpy's TypeError or ValueError for what is not a number."""
+def float_array(value: Any) -> np.ndarray | jax.Array:
+    """``value`` as an array of JAX's default float dtype: a numpy array for a concrete value
+    (checked and shaped in numpy, then handed over by :func:`as_jax_arrays`: an eager
+    ``jnp.asarray`` compiles a program), ``jnp.asarray`` for a traced one. Raises numpy's
+    TypeError or ValueError for what is not a number."""
     dtype = jnp.result_type(float)
     if array_module(value) is np:
-        return as_jax_arrays(np.asarray(value, dtype=dtype))
+        return np.asarray(value, dtype=dtype)
     return jnp.asarray(value, dtype=dtype)
 
 

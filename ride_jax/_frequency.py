@@ -470,13 +470,13 @@ def _acc_dofs(lay: Layout) -> dict[int, int]:
     """Channel index -> DOF of each absolute-acceleration channel of layout ``lay``: the paper's
     ``head_acc`` ... ``wheel_acc_4`` and every extra occupant's ``head_acc@name``,
     ``body_acc@name`` and ``seat_acc@name`` (ride_jax._model.CHANNELS, OCCUPANT_CHANNELS)."""
-    paper = ("head_acc", "body_acc", "seat_acc", "bounce_acc", "pitch_acc", "roll_acc")
-    dofs = {name: dof for dof, name in enumerate(paper)}
-    dofs.update({f"wheel_acc_{i}": 5 + i for i in range(1, 5)})
-    for chain in lay.chains[1:]:  # the head, the segment on the seat, the seat mass
-        picked = (chain.dofs[0], chain.dofs[-2], chain.dofs[-1])
-        for name, dof in zip(("head", "body", "seat"), picked, strict=True):
-            dofs[f"{name}_acc@{chain.name}"] = dof
+    body = ("bounce_acc", "pitch_acc", "roll_acc")
+    dofs = dict(zip(body, _BODY_ROWS, strict=True))
+    dofs.update({f"wheel_acc_{i}": dof for i, dof in enumerate(_WHEEL_ROWS, start=1)})
+    for chain in lay.chains:
+        suffix = "" if chain.index is None else f"@{chain.name}"  # the driver's are unsuffixed
+        for name, dof in zip(("head", "body", "seat"), chain.measured_dofs, strict=True):
+            dofs[f"{name}_acc{suffix}"] = dof
     return {lay.channels.index(name): dof for name, dof in dofs.items()}
 
 

@@ -182,6 +182,12 @@ class Chain:
     elements: tuple[int, ...]
     index: int | None
 
+    @property
+    def measured_dofs(self) -> tuple[int, int, int]:
+        """DOFs of its ``head_acc``, ``body_acc``, ``seat_acc`` channels (and ``z_head``, ...):
+        the head, the segment on the seat and the seat mass (0, 1, 2 for the driver)."""
+        return self.dofs[0], self.dofs[-2], self.dofs[-1]
+
 
 @dataclasses.dataclass(frozen=True)
 class Layout:
@@ -535,7 +541,7 @@ def _channel_rows(
     for chain in lay.chains[1:] if lay is not None else ():
         # OCCUPANT_CHANNELS: head_acc, body_acc, seat_acc, floor_acc, seat_acc_x, seat_acc_y,
         # z_head, z_body, z_seat of this occupant.
-        pick = xp.array([chain.dofs[0], chain.dofs[-2], chain.dofs[-1]])
+        pick = xp.array(chain.measured_dofs)
         fl = -e.r[chain.elements[-1], 3:6]  # its seat attachment point, as for the driver
         rows += [
             (acc_x[pick], acc_w[pick]),

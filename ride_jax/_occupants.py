@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._checks import array_module, as_float_array, check_rule, holds, is_concrete
+from ._checks import array_module, as_jax_arrays, check_rule, float_array, holds, is_concrete
 
 __all__ = [
     "BODY_MODELS",
@@ -189,7 +189,7 @@ class Occupant:
         if isinstance(value, str | bytes | bool):
             raise ValueError(f"{where} must be a number, got {value!r}")
         try:
-            arr = as_float_array(value)  # numpy first: an eager jnp.asarray compiles a program
+            arr = float_array(value)  # numpy for a concrete value, until the transfer at the end
         except (TypeError, ValueError) as err:
             raise ValueError(f"{where} must be a number, got {value!r}") from err
         unit, rule, _ = _FIELDS[field]
@@ -198,8 +198,9 @@ class Occupant:
                 f"{where} takes {n_seg} values (one per segment of the {self.body!r} body: "
                 f"{', '.join(BODY_MODELS[self.body].segments)}), got {np.shape(value)}"
             )
-        if is_concrete(arr):
+        if isinstance(arr, np.ndarray):
             check_rule(where, arr, rule, unit)
+            return as_jax_arrays(arr)
         return arr
 
     @property

@@ -33,9 +33,9 @@ import numpy as np
 from ._checks import (
     RULE_TEXT,
     array_module,
-    as_float_array,
     as_jax_arrays,
     check_rule,
+    float_array,
     holds,
     is_concrete,
 )
@@ -216,24 +216,22 @@ def _as_field(name: str, value: Any) -> jax.Array:
     if isinstance(value, str | bytes) or value is None:
         raise ValueError(f"{name} must be a number, got {value!r}")
     try:
-        arr = as_float_array(value)  # numpy first: jnp.asarray(1.0) compiles a program
+        arr = float_array(value)  # numpy for a concrete value, until the transfer at the end
     except (TypeError, ValueError) as err:
         raise ValueError(f"{name} must be a number, got {value!r}") from err
-    concrete = is_concrete(arr)
+    concrete = isinstance(arr, np.ndarray)
     if concrete:
         check_field(name, arr)
     if name in PER_CORNER:
         if arr.ndim == 0 or arr.shape[-1] == 1:
-            # numpy for a concrete value: an eager jnp.broadcast_to compiles a program.
-            xp, a = (np, np.asarray(arr)) if concrete else (jnp, arr)
-            a = xp.broadcast_to(a[..., None] if a.ndim == 0 else a, (*a.shape[:-1], 4))
-            arr = as_jax_arrays(a) if concrete else a
+            xp = np if concrete else jnp  # an eager jnp.broadcast_to compiles a program
+            arr = xp.broadcast_to(arr[..., None] if arr.ndim == 0 else arr, (*arr.shape[:-1], 4))
         elif arr.shape[-1] != 4:
             raise ValueError(
                 f"{name} is per corner: give 1 or 4 values (front left, front right, "
                 f"rear right, rear left), got {arr.shape[-1]} values"
             )
-    return arr
+    return as_jax_arrays(arr) if concrete else arr
 
 
 # === Nonlinear elements (issue 15) ================================================================
