@@ -19,13 +19,20 @@ design (``cost_analysis``) and the flop rate that makes, against the machine's p
 ``/proc/cpuinfo`` (cores x GHz x double flops per cycle of its widest FMA, two FMA units
 assumed; the clock from the model name, else the kernel's ``cpu MHz``).
 
+``--devices D`` (default: what ``ride-jax sweep`` takes, one CPU device per core, at most
+``ride_jax._batch.MAX_CPU_DEVICES``) also times the value and the gradient sharded over D CPU
+devices (``jax.shard_map`` of the same ``lax.map``, each device a D-th of every chunk), against the
+same numpy loop: XLA:CPU runs the grid's LAPACK ``eigh`` and its sort on one core, D devices run
+D of them side by side. The one-device figures are kept under their old names.
+
 ``--occupants`` gives every design two extra occupants (a passenger on the paper's seat and body,
 a rear passenger on Boileau-Rakheja's four-mass body: 18 DOFs in all) and still reports the
 driver's seat and head; ``--solver dense`` times LAPACK's LU instead of the sparse elimination.
 
 Usage::
 
-    python experiments/benchmark_frequency.py [--designs 10000] [--occupants] [--solver S] [--json]
+    python experiments/benchmark_frequency.py [--designs 10000] [--devices D] [--occupants]
+        [--solver S] [--json]
 """
 
 from __future__ import annotations
@@ -44,16 +51,18 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ride_jax as rj  # noqa: E402
-from ride_jax._batch import DEFAULT_CHUNK  # noqa: E402
+from ride_jax._batch import DEFAULT_CHUNK, cpu_device_count  # noqa: E402
 
 CHANNELS = ("seat_acc", "head_acc")
 
 
-# The extra occupants of ``--occupants`` (those of tests/test_occupants.py).
-OCCUPANTS = (
-    rj.Occupant(name="passenger", x=0.1, y=-0.45, h=0.05, m_seat=9.0, c_seat=80.0),
-    rj.Occupant(name="rear", x=-0.9, y=0.35, h=-0.05, body="boileau-rakheja", k_seat=2.0e4),
-)
+def occupants() -> tuple[rj.Occupant, ...]:
+    """The extra occupants of ``--occupants`` (those of tests/test_occupants.py); built on call,
+    as they start jax's backend, whose device count ``--devices`` sets first."""
+    return (
+        rj.Occupant(name="passenger", x=0.1, y=-0.45, h=0.05, m_seat=9.0, c_seat=80.0),
+        rj.Occupant(name="rear", x=-0.9, y=0.35, h=-0.05, body="boileau-rakheja", k_seat=2.0e4),
+    )
 
 
 def random_designs(n: int, seed: int, spread: float = 0.5, occupants=()) -> rj.Vehicle:
@@ -191,14 +200,26 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--solver", choices=("sparse", "dense"), default="sparse", help="the linear solve"
     )
+    parser.add_argument(
+        "--devices",
+        type=int,
+        default=cpu_device_count(),
+        help="CPU devices of the sharded timing (default: one per core, as ride-jax sweep; 1: "
+        "none)",
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
+    for name in ("designs", "chunk", "grad_chunk"):
+        if getattr(args, name) % args.devices:
+            parser.error(f"--{name.replace('_', '-')} must be a multiple of --devices")
+    # Before jax's backend starts; the one-device programs run on the first device.
+    jax.config.update("jax_num_cpu_devices", args.devices)
     say = (lambda *a: None) if args.json else (lambda *a: print(*a, file=sys.stderr))
     speed = args.speed_kmh / 3.6
     road = rj.iso8608_road(args.road)
     gd = float(road.gd_n0)
 
-    occupants = OCCUPANTS if args.occupants else ()
+    extra = occupants() if args.occupants else ()
 
     def aw(v):
         return rj.stationary_rms(
@@ -206,7 +227,7 @@ def main(argv=None) -> int:
         )
 
     # --- accuracy: a validation sample, lightly damped designs included -------------------------
-    val = random_designs(40, seed=1, spread=1.0, occupants=occupants)
+    val = random_designs(40, seed=1, spread=1.0, occupants=extra)
     g = rj.GRID  # its nodes: GRID.n_nodes for the paper's ten modes, more with extra DOFs
     n_nodes = g.order * (g.n_base + len(rj.dof_names(val)) * (len(g.offsets) + len(g.span)))
     light = jax.tree.map(lambda a: a, val)
@@ -243,15 +264,27 @@ def main(argv=None) -> int:
     say(f"worst error: ride_jax {err_jax:.2e} ({n_nodes} nodes), numpy {err_np:.2e} ({n_np} nodes)")
 
     # --- ride_jax throughput --------------------------------------------------------------------
-    batch = random_designs(args.designs, seed=0, occupants=occupants)
+    batch = random_designs(args.designs, seed=0, occupants=extra)
     total_aw = lambda v: jnp.sum(aw(v))  # noqa: E731
 
     def chunked(f, size):
         return jax.jit((lambda b: jax.lax.map(f, b, batch_size=size)) if size else jax.vmap(f))
 
+    def sharded(f, size):
+        """``chunked`` with every chunk split over the devices: each runs a D-th of it."""
+        mesh = jax.sharding.Mesh(np.array(jax.devices()[: args.devices]), ("designs",))
+        rows = jax.sharding.PartitionSpec("designs")
+        per_device = size // args.devices if size else args.designs // args.devices
+        local = lambda b: jax.lax.map(f, b, batch_size=per_device)  # noqa: E731
+        return jax.jit(jax.shard_map(local, mesh=mesh, in_specs=rows, out_specs=rows))
+
     fwd, grad = chunked(aw, args.chunk), chunked(jax.grad(total_aw), args.grad_chunk)
+    programs = {"fwd": fwd, "grad": grad}
+    if args.devices > 1:
+        programs["fwd_sharded"] = sharded(aw, args.chunk)
+        programs["grad_sharded"] = sharded(jax.grad(total_aw), args.grad_chunk)
     first = {}
-    for name, fn in (("fwd", fwd), ("grad", grad)):
+    for name, fn in programs.items():
         t0 = time.perf_counter()
         jax.block_until_ready(fn(batch))
         first[name] = time.perf_counter() - t0
@@ -272,13 +305,11 @@ def main(argv=None) -> int:
         ]
 
     # Interleaved repeats, best of each: other work on a shared machine hits all three alike.
-    best = {"fwd": (np.inf, np.inf), "grad": (np.inf, np.inf), "numpy": (np.inf, np.inf)}
+    runs = {name: (lambda fn=fn: fn(batch)) for name, fn in programs.items()}
+    runs["numpy"] = loop
+    best = {name: (np.inf, np.inf) for name in runs}
     for _ in range(args.repeats):
-        for name, fn in (
-            ("fwd", lambda: fwd(batch)),
-            ("grad", lambda: grad(batch)),
-            ("numpy", loop),
-        ):
+        for name, fn in runs.items():
             wall, cpu = _timed(fn)
             best[name] = (min(best[name][0], wall), min(best[name][1], cpu))
     t_fwd, t_grad, t_np = best["fwd"][0], best["grad"][0], best["numpy"][0]
@@ -297,6 +328,7 @@ def main(argv=None) -> int:
         "grad_over_forward_cpu_time": best["grad"][1] / c_fwd,
         "compile_s_forward": first["fwd"] - t_fwd,
         "compile_s_gradient": first["grad"] - t_grad,
+        "devices": args.devices,
         "xla_flops_per_design": flops_per_design,
         "achieved_gflops": flops_per_design * args.designs / t_fwd / 1e9,
         "peak_gflops": peak,
@@ -311,11 +343,24 @@ def main(argv=None) -> int:
         "road_class": args.road,
         "chunk": args.chunk,
         "grad_chunk": args.grad_chunk,
-        "occupants": len(occupants),
+        "occupants": len(extra),
         "solver": args.solver,
         "cpu_count": os.cpu_count(),
         "jax_version": jax.__version__,
     }
+    if args.devices > 1:
+        t_sh, c_sh = best["fwd_sharded"]
+        result.update(
+            sharded_designs_per_s=args.designs / t_sh,
+            ratio_vs_numpy_sharded=(args.designs / t_sh) / (args.numpy_designs / t_np),
+            ratio_vs_numpy_cpu_time_sharded=(c_np / args.numpy_designs) / (c_sh / args.designs),
+            grad_over_forward_sharded=best["grad_sharded"][0] / t_sh,
+            max_rel_diff_sharded_vs_one_device=float(
+                np.max(
+                    np.abs(np.asarray(programs["fwd_sharded"](batch)) / np.asarray(fwd(batch)) - 1)
+                )
+            ),
+        )
     if args.json:
         print(json.dumps(result, indent=2))
     else:

@@ -541,6 +541,44 @@ def _shift(vehicle: Vehicle, parameters: tuple[str, ...], delta: jax.Array) -> V
 
 # --- devices and compiled programs ----------------------------------------------------------------
 
+# A batch command splits a CPU into one jax device per core, at most this many (each device then
+# keeps at least 256 designs of a default chunk). XLA:CPU spreads a program's large fusions over
+# the cores, but runs its LAPACK calls (the quadrature grid's eigh), its sorts and its small
+# fusions on one; one device per core runs the chunk's shards side by side (BENCHMARKS.md: the
+# stationary batch 1.15-1.25x, ``ride-jax sweep`` 1.2x on two cores).
+MAX_CPU_DEVICES = DEFAULT_CHUNK // 256
+
+
+def cpu_device_count() -> int:
+    """The CPU devices a batch command asks for: one per usable core, at most
+    :data:`MAX_CPU_DEVICES`."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(cores or 1, MAX_CPU_DEVICES))
+
+
+def request_cpu_devices() -> int | None:
+    """Ask jax for one CPU device per usable core (at most :data:`MAX_CPU_DEVICES`), for a batch.
+
+    Returns the count asked for, or None where the count is left as it is: the user (or a parent
+    process) chose one (``JAX_NUM_CPU_DEVICES``, ``jax_num_cpu_devices``, or
+    ``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``), or jax's backend has started
+    (its devices are fixed then). Only the CPU's devices change: on a GPU machine ``jax.devices()``
+    is still the GPUs.
+    """
+    chosen = (
+        "JAX_NUM_CPU_DEVICES" in os.environ
+        or "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", "")
+        or jax.config.jax_num_cpu_devices != -1
+    )
+    if chosen:
+        return None
+    count = cpu_device_count()
+    try:
+        jax.config.update("jax_num_cpu_devices", count)
+    except RuntimeError:  # jax's backend has started: its device count is fixed
+        return None
+    return count
+
 
 @functools.cache
 def _mesh(device_ids: tuple[int, ...]) -> Mesh:

@@ -324,6 +324,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
+    import jax
     import numpy as np
 
     from ._batch import DEFAULT_METRICS, check_output_path, evaluate, sample
@@ -414,6 +415,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         "designs": n,
         "seconds": elapsed,
         "designs_per_second": n / elapsed if elapsed > 0 else None,
+        "devices": len(jax.devices()),
         "out": str(out),
         "plot": None if plot_path is None else str(plot_path),
     }
@@ -432,7 +434,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         rate = summary["designs_per_second"]
         print(
             f"{n} design{'s' if n != 1 else ''} in {elapsed:.3g} s"
-            + (f" ({rate:.3g} designs/s)" if rate is not None else "")
+            + (f" ({rate:.3g} designs/s" if rate is not None else " (")
+            + f" on {summary['devices']} device{'s' if summary['devices'] != 1 else ''})"
         )
         if "feasible" in summary:
             print(f"feasible: {summary['feasible']} of {n}")
@@ -1381,7 +1384,7 @@ def _main(argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     _COMMAND[0] = f"ride-jax {args.command}"
     try:
-        _setup_runtime()
+        _setup_runtime(args.command)
         return _run_interruptibly(args.func, args)
     except (ValueError, OSError) as err:
         print(f"ride-jax {args.command}: error: {_one_line(err)}", file=sys.stderr)
@@ -1391,7 +1394,11 @@ def _main(argv: Sequence[str] | None) -> int:
         return EXIT_USAGE
 
 
-def _setup_runtime() -> None:
+# The commands that evaluate a batch: on a CPU they shard it over one jax device per core.
+BATCH_COMMANDS = ("sweep",)
+
+
+def _setup_runtime(command: str) -> None:
     # jax is imported only now, so --help answers without it.
     import logging
     import warnings
@@ -1399,6 +1406,10 @@ def _setup_runtime() -> None:
     import jax
 
     jax.config.update("jax_enable_x64", True)  # the command line works in float64
+    if command in BATCH_COMMANDS:  # before jax's backend starts (ride_jax._batch)
+        from ._batch import request_cpu_devices
+
+        request_cpu_devices()
     enable_compilation_cache()  # compile once per machine, not once per call
     # numpy's "invalid value" and similar warnings would print a Python source line; a command
     # reports non-finite results itself, in one line.
