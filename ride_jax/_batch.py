@@ -14,6 +14,8 @@ compiled program. Each chunk is laid out over every device with JAX's own shardi
 sharded as ``NamedSharding(mesh, P("designs"))``, road and speed replicated, and the per-design
 function (``jax.vmap``) compiled by ``jax.jit`` with those input and output shardings. Designs are
 independent, so no device talks to another and the result does not depend on the device count.
+On a CPU, ``ride-jax sweep`` first asks jax for one device per core (``request_cpu_devices``),
+so that the parts XLA:CPU runs on one core (the grid's LAPACK ``eigh``, its sort) run side by side.
 Under ``jax.distributed`` (several hosts) every process builds the same design batch (sampling is
 seeded) and ``jax.make_array_from_callback`` hands each process only the rows of its own devices;
 the results are gathered back onto every host.

@@ -41,6 +41,11 @@ from ride_jax._xla_cpu import add_xla_flag
 add_xla_flag("--xla_backend_optimization_level=0")
 
 jax.config.update("jax_enable_x64", True)
+# jax's backend starts now, with one CPU device for every test of the worker: an in-process
+# ``ride-jax sweep`` (ride_jax._cli.main) would otherwise split the CPU into one device per core
+# for the rest of the worker, if it came first (ride_jax._batch.request_cpu_devices). The
+# commands the tests start in their own interpreters do split it.
+jax.devices()
 
 _CACHE_VAR = "RIDE_JAX_CACHE_DIR"
 

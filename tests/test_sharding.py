@@ -82,3 +82,49 @@ def test_sharded_over_four_cpu_devices_equals_single_device(tmp_path):
     assert result["columns"] == 2 + 4 + 10 + 1  # + valid
     assert result["diff"] <= 1e-12
     assert result["exported"] == 1 and result["same"]
+
+
+def _sweep(tmp_path, name: str, **env_vars) -> tuple[dict, dict]:
+    """``ride-jax sweep --json`` in a fresh interpreter: its summary and its table."""
+    import ride_jax as rj
+
+    env = {k: v for k, v in os.environ.items() if k != "JAX_NUM_CPU_DEVICES"}
+    env["JAX_PLATFORMS"] = "cpu"
+    env["RIDE_JAX_CACHE_DIR"] = ""  # a program of its own for every device count
+    env.update(env_vars)
+    out = tmp_path / f"{name}.csv"
+    argv = ["sweep", "--n", "5", "--vary", "k_susp=10000:60000:log", "--vary", "c_seat=100:3000"]
+    run = subprocess.run(
+        [sys.executable, "-m", "ride_jax", *argv, "--metrics", "seat_aw,head_aw,frequencies"]
+        + ["--quiet", "--json", "--out", str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    return json.loads(run.stdout), rj.read_table(out)
+
+
+def test_sweep_takes_one_cpu_device_per_core_unless_told(tmp_path):
+    """ride_jax._batch.request_cpu_devices: the command splits the CPU into one device per core
+    (at most MAX_CPU_DEVICES); a count the user set is kept. Either way the table is the same."""
+    import numpy as np
+
+    from ride_jax._batch import MAX_CPU_DEVICES, request_cpu_devices
+
+    cores = len(os.sched_getaffinity(0))
+    flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "device_count" not in f)
+    per_core, table = _sweep(tmp_path, "per_core", XLA_FLAGS=flags)
+    assert per_core["devices"] == min(cores, MAX_CPU_DEVICES)
+    told, told_table = _sweep(tmp_path, "told", XLA_FLAGS=flags, JAX_NUM_CPU_DEVICES="3")
+    assert told["devices"] == 3
+    forced = f"{flags} --xla_force_host_platform_device_count=1"
+    one, one_table = _sweep(tmp_path, "one", XLA_FLAGS=forced)
+    assert one["devices"] == 1
+    assert list(table) == list(one_table) == list(told_table)
+    for column in table:
+        np.testing.assert_allclose(table[column], one_table[column], rtol=1e-12)
+        np.testing.assert_allclose(told_table[column], one_table[column], rtol=1e-12)
+    # In this process jax's backend has started (conftest.py): its devices are fixed.
+    assert request_cpu_devices() is None
