@@ -546,8 +546,9 @@ def _shift(vehicle: Vehicle, parameters: tuple[str, ...], delta: jax.Array) -> V
 # A batch command splits a CPU into one jax device per core, at most this many (each device then
 # keeps at least 256 designs of a default chunk). XLA:CPU spreads a program's large fusions over
 # the cores, but runs its LAPACK calls (the quadrature grid's eigh), its sorts and its small
-# fusions on one; one device per core runs the chunk's shards side by side (BENCHMARKS.md: the
-# stationary batch 1.15-1.25x, ``ride-jax sweep`` 1.2x on two cores).
+# fusions on one; one device per core runs the chunk's shards side by side (BENCHMARKS.md, two
+# cores: a million designs 1.48x faster on jaxlib 0.12.1 and 1.16x on 0.9.2, a warm 20 000-design
+# ``ride-jax sweep`` 1.21x and 1.05x).
 MAX_CPU_DEVICES = DEFAULT_CHUNK // 256
 
 
@@ -776,7 +777,9 @@ def evaluate(
             throughput on CPU (BENCHMARKS.md); on a GPU a larger chunk may fill the device
             better.
         devices: jax devices to shard over; default ``jax.devices()`` (every host's under
-            ``jax.distributed``).
+            ``jax.distributed``). A CPU is one jax device unless jax is asked for more before
+            its first computation (``jax.config.update("jax_num_cpu_devices", os.cpu_count())``;
+            ``ride-jax sweep`` asks for one per core).
         progress: draw a progress bar on stderr.
         out: write the table to this ``.csv`` or ``.npz`` file (atomically; the folder is checked
             before any work).
