@@ -616,8 +616,35 @@ def _program(
             zero = jnp.zeros(len(parameters))
             return f(zero), jax.jacfwd(f)(zero)
 
-    per_chunk = jax.vmap(one, in_axes=(0, None, None))
+    def on_device(vehicle, road, speed):  # this device's rows of the chunk
+        local = jax.tree.leaves(vehicle)[0].shape[0]
+        size = _sub_chunk(local)
+        if size == local:
+            return jax.vmap(one, in_axes=(0, None, None))(vehicle, road, speed)
+        return jax.lax.map(lambda v: one(v, road, speed), vehicle, batch_size=size)
+
+    per_chunk = jax.shard_map(
+        on_device, mesh=mesh, in_specs=(P("designs"), P(), P()), out_specs=P("designs")
+    )
     return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
+
+
+# The most designs a device solves at once: its rows of a chunk go through ``lax.map`` in
+# sub-chunks of at most this many. Against one ``vmap`` of a device's 2 048 designs the
+# stationary a_w ran 14 % faster on jaxlib 0.12.1 and 0.9.2, with a quarter of the temporaries
+# (BENCHMARKS.md, fourteenth session).
+SUB_CHUNK = 512
+
+
+def _sub_chunk(local: int) -> int:
+    """``lax.map``'s batch size for a device's ``local`` designs: all of them up to
+    :data:`SUB_CHUNK`, else the largest divisor of ``local`` up to it (no remainder, whose
+    program would be compiled apart), or all of them where that divisor is under a quarter of
+    it."""
+    if local <= SUB_CHUNK:
+        return local
+    size = max(d for d in range(1, SUB_CHUNK + 1) if local % d == 0)
+    return size if 4 * size >= SUB_CHUNK else local
 
 
 def _fingerprint(kind: str, metrics, parameters, problem, ids, shared) -> list | None:

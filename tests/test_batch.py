@@ -197,6 +197,21 @@ def test_chunked_equals_unchunked_and_compiles_once(designs, without_the_cache):
     assert _batch._program("metrics", metrics, (), None, ids, None)._cache_size() == 2
 
 
+def test_a_device_solves_its_rows_in_sub_chunks(designs, monkeypatch, without_the_cache):
+    """_batch.SUB_CHUNK: a device's rows of a chunk go through lax.map in sub-chunks (a divisor
+    of its rows, so no remainder); the table is still each design's own."""
+    rule = {24: 24, 512: 512, 1024: 512, 2048: 512, 1000: 500, 1030: 206, 1031: 1031, 1262: 1262}
+    assert {n: _batch._sub_chunk(n) for n in rule} == rule  # 1262 = 2 x 631: 2 < 512 / 4
+    monkeypatch.setattr(_batch, "SUB_CHUNK", 2)  # chunks of 6: three sub-chunks of 2
+    metrics = ("seat_aw", "head_aw")
+    table = rj.evaluate(designs, metrics=metrics, chunk=6, progress=False)
+    road = rj.iso8608_road("C")
+    for i in range(N):
+        m = rj.ride_metrics(jax.tree.map(lambda x, i=i: x[i], designs), road, speed=80 / 3.6)
+        np.testing.assert_allclose(table["seat_aw"][i], m.seat_aw, rtol=1e-12)
+        np.testing.assert_allclose(table["head_aw"][i], m.head_aw, rtol=1e-12)
+
+
 def test_the_program_traced_once_per_machine_gives_the_same_table(
     designs, without_the_cache, watch_exported_calls
 ):
