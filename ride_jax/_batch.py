@@ -12,8 +12,10 @@ by repeating its last design, then trimmed), so memory stays bounded and each ch
 compiled program. Each chunk is laid out over every device with JAX's own sharding: a
 ``Mesh`` over ``jax.devices()`` with one axis ``"designs"``, the design axis of every leaf
 sharded as ``NamedSharding(mesh, P("designs"))``, road and speed replicated, and the per-design
-function (``jax.vmap``) compiled by ``jax.jit`` with those input and output shardings. Designs are
-independent, so no device talks to another and the result does not depend on the device count.
+function compiled by ``jax.jit`` with those input and output shardings, as a ``jax.shard_map`` in
+which each device solves its rows in ``lax.map`` sub-chunks of at most ``SUB_CHUNK`` designs.
+Designs are independent, so no device talks to another and the result does not depend on the
+device count.
 On a CPU, ``ride-jax sweep`` first asks jax for one device per core (``request_cpu_devices``),
 so that the parts XLA:CPU runs on one core (the grid's LAPACK ``eigh``, its sort) run side by side.
 Under ``jax.distributed`` (several hosts) every process builds the same design batch (sampling is
