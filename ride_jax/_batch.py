@@ -13,7 +13,8 @@ compiled program. Each chunk is laid out over every device with JAX's own shardi
 ``Mesh`` over ``jax.devices()`` with one axis ``"designs"``, the design axis of every leaf
 sharded as ``NamedSharding(mesh, P("designs"))``, road and speed replicated, and the per-design
 function compiled by ``jax.jit`` with those input and output shardings, as a ``jax.shard_map`` in
-which each device solves its rows in ``lax.map`` sub-chunks of at most ``SUB_CHUNK`` designs.
+which each device solves its rows (in ``evaluate``, in ``lax.map`` sub-chunks of at most
+``SUB_CHUNK`` designs).
 Designs are independent, so no device talks to another and the result does not depend on the
 device count.
 On a CPU, ``ride-jax sweep`` first asks jax for one device per core (``request_cpu_devices``),
@@ -618,23 +619,27 @@ def _program(
             zero = jnp.zeros(len(parameters))
             return f(zero), jax.jacfwd(f)(zero)
 
-    def on_device(vehicle, road, speed):  # this device's rows of the chunk
-        local = jax.tree.leaves(vehicle)[0].shape[0]
-        size = _sub_chunk(local)
-        if size == local:
+    def per_chunk(vehicle, road, speed):
+        local = jax.tree.leaves(vehicle)[0].shape[0] // len(ids)  # a device's rows
+        # The sensitivities' forward-mode Jacobian in sub-chunks ran 1.2-1.3x faster but
+        # compiled 0.9-1.4 s longer, more than it saves below some 25 000 designs: whole.
+        size = _sub_chunk(local) if kind == "metrics" else local
+        if size == local:  # one vmap, laid out over the devices by the shardings
             return jax.vmap(one, in_axes=(0, None, None))(vehicle, road, speed)
-        return jax.lax.map(lambda v: one(v, road, speed), vehicle, batch_size=size)
 
-    per_chunk = jax.shard_map(
-        on_device, mesh=mesh, in_specs=(P("designs"), P(), P()), out_specs=P("designs")
-    )
+        def on_device(v, r, s):
+            return jax.lax.map(lambda x: one(x, r, s), v, batch_size=size)
+
+        specs = dict(in_specs=(P("designs"), P(), P()), out_specs=P("designs"))
+        return jax.shard_map(on_device, mesh=mesh, **specs)(vehicle, road, speed)
+
     return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
 
 
-# The most designs a device solves at once: its rows of a chunk go through ``lax.map`` in
-# sub-chunks of at most this many. Against one ``vmap`` of a device's 2 048 designs the
-# stationary a_w ran 14 % faster on jaxlib 0.12.1 and 0.9.2, with a quarter of the temporaries
-# (BENCHMARKS.md, fourteenth session).
+# The most designs a device solves at once in :func:`evaluate`: its rows of a chunk go through
+# ``lax.map`` in sub-chunks of at most this many. Against one ``vmap`` of a device's 2 048
+# designs the stationary a_w ran 14 % faster on jaxlib 0.12.1 and 0.9.2, with a quarter of the
+# temporaries (BENCHMARKS.md, fourteenth session).
 SUB_CHUNK = 512
 
 
