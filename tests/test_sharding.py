@@ -1,5 +1,6 @@
 """Sharded evaluation over 4 forced CPU devices equals the single-device run (within 1e-12; the
-four wheel hops of each design compared as a set, as their labels may swap under round-off).
+four wheel hops of each design compared as a set, as their labels may swap under round-off), in
+whole chunks and with each device's rows in sub-chunks.
 
 The device count is fixed when jax starts, so the comparison runs in a subprocess with
 ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` and float64.
@@ -32,6 +33,10 @@ SCRIPT = textwrap.dedent(
     # chunk 4 over 4 devices: one design per device, 3 chunks, the last one padded.
     sharded = rj.evaluate(designs, metrics=metrics, chunk=4, progress=False)
     single = rj.evaluate(designs, metrics=metrics, chunk=4, devices=devices[:1], progress=False)
+    # Each device's 3 rows of a 12-design chunk in lax.map sub-chunks of 1 (_batch.SUB_CHUNK).
+    saved, _batch.SUB_CHUNK = _batch.SUB_CHUNK, 1
+    mapped = rj.evaluate(designs, metrics=metrics, chunk=12, progress=False)
+    _batch.SUB_CHUNK = saved
     ids = tuple(d.id for d in devices)
     program = _batch._program("metrics", metrics, (), None, ids, None)
     leaves, n = _batch._host_leaves(designs)
@@ -46,8 +51,10 @@ SCRIPT = textwrap.dedent(
     # follows round-off (rj.labelled_frequencies). Every other column is compared as labelled.
     wheels = [f"f_wheel_{i}_hz" for i in range(1, 5)]
     hops = lambda t: np.sort(np.stack([t[c] for c in wheels], axis=1), axis=1)
-    columns = [(sharded[c], single[c]) for c in single if c != "valid" and c not in wheels]
-    columns.append((hops(sharded), hops(single)))
+    columns = []
+    for table in (sharded, mapped):
+        columns += [(table[c], single[c]) for c in single if c != "valid" and c not in wheels]
+        columns.append((hops(table), hops(single)))
     diff = max(float(np.max(np.abs(a - b) / np.abs(b))) for a, b in columns)
     # With the compilation cache on, the chunks run the exported program (written, then loaded
     # from the file): the same table over 4 devices.
