@@ -1,8 +1,10 @@
 """Benchmark: seat and head Wk-weighted a_w on an ISO 8608 road for many designs.
 
-ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``, by default
-the sweep's chunk, ``ride_jax.evaluate``'s 2048 designs: sparse
-complex-symmetric solve on the design-adapted grid of ``ride_jax.GRID``) against a straightforward
+ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``: sparse
+complex-symmetric solve on the design-adapted grid of ``ride_jax.GRID``; by default chunks of
+``ride_jax.evaluate``'s 2048 designs, where a sweep's device takes sub-chunks of
+``ride_jax._batch.SUB_CHUNK``, which ran alike over many chunks, 34.1 against 34.9 us a design on
+jaxlib 0.12.1, BENCHMARKS.md) against a straightforward
 per-design numpy implementation of the same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j
 w C`` vectorised over frequencies on a plain log grid, Simpson's rule in ln f. "Same accuracy": the
 numpy grid is the smallest of a list of sizes whose worst error on a validation sample (lightly

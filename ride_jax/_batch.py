@@ -12,11 +12,10 @@ by repeating its last design, then trimmed), so memory stays bounded and each ch
 compiled program. Each chunk is laid out over every device with JAX's own sharding: a
 ``Mesh`` over ``jax.devices()`` with one axis ``"designs"``, the design axis of every leaf
 sharded as ``NamedSharding(mesh, P("designs"))``, road and speed replicated, and the per-design
-function compiled by ``jax.jit`` with those input and output shardings, as a ``jax.shard_map`` in
-which each device solves its rows (in ``evaluate``, in ``lax.map`` sub-chunks of at most
-``SUB_CHUNK`` designs).
-Designs are independent, so no device talks to another and the result does not depend on the
-device count.
+function (``jax.vmap``) compiled by ``jax.jit`` with those input and output shardings; in
+:func:`evaluate` a device with more than ``SUB_CHUNK`` rows of a chunk solves them in ``lax.map``
+sub-chunks instead (a ``jax.shard_map``). Designs are independent, so no device talks to another
+and the result does not depend on the device count.
 On a CPU, ``ride-jax sweep`` first asks jax for one device per core (``request_cpu_devices``),
 so that the parts XLA:CPU runs on one core (the grid's LAPACK ``eigh``, its sort) run side by side.
 Under ``jax.distributed`` (several hosts) every process builds the same design batch (sampling is
@@ -118,6 +117,7 @@ from ._vehicle import (
     has_nonlinear,
     paper_vehicle,
 )
+from ._xla_cpu import names_option
 
 __all__ = [
     "ParameterRange",
@@ -550,8 +550,8 @@ def _shift(vehicle: Vehicle, parameters: tuple[str, ...], delta: jax.Array) -> V
 # keeps at least 256 designs of a default chunk). XLA:CPU spreads a program's large fusions over
 # the cores, but runs its LAPACK calls (the quadrature grid's eigh), its sorts and its small
 # fusions on one; one device per core runs the chunk's shards side by side (BENCHMARKS.md, two
-# cores: a million designs 1.48x faster on jaxlib 0.12.1 and 1.16x on 0.9.2, a warm 20 000-design
-# ``ride-jax sweep`` 1.21x and 1.05x).
+# cores, with the sub-chunks below: a million designs 1.09x faster on jaxlib 0.12.1 and 1.25x on
+# 0.9.2; 1.48x and 1.16x in whole chunks).
 MAX_CPU_DEVICES = DEFAULT_CHUNK // 256
 
 
@@ -566,17 +566,12 @@ def request_cpu_devices() -> int | None:
     """Ask jax for one CPU device per usable core (at most :data:`MAX_CPU_DEVICES`), for a batch.
 
     Returns the count asked for, or None where the count is left as it is: the user (or a parent
-    process) chose one (``JAX_NUM_CPU_DEVICES``, ``jax_num_cpu_devices``, or
-    ``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``), or jax's backend has started
-    (its devices are fixed then). Only the CPU's devices change: on a GPU machine ``jax.devices()``
-    is still the GPUs.
+    process) chose one (``jax_num_cpu_devices``, which jax also reads from
+    ``JAX_NUM_CPU_DEVICES``, or ``--xla_force_host_platform_device_count`` in ``XLA_FLAGS``), or
+    jax's backend has started (its devices are fixed then). Only the CPU's devices change: on a
+    GPU machine ``jax.devices()`` is still the GPUs.
     """
-    chosen = (
-        "JAX_NUM_CPU_DEVICES" in os.environ
-        or "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", "")
-        or jax.config.jax_num_cpu_devices != -1
-    )
-    if chosen:
+    if jax.config.jax_num_cpu_devices != -1 or names_option("xla_force_host_platform_device_count"):
         return None
     count = cpu_device_count()
     try:

@@ -41,13 +41,17 @@ def jaxlib_version() -> tuple[int, int] | None:
     return major, minor
 
 
+def names_option(option: str) -> bool:
+    """Whether ``XLA_FLAGS`` already names the XLA ``option`` (``xla_...``, no dashes)."""
+    return option in os.environ.get("XLA_FLAGS", "")
+
+
 def add_xla_flag(flag: str) -> None:
     """Append ``flag`` (``--name=value``) to ``XLA_FLAGS`` unless the variable already names the
     option: a value the user (or a parent process) chose is left as it is. Effective only before
     jax's backend starts."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if flag.split("=")[0].lstrip("-") not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
+    if not names_option(flag.split("=")[0].lstrip("-")):
+        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {flag}".strip()
 
 
 def set_xla_cpu_flags() -> None:
