@@ -5,7 +5,10 @@ page itself, with only its sizes made small, and started twice on this machine: 
 with the coordinator on 127.0.0.1 (a free port), two CPU devices per process (four global devices),
 CPU collectives (gloo, jax's default). The table process 0 writes must equal a run of the same
 example as one process on one device to 1e-12 (the labelled mode frequencies as each design's
-set: see the test). Everything is bounded by subprocess timeouts.
+set: see the test). The two processes run twice: as written (each device's 2 rows of a chunk in
+one ``vmap``, as any sweep with at most ``_batch.SUB_CHUNK`` rows a device), and with
+``SUB_CHUNK = 1`` (the ``shard_map`` of ``lax.map`` sub-chunks that a large sweep runs). Everything
+is bounded by subprocess timeouts.
 """
 
 from __future__ import annotations
@@ -95,23 +98,38 @@ def _run_hosts(code: str, folders: list[Path], devices: int) -> list[str]:
     raise AssertionError("unreachable")
 
 
+def _sub_chunked(code: str) -> str:
+    """The example with each device's rows of a chunk in ``lax.map`` sub-chunks of one design
+    (``_batch.SUB_CHUNK``): the ``shard_map`` program a large sweep runs, on 2 rows a device."""
+    line = "import ride_jax as rj\n"
+    assert code.count(line) == 1
+    return code.replace(line, line + "rj._batch.SUB_CHUNK = 1\n")
+
+
 def test_readme_several_hosts_example_as_two_processes_equals_one(tmp_path):
     code = _example()
     hosts = [tmp_path / "host0", tmp_path / "host1"]
+    sub_hosts = [tmp_path / "sub0", tmp_path / "sub1"]
     single = tmp_path / "single"
-    for folder in (*hosts, single):
+    for folder in (*hosts, *sub_hosts, single):
         folder.mkdir()
 
-    outputs = _run_hosts(code, hosts, devices=2)
-    # Every process gets the whole table back; only process 0 writes the file.
-    for i, out in enumerate(outputs):
-        assert out.split()[-3:] == [str(i), str(N_DESIGNS), "designs"], out
-    assert (hosts[0] / "sweep.npz").exists() and not (hosts[1] / "sweep.npz").exists()
+    for program, folders in ((code, hosts), (_sub_chunked(code), sub_hosts)):
+        outputs = _run_hosts(program, folders, devices=2)
+        # Every process gets the whole table back; only process 0 writes the file.
+        for i, out in enumerate(outputs):
+            assert out.split()[-3:] == [str(i), str(N_DESIGNS), "designs"], out
+        assert (folders[0] / "sweep.npz").exists() and not (folders[1] / "sweep.npz").exists()
 
     (out,) = _run_hosts(code, [single], devices=1)
     assert out.split()[-3:] == ["0", str(N_DESIGNS), "designs"], out
 
-    with np.load(hosts[0] / "sweep.npz") as a, np.load(single / "sweep.npz") as b:
+    for folder in (hosts[0], sub_hosts[0]):
+        _assert_tables_agree(folder / "sweep.npz", single / "sweep.npz")
+
+
+def _assert_tables_agree(path_a: Path, path_b: Path) -> None:
+    with np.load(path_a) as a, np.load(path_b) as b:
         assert sorted(a.files) == sorted(b.files) and "seat_aw" in a.files
         assert np.all(np.isfinite(b["seat_aw"]))
         # The labelled mode frequencies: a design's set of frequencies must agree. Their labels
