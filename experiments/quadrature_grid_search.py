@@ -1,0 +1,199 @@
+"""The stationary quadrature's breakpoints tuned at 252 nodes: measured, not adopted.
+
+``benchmark_frequency.py`` matches accuracy: numpy's log grid gets the smallest size whose worst
+error on its validation sample is no larger than ride_jax's. ride_jax's 252 nodes err 2.97e-4
+there, and numpy needs 768 nodes (1.59e-4); 512 err 1.7e-3 and 1 024 1.2e-5. So a quadrature
+below 1.59e-4 at the same cost would raise the ratio by up to 1 024 / 768. This asks whether
+the breakpoints can get there, and whether what it finds holds on designs it was not tuned on.
+
+It places ``ride_jax._frequency._grid``'s breakpoints (``n_base`` equal panels in ln f, and
+around each mode ``ln f_k + zeta_k o`` for the offsets ``o``, ``ln f_k + d`` for the span ``d``;
+``order`` Gauss-Legendre points a panel) with the offsets as numbers, not a static
+:class:`ride_jax.Grid`, so that one compiled integrand serves every trial. Nelder-Mead tunes the
+offsets of two families of 252 nodes on a training set, the largest of (worst error on the
+benchmark's sample) / 1e-4 and (worst error on lightly damped designs) / 1.3e-3:
+
+- order 2, the library's structure: 9 symmetric offsets and a span;
+- order 3: 7 symmetric offsets, no span, 14 base panels.
+
+The training set is ``benchmark_frequency.py``'s validation sample (seat and head a_w against its
+20 000-node numpy reference), and 60 designs whose lightest mode has a damping ratio of
+0.002-0.02, each at a speed of 5-40 m/s, on identical, independent and coherent tracks (seat and
+head a_w, a suspension deflection and a tyre force, against a 13 000-node library grid, itself
+within 2e-14 of one twice as fine). The held-out set is the same from other seeds. It prints
+each candidate's worst errors on both::
+
+    python experiments/quadrature_grid_search.py
+
+BENCHMARKS.md (2026-12-18, fifteenth session) has the figures: tuned offsets halve the error on
+the training set and not on the held-out one; only a higher order everywhere (378 nodes) is
+robustly better, and ``benchmark_frequency.py`` with it ran 77x against 75x.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.optimize import minimize  # noqa: E402
+
+import ride_jax as rj  # noqa: E402
+from ride_jax import _frequency as F  # noqa: E402
+from ride_jax._model import as_model  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parent))
+from benchmark_frequency import _numpy_inputs, _take, numpy_aw, random_designs  # noqa: E402
+
+ROAD = rj.iso8608_road("C")
+SPEED = 80 / 3.6
+AW = (("seat_acc", "head_acc"), ("Wk", "Wk"))
+MIXED = (("seat_acc", "head_acc", "susp_defl_1", "tyre_force_3"), ("Wk", "Wk", None, None))
+TRACKS = ("identical", "independent", "coherent")
+# Reference grid: 13 000 nodes (a grid twice as fine agreed to 2e-14).
+FINE = F.Grid(
+    n_base=3000,
+    order=4,
+    offsets=tuple(np.concatenate([-np.geomspace(40, 0.05, 60), [0], np.geomspace(0.05, 40, 60)])),
+)
+
+
+def benchmark_sample(seed: int) -> rj.Vehicle:
+    """benchmark_frequency.py's validation sample (seed 1): 40 designs and the same with 0.35x
+    damping, those whose lightest mode has a damping ratio of at least 0.02."""
+    v = random_designs(40, seed=seed, spread=1.0)
+    light = v.replace(**{n: getattr(v, n) * 0.35 for n in ("c_susp", "c_seat", "c_body", "c_head")})
+    v = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), v, light)
+    zeta = np.asarray(jax.vmap(lambda d: jnp.min(rj.modes(d).damping_ratio))(v))
+    return _take(v, np.flatnonzero(zeta >= 0.02))
+
+
+def light_sample(n: int, seed: int) -> tuple[rj.Vehicle, np.ndarray]:
+    """``n`` designs (every field 0.4-2.5x the paper's) with the dampers scaled so that the lightest
+    mode has a damping ratio of 0.002-0.02 (log-uniform), and a speed of 5-40 m/s for each."""
+    v = random_designs(n, seed=seed, spread=1.5)
+    zeta = np.asarray(jax.vmap(lambda d: jnp.min(rj.modes(d).damping_ratio))(v))
+    rng = np.random.default_rng(seed + 7)
+    scale = jnp.asarray(np.exp(rng.uniform(np.log(0.002), np.log(0.02), n)) / zeta)
+    dampers = ("c_susp", "c_seat", "c_body", "c_head")
+    v = v.replace(
+        **{k: getattr(v, k) * scale.reshape(-1, *[1] * (getattr(v, k).ndim - 1)) for k in dampers}
+    )
+    return v, np.exp(rng.uniform(np.log(5), np.log(40), n))
+
+
+def library_rms(grid, v, speed, road, channels) -> np.ndarray:
+    def one(d, s):
+        return rj.stationary_rms(
+            d, road, speed=s, channels=channels[0], weightings=channels[1], grid=grid
+        )
+
+    batch = jax.jit(lambda v, s: jax.lax.map(lambda a: one(*a), (v, s), batch_size=32))
+    return np.asarray(batch(v, jnp.asarray(speed)))
+
+
+def cases(seed_benchmark: int, seed_light: int) -> list[tuple]:
+    """(designs, speeds, road, channels, reference) for the benchmark's sample and three tracks."""
+    v1 = benchmark_sample(seed_benchmark)
+    n1 = len(v1.m_sprung)
+    mats, rows, wb = _numpy_inputs(v1)
+    gd = float(ROAD.gd_n0)
+    ref = np.array(
+        [numpy_aw(_take(mats, i), _take(rows, i), wb[i], SPEED, gd, 20000) for i in range(n1)]
+    )
+    out = [(v1, np.full(n1, SPEED), ROAD, AW, ref)]
+    v2, speed = light_sample(60, seed_light)
+    for tracks in TRACKS:
+        road = rj.iso8608_road("C", tracks=tracks)
+        out.append((v2, speed, road, MIXED, library_rms(FINE, v2, speed, road, MIXED)))
+    return out
+
+
+_resonances = jax.jit(jax.vmap(lambda v: F._modal_resonances(as_model(v))[:2]))
+_integrands: dict = {}
+
+
+def integrand(road, channels):
+    key = (road.tracks, channels)
+    if key not in _integrands:
+        idx = F.channel_index(channels[0])
+        psd = lambda v, s, f: F._output_psd(as_model(v), road, s, f, idx, channels[1])  # noqa: E731
+        _integrands[key] = jax.jit(jax.vmap(psd))
+    return _integrands[key]
+
+
+def nodes(x_k, zeta, speed, road, n_base, offsets, span, order):
+    """``_grid``'s nodes and weights (Hz) for a batch, the offsets and span as numbers."""
+    x_lo, x_hi = np.log(road.n_min * speed)[:, None], np.log(road.n_max * speed)[:, None]
+    base = x_lo + (x_hi - x_lo) * np.linspace(0, 1, n_base + 1)[None]
+    width = np.clip(zeta, F.ZETA_UNDAMPED, F.GRID.zeta_ref)[..., None]
+    local = (x_k[..., None] + width * np.asarray(offsets)).reshape(len(x_k), -1)
+    outer = (x_k[..., None] + np.asarray(span, dtype=float)).reshape(len(x_k), -1)
+    pts = np.clip(np.concatenate([local, outer], axis=1), x_lo, x_hi)
+    breaks = np.sort(np.concatenate([base, pts], axis=1), axis=1)
+    a, b = breaks[:, :-1, None], breaks[:, 1:, None]
+    xi, wi = np.polynomial.legendre.leggauss(order)
+    f = np.exp(0.5 * (a + b) + 0.5 * (b - a) * xi).reshape(len(x_k), -1)
+    return f, (0.5 * (b - a) * wi).reshape(len(x_k), -1) * f
+
+
+def worst_errors(case_list, resonances, grid) -> tuple[float, float]:
+    """Worst relative error on the benchmark's sample, and on the lightly damped designs."""
+    errors = []
+    for (v, speed, road, channels, ref), (x_k, zeta) in zip(case_list, resonances, strict=True):
+        f, w = nodes(x_k, zeta, speed, road, *grid)
+        psd = np.asarray(integrand(road, channels)(v, jnp.asarray(speed), jnp.asarray(f)))
+        errors.append(float(np.max(np.abs(np.sqrt(np.einsum("nf,nfc->nc", w, psd)) / ref - 1))))
+    return errors[0], max(errors[1:])
+
+
+def symmetric(o) -> tuple[float, ...]:
+    return tuple(-x for x in o[::-1]) + (0.0,) + tuple(o)
+
+
+FAMILIES = {  # name: (parameters -> (n_base, offsets, span, order), start)
+    "order 2, 9 offsets + span": (
+        lambda p: (16, symmetric(p[:4]), (-p[4], p[4]), 2),
+        [*F.GRID.offsets[5:], F.GRID.span[1]],
+    ),
+    "order 3, 7 offsets": (lambda p: (14, symmetric(p), (), 3), [1.0, 4.0, 15.0]),
+}
+
+
+def main() -> int:
+    train = cases(1, 3)
+    held = cases(11, 5)
+    res_train = [tuple(map(np.asarray, _resonances(c[0]))) for c in train]
+    res_held = [tuple(map(np.asarray, _resonances(c[0]))) for c in held]
+    library = (F.GRID.n_base, F.GRID.offsets, F.GRID.span, F.GRID.order)
+    candidates = {
+        "the library (order 2)": library,
+        "order 3 everywhere (378 nodes)": (*library[:3], 3),
+    }
+    for name, (make, start) in FAMILIES.items():
+
+        def objective(p, make=make):
+            e1, e2 = worst_errors(train, res_train, make(np.exp(p)))
+            return max(e1 / 1e-4, e2 / 1.3e-3)
+
+        fit = minimize(objective, np.log(start), method="Nelder-Mead", options=dict(maxfev=150))
+        candidates[f"{name}, tuned"] = make(np.exp(fit.x))
+    print("worst relative error: benchmark sample / lightly damped designs")
+    for name, grid in candidates.items():
+        t1, t2 = worst_errors(train, res_train, grid)
+        h1, h2 = worst_errors(held, res_held, grid)
+        print(f"  {name:<34} train {t1:.2e} / {t2:.2e}   held out {h1:.2e} / {h2:.2e}")
+        if "tuned" in name:
+            print(
+                f"    offsets {np.round(grid[1], 3).tolist()}, span {np.round(grid[2], 3).tolist()}"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
