@@ -49,9 +49,8 @@ from ride_jax._model import as_model  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from benchmark_frequency import _numpy_inputs, _take, numpy_aw, random_designs  # noqa: E402
+from quadrature_tangent_map import ROAD, SPEED, validation_sample  # noqa: E402
 
-ROAD = rj.iso8608_road("C")
-SPEED = 80 / 3.6
 AW = (("seat_acc", "head_acc"), ("Wk", "Wk"))
 MIXED = (("seat_acc", "head_acc", "susp_defl_1", "tyre_force_3"), ("Wk", "Wk", None, None))
 TRACKS = ("identical", "independent", "coherent")
@@ -61,16 +60,6 @@ FINE = F.Grid(
     order=4,
     offsets=tuple(np.concatenate([-np.geomspace(40, 0.05, 60), [0], np.geomspace(0.05, 40, 60)])),
 )
-
-
-def benchmark_sample(seed: int) -> rj.Vehicle:
-    """benchmark_frequency.py's validation sample (seed 1): 40 designs and the same with 0.35x
-    damping, those whose lightest mode has a damping ratio of at least 0.02."""
-    v = random_designs(40, seed=seed, spread=1.0)
-    light = v.replace(**{n: getattr(v, n) * 0.35 for n in ("c_susp", "c_seat", "c_body", "c_head")})
-    v = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), v, light)
-    zeta = np.asarray(jax.vmap(lambda d: jnp.min(rj.modes(d).damping_ratio))(v))
-    return _take(v, np.flatnonzero(zeta >= 0.02))
 
 
 def light_sample(n: int, seed: int) -> tuple[rj.Vehicle, np.ndarray]:
@@ -99,7 +88,7 @@ def library_rms(grid, v, speed, road, channels) -> np.ndarray:
 
 def cases(seed_benchmark: int, seed_light: int) -> list[tuple]:
     """(designs, speeds, road, channels, reference) for the benchmark's sample and three tracks."""
-    v1 = benchmark_sample(seed_benchmark)
+    v1 = validation_sample(seed_benchmark)
     n1 = len(v1.m_sprung)
     mats, rows, wb = _numpy_inputs(v1)
     gd = float(ROAD.gd_n0)

@@ -38,9 +38,10 @@ SPEED = 80 / 3.6
 IDX = F.channel_index(("seat_acc", "head_acc"))
 
 
-def validation_sample() -> rj.Vehicle:
-    """benchmark_frequency.py's: 40 designs and the same with 0.35x damping, lightest >= 0.02."""
-    val = random_designs(40, seed=1, spread=1.0)
+def validation_sample(seed: int = 1) -> rj.Vehicle:
+    """benchmark_frequency.py's (seed 1): 40 designs and the same with 0.35x damping, lightest
+    >= 0.02."""
+    val = random_designs(40, seed=seed, spread=1.0)
     light = val.replace(
         **{n: getattr(val, n) * 0.35 for n in ("c_susp", "c_seat", "c_body", "c_head")}
     )
