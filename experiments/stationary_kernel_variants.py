@@ -80,25 +80,39 @@ def bitonic_sort(a: jax.Array) -> jax.Array:
     return a[..., :n0]
 
 
-class _NumpyWithSort:
-    """``jax.numpy`` with another ``sort``."""
+class _LaxWithSort:
+    """``jax.lax`` with another ``sort`` (of one array: the grid's breakpoints)."""
 
     def __init__(self, sort):
-        self.sort = sort
+        self._sort = sort
+
+    def sort(self, operand, **_):
+        return self._sort(operand)
 
     def __getattr__(self, name):
-        return getattr(jnp, name)
+        return getattr(jax.lax, name)
+
+
+class _JaxWithSort:
+    """``jax`` whose ``lax.sort`` is another sort."""
+
+    def __init__(self, sort):
+        self.lax = _LaxWithSort(sort)
+
+    def __getattr__(self, name):
+        return getattr(jax, name)
 
 
 @contextlib.contextmanager
 def grid_sorted_by(sort):
-    """Trace ``ride_jax._frequency`` (its quadrature grid) with ``sort`` for ``jnp.sort``."""
-    saved = F.jnp
-    F.jnp = _NumpyWithSort(sort)
+    """Trace ``ride_jax._frequency`` (its quadrature grid, ``_grid``'s ``jax.lax.sort``) with
+    ``sort`` instead."""
+    saved = F.jax
+    F.jax = _JaxWithSort(sort)
     try:
         yield
     finally:
-        F.jnp = saved
+        F.jax = saved
 
 
 class Cx:
