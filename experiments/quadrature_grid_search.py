@@ -6,10 +6,11 @@ there, and numpy needs 768 nodes (1.59e-4); 512 err 1.7e-3 and 1 024 1.2e-5. So 
 below 1.59e-4 at the same cost would raise the ratio by up to 1 024 / 768. This asks whether
 the breakpoints can get there, and whether what it finds holds on designs it was not tuned on.
 
-It places ``ride_jax._frequency._grid``'s breakpoints (``n_base`` equal panels in ln f, and
-around each mode ``ln f_k + zeta_k o`` for the offsets ``o``, ``ln f_k + d`` for the span ``d``;
-``order`` Gauss-Legendre points a panel) with the offsets as numbers, not a static
-:class:`ride_jax.Grid`, so that one compiled integrand serves every trial. Nelder-Mead tunes the
+It runs the library's own quadrature (``ride_jax._frequency.model_stationary_rms``: ``n_base``
+equal panels in ln f, and around each mode breakpoints at ``ln f_k + zeta_k o`` for the offsets
+``o`` and ``ln f_k + d`` for the span ``d``; ``order`` Gauss-Legendre points a panel) with the
+offsets and span of its :class:`ride_jax.Grid` as traced arrays, so that one compiled program
+serves every trial of a family. Nelder-Mead tunes the
 offsets of two families of 252 nodes on a training set, the largest of (worst error on the
 benchmark's sample) / 1e-4 and (worst error on lightly damped designs) / 1.3e-3:
 
@@ -27,11 +28,13 @@ each candidate's worst errors on both::
 
 BENCHMARKS.md (2026-12-18, fifteenth session) has the figures: tuned offsets halve the error on
 the training set and not on the held-out one; only a higher order everywhere (378 nodes) is
-robustly better, and ``benchmark_frequency.py`` with it ran 77x against 75x.
+robustly better, and ``benchmark_frequency.py`` with it kept its ratio (65.9x / 69.0x on one
+device / two, against 65.3x / 73.0x), as numpy's matched grid grew as much.
 """
 
 from __future__ import annotations
 
+import functools
 import sys
 from pathlib import Path
 
@@ -55,10 +58,11 @@ AW = (("seat_acc", "head_acc"), ("Wk", "Wk"))
 MIXED = (("seat_acc", "head_acc", "susp_defl_1", "tyre_force_3"), ("Wk", "Wk", None, None))
 TRACKS = ("identical", "independent", "coherent")
 # Reference grid: 13 000 nodes (a grid twice as fine agreed to 2e-14).
-FINE = F.Grid(
-    n_base=3000,
-    order=4,
-    offsets=tuple(np.concatenate([-np.geomspace(40, 0.05, 60), [0], np.geomspace(0.05, 40, 60)])),
+FINE = (
+    3000,
+    np.concatenate([-np.geomspace(40, 0.05, 60), [0], np.geomspace(0.05, 40, 60)]),
+    F.GRID.span,
+    4,
 )
 
 
@@ -76,14 +80,31 @@ def light_sample(n: int, seed: int) -> tuple[rj.Vehicle, np.ndarray]:
     return v, np.exp(rng.uniform(np.log(5), np.log(40), n))
 
 
-def library_rms(grid, v, speed, road, channels) -> np.ndarray:
-    def one(d, s):
-        return rj.stationary_rms(
-            d, road, speed=s, channels=channels[0], weightings=channels[1], grid=grid
-        )
+@functools.cache
+def _rms_program(channels, n_base: int, order: int):
+    """The library's ``model_stationary_rms`` over a batch (design and speed per row), with the
+    grid's offsets and span as traced arrays: one compiled program serves every trial of a
+    family (``_grid`` only needs ``n_base`` and ``order`` static)."""
+    idx = F.channel_index(channels[0])
 
-    batch = jax.jit(lambda v, s: jax.lax.map(lambda a: one(*a), (v, s), batch_size=32))
-    return np.asarray(batch(v, jnp.asarray(speed)))
+    def one(vehicle, road, speed, offsets, span):
+        grid = F.Grid(n_base=n_base, offsets=offsets, span=span, order=order)
+        return F.model_stationary_rms(as_model(vehicle), road, speed, idx, channels[1], grid)
+
+    def batch(v, road, speed, offsets, span):
+        row = lambda a: one(a[0], road, a[1], offsets, span)  # noqa: E731
+        return jax.lax.map(row, (v, speed), batch_size=32)
+
+    return jax.jit(batch)
+
+
+def rms(grid, v, speed, road, channels) -> np.ndarray:
+    """Seat-and-head (or ``channels``) r.m.s. of every design on ``grid``, ``(n_base, offsets,
+    span, order)``."""
+    n_base, offsets, span, order = grid
+    program = _rms_program(channels, n_base, order)
+    offsets, span = (jnp.asarray(x, dtype=float) for x in (offsets, span))
+    return np.asarray(program(v, road, jnp.asarray(speed), offsets, span))
 
 
 def cases(seed_benchmark: int, seed_light: int) -> list[tuple]:
@@ -99,45 +120,16 @@ def cases(seed_benchmark: int, seed_light: int) -> list[tuple]:
     v2, speed = light_sample(60, seed_light)
     for tracks in TRACKS:
         road = rj.iso8608_road("C", tracks=tracks)
-        out.append((v2, speed, road, MIXED, library_rms(FINE, v2, speed, road, MIXED)))
+        out.append((v2, speed, road, MIXED, rms(FINE, v2, speed, road, MIXED)))
     return out
 
 
-_resonances = jax.jit(jax.vmap(lambda v: F._modal_resonances(as_model(v))[:2]))
-_integrands: dict = {}
-
-
-def integrand(road, channels):
-    key = (road.tracks, channels)
-    if key not in _integrands:
-        idx = F.channel_index(channels[0])
-        psd = lambda v, s, f: F._output_psd(as_model(v), road, s, f, idx, channels[1])  # noqa: E731
-        _integrands[key] = jax.jit(jax.vmap(psd))
-    return _integrands[key]
-
-
-def nodes(x_k, zeta, speed, road, n_base, offsets, span, order):
-    """``_grid``'s nodes and weights (Hz) for a batch, the offsets and span as numbers."""
-    x_lo, x_hi = np.log(road.n_min * speed)[:, None], np.log(road.n_max * speed)[:, None]
-    base = x_lo + (x_hi - x_lo) * np.linspace(0, 1, n_base + 1)[None]
-    width = np.clip(zeta, F.ZETA_UNDAMPED, F.GRID.zeta_ref)[..., None]
-    local = (x_k[..., None] + width * np.asarray(offsets)).reshape(len(x_k), -1)
-    outer = (x_k[..., None] + np.asarray(span, dtype=float)).reshape(len(x_k), -1)
-    pts = np.clip(np.concatenate([local, outer], axis=1), x_lo, x_hi)
-    breaks = np.sort(np.concatenate([base, pts], axis=1), axis=1)
-    a, b = breaks[:, :-1, None], breaks[:, 1:, None]
-    xi, wi = np.polynomial.legendre.leggauss(order)
-    f = np.exp(0.5 * (a + b) + 0.5 * (b - a) * xi).reshape(len(x_k), -1)
-    return f, (0.5 * (b - a) * wi).reshape(len(x_k), -1) * f
-
-
-def worst_errors(case_list, resonances, grid) -> tuple[float, float]:
+def worst_errors(case_list, grid) -> tuple[float, float]:
     """Worst relative error on the benchmark's sample, and on the lightly damped designs."""
-    errors = []
-    for (v, speed, road, channels, ref), (x_k, zeta) in zip(case_list, resonances, strict=True):
-        f, w = nodes(x_k, zeta, speed, road, *grid)
-        psd = np.asarray(integrand(road, channels)(v, jnp.asarray(speed), jnp.asarray(f)))
-        errors.append(float(np.max(np.abs(np.sqrt(np.einsum("nf,nfc->nc", w, psd)) / ref - 1))))
+    errors = [
+        float(np.max(np.abs(rms(grid, v, speed, road, channels) / ref - 1)))
+        for v, speed, road, channels, ref in case_list
+    ]
     return errors[0], max(errors[1:])
 
 
@@ -157,8 +149,6 @@ FAMILIES = {  # name: (parameters -> (n_base, offsets, span, order), start)
 def main() -> int:
     train = cases(1, 3)
     held = cases(11, 5)
-    res_train = [tuple(map(np.asarray, _resonances(c[0]))) for c in train]
-    res_held = [tuple(map(np.asarray, _resonances(c[0]))) for c in held]
     library = (F.GRID.n_base, F.GRID.offsets, F.GRID.span, F.GRID.order)
     candidates = {
         "the library (order 2)": library,
@@ -167,15 +157,15 @@ def main() -> int:
     for name, (make, start) in FAMILIES.items():
 
         def objective(p, make=make):
-            e1, e2 = worst_errors(train, res_train, make(np.exp(p)))
+            e1, e2 = worst_errors(train, make(np.exp(p)))
             return max(e1 / 1e-4, e2 / 1.3e-3)
 
         fit = minimize(objective, np.log(start), method="Nelder-Mead", options=dict(maxfev=150))
         candidates[f"{name}, tuned"] = make(np.exp(fit.x))
     print("worst relative error: benchmark sample / lightly damped designs")
     for name, grid in candidates.items():
-        t1, t2 = worst_errors(train, res_train, grid)
-        h1, h2 = worst_errors(held, res_held, grid)
+        t1, t2 = worst_errors(train, grid)
+        h1, h2 = worst_errors(held, grid)
         print(f"  {name:<34} train {t1:.2e} / {t2:.2e}   held out {h1:.2e} / {h2:.2e}")
         if "tuned" in name:
             print(

@@ -3,7 +3,8 @@
 The value of ``ride_jax.stationary_rms`` (seat and head, Wk, class C at 80 km/h) for a batch of
 designs, in ``jax.lax.map`` chunks, as it is and with one change at a time:
 
-- ``sort``: the library (XLA:CPU's comparator sort of the quadrature's breakpoints);
+- ``sort``: the library as it is (XLA:CPU's unstable comparator sort of the quadrature's
+  breakpoints);
 - ``bitonic``: the breakpoints sorted by a bitonic network of min/max instead (same values and
   gradient; cheaper to run, dearer to compile under ``jacfwd``);
 - ``real``: the sparse ``L D L^T`` solve in real arithmetic (real and imaginary parts as two real
@@ -38,6 +39,7 @@ import contextlib
 import sys
 import time
 from pathlib import Path
+from unittest import mock
 
 import jax
 
@@ -80,39 +82,12 @@ def bitonic_sort(a: jax.Array) -> jax.Array:
     return a[..., :n0]
 
 
-class _LaxWithSort:
-    """``jax.lax`` with another ``sort`` (of one array: the grid's breakpoints)."""
-
-    def __init__(self, sort):
-        self._sort = sort
-
-    def sort(self, operand, **_):
-        return self._sort(operand)
-
-    def __getattr__(self, name):
-        return getattr(jax.lax, name)
-
-
-class _JaxWithSort:
-    """``jax`` whose ``lax.sort`` is another sort."""
-
-    def __init__(self, sort):
-        self.lax = _LaxWithSort(sort)
-
-    def __getattr__(self, name):
-        return getattr(jax, name)
-
-
-@contextlib.contextmanager
 def grid_sorted_by(sort):
-    """Trace ``ride_jax._frequency`` (its quadrature grid, ``_grid``'s ``jax.lax.sort``) with
-    ``sort`` instead."""
-    saved = F.jax
-    F.jax = _JaxWithSort(sort)
-    try:
-        yield
-    finally:
-        F.jax = saved
+    """A context in which ``ride_jax._frequency._grid`` traces with ``sort`` in place of its
+    ``jax.lax.sort`` (the only call of it in ride_jax); ``None``: the library as it is."""
+    if sort is None:
+        return contextlib.nullcontext()
+    return mock.patch.object(jax.lax, "sort", lambda operand, **_: sort(operand))
 
 
 class Cx:
@@ -359,7 +334,7 @@ def main(argv=None) -> int:
     if args.eigh:
         return compare_eigh(batch, args)
     programs, reference = {}, None
-    for sort_name, sort in (("sort", jnp.sort), ("bitonic", bitonic_sort)):
+    for sort_name, sort in (("sort", None), ("bitonic", bitonic_sort)):
         for solve in ("complex", "real"):
             name = f"{sort_name}/{solve}"
             aw = value(solve)
