@@ -625,8 +625,9 @@ def _program(
         def on_device(v, r, s):
             return jax.lax.map(lambda x: one(x, r, s), v, batch_size=size)
 
-        specs = dict(in_specs=(P("designs"), P(), P()), out_specs=P("designs"))
-        return jax.shard_map(on_device, mesh=mesh, **specs)(vehicle, road, speed)
+        return jax.shard_map(
+            on_device, mesh=mesh, in_specs=(P("designs"), P(), P()), out_specs=P("designs")
+        )(vehicle, road, speed)
 
     return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
 
