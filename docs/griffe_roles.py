@@ -39,7 +39,7 @@ class SphinxRoles(griffe.Extension):
     def _replace(self, match: re.Match) -> str:
         target = match.group(2).strip().removesuffix("()")
         short = target.removeprefix("ride_jax.")
-        short = re.sub(r"^_\w+\.", "", short)  # ride_jax._road.EventRoad -> EventRoad
+        short = re.sub(r"^_\w+\.", "", short)  # ride_jax._road.roads.EventRoad -> EventRoad
         shown = short.rsplit(".", 1)[-1] if match.group(1) else short
         if short in self.public:
             return f"[`{shown}`][ride_jax.{short}]"

@@ -1,6 +1,6 @@
 """MkDocs hooks of the ride_jax site (``hooks:`` in mkdocs.yml).
 
-- The command-line reference is generated from ``ride_jax._cli.build_parser()`` wherever a page
+- The command-line reference is generated from ``ride_jax._app.cli.build_parser()`` wherever a page
   holds the marker ``<!-- ride-jax-cli -->``, so it cannot drift from the parser.
 - The notebooks live in ``notebooks/`` at the repository root (the test suite runs them there);
   they join the site as ``notebooks/NAME.ipynb`` and mkdocs-jupyter executes them at the small
@@ -24,7 +24,7 @@ MARKER = "<!-- ride-jax-cli -->"
 def _parser() -> argparse.ArgumentParser:
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
-    from ride_jax._cli import build_parser
+    from ride_jax._app.cli import build_parser
 
     return build_parser()
 

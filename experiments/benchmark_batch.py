@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     parser.add_argument("--platform", default="", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.chunk is None:
-        from ride_jax._batch import DEFAULT_CHUNK
+        from ride_jax._design.batch import DEFAULT_CHUNK
 
         args.chunk = DEFAULT_CHUNK
     if args.n <= 0 or args.chunk <= 0:

@@ -3,7 +3,8 @@
 ride_jax (``jax.jit`` of ``jax.lax.map(ride_jax.stationary_rms, batch_size=--chunk)``: sparse
 complex-symmetric solve on the design-adapted grid of ``ride_jax.GRID``; by default chunks of
 ``ride_jax.evaluate``'s 2048 designs, where a sweep's device takes sub-chunks of
-``ride_jax._batch.SUB_CHUNK``, which ran alike over many chunks, 34.1 against 34.9 us a design on
+``ride_jax._design.batch.SUB_CHUNK``, which ran alike over many chunks, 34.1 against 34.9 us a
+design on
 jaxlib 0.12.1, BENCHMARKS.md) against a straightforward
 per-design numpy implementation of the same computation: ``numpy.linalg.solve`` of ``K - w^2 M + j
 w C`` vectorised over frequencies on a plain log grid, Simpson's rule in ln f. "Same accuracy": the
@@ -22,7 +23,7 @@ design (``cost_analysis``) and the flop rate that makes, against the machine's p
 assumed; the clock from the model name, else the kernel's ``cpu MHz``).
 
 ``--devices D`` (default: what ``ride-jax sweep`` takes, one CPU device per core, at most
-``ride_jax._batch.MAX_CPU_DEVICES``) also times the value and the gradient sharded over D CPU
+``ride_jax._design.batch.MAX_CPU_DEVICES``) also times the value and the gradient sharded over D CPU
 devices (``jax.shard_map`` of the same ``lax.map``, each device a D-th of every chunk), against the
 same numpy loop: XLA:CPU runs the grid's LAPACK ``eigh`` and its sort on one core, D devices run
 D of them side by side. The one-device figures are kept under their old names.
@@ -53,7 +54,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ride_jax as rj  # noqa: E402
-from ride_jax._batch import DEFAULT_CHUNK, cpu_device_count  # noqa: E402
+from ride_jax._design.batch import DEFAULT_CHUNK, cpu_device_count  # noqa: E402
 
 CHANNELS = ("seat_acc", "head_acc")
 

@@ -60,7 +60,7 @@ _PROFILE = textwrap.dedent(
             count["programs"] += 1
             by_name[kwargs.get("fun_name", "?")] += duration
     jax.monitoring.register_event_duration_secs_listener(listen)
-    from ride_jax._cli import main
+    from ride_jax._app.cli import main
     import contextlib, io
     with contextlib.redirect_stdout(io.StringIO()):
         status = main(sys.argv[1:])

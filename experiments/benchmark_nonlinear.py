@@ -151,7 +151,7 @@ def solver_comparison():
     import diffrax
     from scipy.integrate import solve_ivp
 
-    from ride_jax import _nonlinear as nl  # the internal force law, to time solver choices
+    from ride_jax._response import nonlinear as nl  # the internal force law, to time solver choices
 
     batch, ds = designs(1)
     v = jax.tree.map(lambda x: x[0], batch)

@@ -6,7 +6,8 @@ there, and numpy needs 768 nodes (1.59e-4); 512 err 1.7e-3 and 1 024 1.2e-5. So 
 below 1.59e-4 at the same cost would raise the ratio by up to 1 024 / 768. This asks whether
 the breakpoints can get there, and whether what it finds holds on designs it was not tuned on.
 
-It runs the library's own quadrature (``ride_jax._frequency.model_stationary_rms``: ``n_base``
+It runs the library's own quadrature (``ride_jax._response.frequency.model_stationary_rms``:
+``n_base``
 equal panels in ln f, and around each mode breakpoints at ``ln f_k + zeta_k o`` for the offsets
 ``o`` and ``ln f_k + d`` for the span ``d``; ``order`` Gauss-Legendre points a panel) with the
 offsets and span of its :class:`ride_jax.Grid` as traced arrays, so that one compiled program
@@ -47,8 +48,8 @@ import numpy as np  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
 import ride_jax as rj  # noqa: E402
-from ride_jax import _frequency as F  # noqa: E402
-from ride_jax._model import as_model  # noqa: E402
+from ride_jax._model.assembly import as_model  # noqa: E402
+from ride_jax._response import frequency as F  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from benchmark_frequency import _numpy_inputs, _take, numpy_aw, random_designs  # noqa: E402

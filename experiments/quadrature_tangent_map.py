@@ -2,7 +2,7 @@
 
 Near a mode the integrand is close to a Lorentzian in ``x = ln f``, ``1 / (1 + u^2)`` with
 ``u = (x - x_k) / zeta_k``, which ``u = tan(theta)`` makes flat. This places the library's
-breakpoints (``ride_jax._frequency._grid``'s) and, in each panel that lies inside a lightly
+breakpoints (``ride_jax._response.frequency._grid``'s) and, in each panel that lies inside a lightly
 damped mode's local region (``|u| <= max(GRID.offsets)`` at both ends; the panel's mode is the
 one whose Lorentzian is largest at its midpoint), takes the Gauss-Legendre nodes in ``theta``
 instead of ``x``: the same number of nodes. It prints the worst relative error of the seat and
@@ -27,8 +27,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ride_jax as rj  # noqa: E402
-from ride_jax import _frequency as F  # noqa: E402
-from ride_jax._model import as_model  # noqa: E402
+from ride_jax._model.assembly import as_model  # noqa: E402
+from ride_jax._response import frequency as F  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from benchmark_frequency import _numpy_inputs, _take, numpy_aw, random_designs  # noqa: E402

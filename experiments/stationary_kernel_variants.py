@@ -14,20 +14,23 @@ designs, in ``jax.lax.map`` chunks, as it is and with one change at a time:
   library's solve reuses its factors).
 
 Run ``--emitter`` on jaxlib 0.9 to compile every program with XLA:CPU's tiled fusion emitter (the
-default that ride_jax switches off there, ``ride_jax._xla_cpu``; the real variants then compile for
+default that ride_jax switches off there, ``ride_jax._app.xla_cpu``; the real variants then compile
+for
 about 3 min each). Prints microseconds per design
 (best of ``--repeats``), compile times and the largest relative difference from the library::
 
     python experiments/stationary_kernel_variants.py [--designs 4096] [--chunk 64] [--jacobian]
 
-``--eigh`` times only the grid's 10 x 10 eigenproblem (``ride_jax._frequency._modal_resonances``
+``--eigh`` times only the grid's 10 x 10 eigenproblem
+(``ride_jax._response.frequency._modal_resonances``
 takes LAPACK's ``eigh``, one call a design) against a cyclic Jacobi written in jax (round-robin
 ordering: five disjoint rotations at a time, six sweeps), in ``jax.lax.map`` chunks::
 
     python experiments/stationary_kernel_variants.py --eigh --chunk 2048 --designs 8192
 
 ``--substitution`` times only the library's back substitution, by divisions by the pivots
-(``ride_jax._frequency._ldl_solve``), against the products with their reciprocals it used before::
+(``ride_jax._response.frequency._ldl_solve``), against the products with their reciprocals it used
+before::
 
     python experiments/stationary_kernel_variants.py --substitution --chunk 2048 --designs 8192
 """
@@ -49,8 +52,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import ride_jax as rj  # noqa: E402
-from ride_jax import _frequency as F  # noqa: E402
-from ride_jax._model import as_model  # noqa: E402
+from ride_jax._model.assembly import as_model  # noqa: E402
+from ride_jax._response import frequency as F  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from benchmark_frequency import random_designs  # noqa: E402
@@ -83,7 +86,8 @@ def bitonic_sort(a: jax.Array) -> jax.Array:
 
 
 def grid_sorted_by(sort):
-    """A context in which ``ride_jax._frequency._grid`` traces with ``sort`` in place of its
+    """A context in which ``ride_jax._response.frequency._grid`` traces with ``sort`` in place of
+    its
     ``jax.lax.sort`` (the only call of it in ride_jax); ``None``: the library as it is."""
     if sort is None:
         return contextlib.nullcontext()
@@ -177,7 +181,7 @@ def value(solve: str):
 
 
 def compare_substitution(batch, args) -> int:
-    """The library's value with its back substitution by divisions (``ride_jax._frequency.
+    """The library's value with its back substitution by divisions (``ride_jax._response.frequency.
     _ldl_solve``) and by products with the pivots' reciprocals (what it did before 2026-12-17),
     as ``jax.lax.map`` chunks and as one ``jax.vmap`` of a chunk (the sweep's form)."""
     aw = value("complex")

@@ -31,8 +31,8 @@ import numpy as np  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
-from ride_jax import _frequency as F  # noqa: E402
 from ride_jax import iso8608_road, paper_vehicle  # noqa: E402
+from ride_jax._response import frequency as F  # noqa: E402
 
 
 def _metrics(x):

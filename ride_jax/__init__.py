@@ -4,15 +4,14 @@ A 10-degree-of-freedom full-car model with a seated driver (the validation paper
 ``shared/paper/``), as pure, jit-able, vmappable and differentiable functions of its parameters.
 
 The public names are listed in ``__init__.pyi``; each is imported from its module on first use,
-so ``import ride_jax`` (and ``ride-jax --help``) does not pay for importing jax.
+so ``import ride_jax`` (and ``ride-jax --help``) does not pay for importing jax. Importing it
+changes no setting: no environment variable, no jax configuration.
 """
 
 import ast
 import importlib
 import importlib.metadata
 from pathlib import Path
-
-from ._xla_cpu import set_xla_cpu_flags
 
 
 def _public_names() -> dict[str, tuple[str, str]]:
@@ -26,8 +25,6 @@ def _public_names() -> dict[str, tuple[str, str]]:
     }
 
 
-set_xla_cpu_flags()  # before jax's backend starts (see _xla_cpu.py)
-
 _PUBLIC = _public_names()
 __all__ = sorted(_PUBLIC)
 
@@ -37,7 +34,7 @@ def __getattr__(name: str):
         module, attr = _PUBLIC[name]
         value = getattr(importlib.import_module(module, __name__), attr)
     elif name.startswith("_") and not name.startswith("__"):
-        # A private module (``ride_jax._optimise``), as attribute access found it before.
+        # A private module (``ride_jax._design.optimise``), as attribute access found it before.
         try:
             value = importlib.import_module("." + name, __name__)
         except ModuleNotFoundError:

@@ -11,7 +11,7 @@ code compiled with LLVM's optimisation off, below).
 - Each worker keeps its compiled programs in its own persistent-cache folder,
   ``$RIDE_JAX_CACHE_DIR/pytest-<worker>``, or one under pytest's temporary folder when the
   variable is unset (the suite never writes to the user's cache). The folder is shared by the
-  worker process (an in-process ``ride_jax._cli.main`` switches the cache on for the rest of the
+  worker process (an in-process ``ride_jax._app.cli.main`` switches the cache on for the rest of the
   process) and the commands it starts. JAX writes an entry in place, not atomically: with one
   shared folder a process of one worker could read an entry the other is still writing.
 
@@ -35,15 +35,17 @@ from pathlib import Path
 import jax
 import pytest
 
-from ride_jax._xla_cpu import add_xla_flag
+from ride_jax._app.xla_cpu import add_xla_flag, set_xla_cpu_flags
 
 # Before jax's CPU backend starts (its first computation reads XLA_FLAGS); module docstring.
 add_xla_flag("--xla_backend_optimization_level=0")
+# The command line's jaxlib-0.9 option (ride_jax/_app/xla_cpu.py): the suite compiles as it does.
+set_xla_cpu_flags()
 
 jax.config.update("jax_enable_x64", True)
 # jax's backend starts now, with one CPU device for every test of the worker: an in-process
-# ``ride-jax sweep`` (ride_jax._cli.main) would otherwise split the CPU into one device per core
-# for the rest of the worker, if it came first (ride_jax._batch.request_cpu_devices). The
+# ``ride-jax sweep`` (ride_jax._app.cli.main) would otherwise split the CPU into one device per core
+# for the rest of the worker, if it came first (ride_jax._design.batch.request_cpu_devices). The
 # commands the tests start in their own interpreters do split it.
 jax.devices()
 

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import ride_jax as rj
-from ride_jax import _batch
-from ride_jax._cli import main
+from ride_jax._app.cli import main
+from ride_jax._design import batch as _batch
 
 RANGES = ("k_susp_front=10000:60000:log", "c_susp=200:6000:log", "k_seat=10000:100000:log")
 SWEEP_METRICS = (*_batch.DEFAULT_METRICS, "feasible")  # what ride-jax sweep evaluates
@@ -216,7 +216,7 @@ def test_the_program_traced_once_per_machine_gives_the_same_table(
     designs, without_the_cache, watch_exported_calls
 ):
     """With the compilation cache on, a sweep's chunks run the exported program
-    (ride_jax._cache.exported_call): the same table as the jitted program, bit for bit."""
+    (ride_jax._app.cache.exported_call): the same table as the jitted program, bit for bit."""
     metrics = ("seat_aw", "head_aw", "feasible")
     problem = rj.standard_problem()
     jitted = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)

@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from ride_jax import _paper
-from ride_jax._cli import main
+from ride_jax._app import paper as _paper
+from ride_jax._app.cli import main
 
 
 def run_cli(capsys, *argv):

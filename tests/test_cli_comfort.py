@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import ride_jax as rj
-from ride_jax._cli import main
+from ride_jax._app.cli import main
 
 
 def run(capsys, *argv):

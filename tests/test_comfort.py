@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from ride_jax import _comfort as C
-from ride_jax._plot import COMFORT_BANDS
+from ride_jax._app.plot import COMFORT_BANDS
+from ride_jax._comfort import metrics as C
 
 
 def test_metrics_of_a_sine_closed_form():
@@ -23,7 +23,7 @@ def test_metrics_of_a_sine_closed_form():
 
 
 def test_weighted_rms_uses_the_weighting():
-    from ride_jax._weighting import weighting
+    from ride_jax._comfort.weighting import weighting
 
     dt = 1e-3
     t = np.arange(0, 30.0, dt)

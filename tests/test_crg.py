@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ride_jax as rj
-from ride_jax._cli import main
+from ride_jax._app.cli import main
 
 pycrg = pytest.importorskip("pycrg")
 
@@ -154,7 +154,7 @@ def test_simulate_takes_the_vehicles_track(crg_problem):
 def test_traced_batch_with_different_tracks_gets_nan(tmp_path):
     """Inside jit a batch's tracks cannot be compared before tracing: one road for designs with
     different tracks is NaN (never another design's numbers); equal tracks pass through."""
-    from ride_jax._crg import crg_for_vehicle
+    from ride_jax._road.crg import crg_for_vehicle
 
     road = rj.crg_road(write_crg(str(tmp_path / "a.crg"), "straight", "KRBI"))
     bind = jax.jit(lambda v: crg_for_vehicle(road, v).half_track)

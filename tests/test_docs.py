@@ -5,7 +5,7 @@ mode, which also fails on a broken link, an unresolved reference or a failing no
 
 - every name in ``ride_jax.__all__`` has exactly one ``::: ride_jax.NAME`` entry on an API page,
   and every entry names a public name;
-- the command-line page is generated from ``ride_jax._cli.build_parser()`` and lists every
+- the command-line page is generated from ``ride_jax._app.cli.build_parser()`` and lists every
   subcommand and, in that subcommand's section, every flag (read from the parser here);
 - every page in the navigation exists, and every API page is in it.
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 import ride_jax
-from ride_jax._cli import build_parser
+from ride_jax._app.cli import build_parser
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"

@@ -10,14 +10,14 @@ import pytest
 from scipy import integrate
 
 import ride_jax as rj
-from ride_jax import _exposure as E
+from ride_jax._comfort import exposure as E
 
 HOUR = 3600.0
 
 
 def wf_magnitude(f):
     """|Wf(f)| from ISO 2631-1 Table A.2 (f1 0.08, f2 0.63, f4 0.25 Q4 0.86, f5 0.0625 Q5 0.80,
-    f6 0.10 Q6 0.80), written independently of ride_jax._weighting."""
+    f6 0.10 Q6 0.80), written independently of ride_jax._comfort.weighting."""
     s = 2j * np.pi * f
     w = {k: 2 * np.pi * v for k, v in dict(f1=0.08, f2=0.63, f4=0.25, f5=0.0625, f6=0.10).items()}
     q = 1 / math.sqrt(2)

@@ -14,10 +14,10 @@ from helpers import (
 )
 
 import ride_jax as rj
-from ride_jax import _frequency as F
-from ride_jax._model import layout
-from ride_jax._road import iso8608_road, track_coherence
-from ride_jax._weighting import weighting
+from ride_jax._comfort.weighting import weighting
+from ride_jax._model.assembly import layout
+from ride_jax._response import frequency as F
+from ride_jax._road.roads import iso8608_road, track_coherence
 
 _zeta_min = jax.jit(lambda v: jnp.min(rj.modes(v).damping_ratio))
 
@@ -55,7 +55,7 @@ def _numpy_response(vehicle, freq_hz):
 
 
 def _numpy_rms(vehicle, road, speed, channels, weightings, n=20000):
-    """Reference r.m.s. on a dense log grid (tests/helpers), the coherency from ride_jax._road
+    """Reference r.m.s. on a dense log grid (tests/helpers), the coherency from ride_jax._road.roads
     (tested against its formula in test_roads)."""
     return stationary_rms_reference(
         vehicle,
@@ -144,7 +144,8 @@ def test_stationary_rms_matches_dense_reference(tracks):
 
 
 def test_dense_solver_matches_the_reference_and_the_sparse_solver():
-    # The optimiser's L-BFGS solver (ride_jax._optimise.SOLVER): LAPACK's LU per frequency, not
+    # The optimiser's L-BFGS solver (ride_jax._design.optimise.SOLVER): LAPACK's LU per frequency,
+    # not
     # the unrolled elimination. Same quadrature, so the same reference accuracy; the solves
     # themselves agree to round-off; its forward-mode Jacobian (what the optimiser takes)
     # matches central differences.
@@ -339,7 +340,8 @@ def test_bad_input():
 def test_stationary_rms_agrees_with_long_time_domain_simulation():
     # One run over exactly one period of a generated class C road (identical tracks) at 10 m/s,
     # the first 5 s dropped. A seeded road is one periodic profile with exact line amplitudes
-    # (ride_jax._wheel_inputs), so the mean square over a period is the stationary integral as a
+    # (ride_jax._road.wheel_inputs), so the mean square over a period is the stationary integral as
+    # a
     # sum over the lattice lines (dn = 3e-4 cycles/m): no realisation scatter, only that sum's
     # quadrature error and the decaying start transient. (Runs shorter than a period scatter by
     # ~5 % in r.m.s., as a real road does.)
@@ -348,7 +350,7 @@ def test_stationary_rms_agrees_with_long_time_domain_simulation():
     ch = ("seat_acc", "head_acc", "susp_defl_1", "susp_defl_3", "bounce", "pitch")
     wt = ("Wk", "Wk", None, None, None, None)
     dt = 0.004  # the band reaches n_max v = 100 Hz < Nyquist
-    grid = rj._wheel_inputs.profile_grid(road)
+    grid = rj._road.wheel_inputs.profile_grid(road)
     period_s = grid.n_points * grid.dx / 10.0  # 327.68 s
     r = rj.simulate(v, road, speed=10.0, duration=5.0 + period_s, dt=dt, key=jax.random.key(0),
                     channels=ch)  # fmt: skip
@@ -451,7 +453,7 @@ def test_the_psd_figures_program_is_traced_once_per_machine(watch_exported_calls
 
 
 def test_ride_metrics_assembles_the_model_once(monkeypatch):
-    from ride_jax import _model
+    from ride_jax._model import assembly as _model
 
     F._patterns(layout(rj.paper_vehicle()))  # cached once per process; warm it first
     calls = []
@@ -467,7 +469,7 @@ def test_solve_second_derivatives_match_the_dense_closed_form():
     # x(s) = Z(s)^-1 r with Z(s) = K - w^2 M + j w s C: x' = -Z^-1 (j w C) x and
     # x'' = -2 Z^-1 (j w C) x' (Z'' = 0), by numpy's dense solve. Forward over forward and
     # reverse over reverse differentiate the sparse solve's derivative rule, whose Z v
-    # (ride_jax._frequency._matvec) only second derivatives use.
+    # (ride_jax._response.frequency._matvec) only second derivatives use.
     M, C, K, K_road, C_road = (np.asarray(a) for a in rj.matrices(rj.paper_vehicle()))
     omega = 2 * np.pi * np.array([0.7, 1.3, 4.0, 11.0])
     lay = layout(rj.paper_vehicle())

@@ -156,7 +156,7 @@ def test_matrices_vmap_equals_loop():
 
 from helpers import reference_matrices  # noqa: E402
 
-import ride_jax._model as model_mod  # noqa: E402
+import ride_jax._model.assembly as model_mod  # noqa: E402
 
 
 @settings(max_examples=15, deadline=None)

@@ -8,7 +8,7 @@ import scipy.linalg
 from helpers import reference_matrices
 
 import ride_jax as rj
-from ride_jax import _paper
+from ride_jax._app import paper as _paper
 
 # Table 3 prints four decimals; ride_jax reproduces the MATLAB column to within one unit of the
 # last printed decimal (the largest difference is 5.5e-5 Hz, on the lowest wheel mode).

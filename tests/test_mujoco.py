@@ -11,7 +11,7 @@ import pytest
 from helpers import lsim_reference
 
 import ride_jax as rj
-from ride_jax import _paper
+from ride_jax._app import paper as _paper
 
 mujoco = pytest.importorskip("mujoco")
 

@@ -16,8 +16,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import ride_jax as rj
-from ride_jax._batch import metric_columns
-from ride_jax._cli import main
+from ride_jax._app.cli import main
+from ride_jax._design.batch import metric_columns
 
 SPEED = 30 / 3.6  # m/s
 BUMP = rj.EventRoad(height=0.06, length=0.5, position=1.0)

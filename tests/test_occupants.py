@@ -17,8 +17,8 @@ import scipy.signal
 from helpers import _elongations, reference_matrices, reference_outputs
 
 import ride_jax as rj
-from ride_jax._frequency import _dense_response
-from ride_jax._model import assemble
+from ride_jax._model.assembly import assemble
+from ride_jax._response.frequency import _dense_response
 
 CAR = rj.paper_vehicle()
 # Boileau & Rakheja (1998), head first: mass kg, stiffness and damping below each segment.
@@ -371,7 +371,7 @@ def test_vehicle_file_bad_occupant(tmp_path):
 
 @pytest.mark.parametrize("method", ["frequency", "time"])
 def test_comfort_cli_reports_each_occupant(tmp_path, capsys, method):
-    from ride_jax._cli import main
+    from ride_jax._app.cli import main
 
     # A twin of the driver on the driver's own seat point: by symmetry its seat and head see
     # exactly what the driver's do (an independent check of the per-occupant wiring).

@@ -9,8 +9,8 @@ import pytest
 import scipy.optimize
 
 import ride_jax as rj
-from ride_jax._cli import main
-from ride_jax._optimise import (
+from ride_jax._app.cli import main
+from ride_jax._design.optimise import (
     ALState,
     OptimisationNaNError,
     Point,
@@ -24,7 +24,7 @@ from ride_jax._optimise import (
     problem_evaluator,
     solve,
 )
-from ride_jax._problem import DesignProblem, DesignVariable, save_problem, standard_problem
+from ride_jax._design.problem import DesignProblem, DesignVariable, save_problem, standard_problem
 
 STARTS = 3  # every batched model call in this file uses this batch size: one compile
 
@@ -51,7 +51,7 @@ def test_while_running_is_called_once_the_program_is_dispatched(monkeypatch):
     # The command line loads its figures' program there, beside the optimiser's run: once,
     # after the program is dispatched and before its result is read; the result is still the
     # closed form's.
-    from ride_jax import _optimise
+    from ride_jax._design import optimise as _optimise
 
     events = []
     dispatch = _optimise.exported_call
@@ -332,8 +332,8 @@ class _AnalyticProblem(DesignProblem):
     nan = False
 
     def scenario_metrics(self, vehicle, *, solver="sparse"):
-        from ride_jax._frequency import RideMetrics
-        from ride_jax._model import ELEMENT_NAMES, as_model
+        from ride_jax._model.assembly import ELEMENT_NAMES, as_model
+        from ride_jax._response.frequency import RideMetrics
 
         k = as_model(vehicle).elements.k[ELEMENT_NAMES.index("susp_1") :][:4]
         seat = 0.3 * (k[0] / 1e4) ** 0.5 * (jnp.nan if self.nan else 1.0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import ride_jax as rj
-from ride_jax._problem import (
+from ride_jax._design.problem import (
     DesignProblem,
     DesignVariable,
     Scenario,
@@ -178,7 +178,7 @@ def test_problem_is_a_frozen_dataclass():
 
 
 def test_one_parameter_spelling_everywhere(tmp_path):
-    from ride_jax._design import from_design, to_design, unit_to_value
+    from ride_jax._design.space import from_design, to_design, unit_to_value
 
     expected = rj.Parameter("k_susp_front", 8000.0, 60000.0, "log")
     assert rj.parse_parameter("k_susp_front=8000:60000:log") == expected
@@ -273,7 +273,7 @@ def test_constraint_names_aligned_with_hand_values(two_scenarios):
 
 
 def test_mode_band_constraint_sign():
-    from ride_jax._problem import mode_band_margin
+    from ride_jax._design.problem import mode_band_margin
 
     # Hand values: 3 Hz inside (2, 5): min(0.5, 0.4) = +0.4; 1 Hz below: -0.5; 10 Hz above: -1.
     assert float(mode_band_margin(3.0, (2.0, 5.0))) == pytest.approx(0.4)

@@ -8,7 +8,7 @@ import pytest
 import scipy.signal
 
 import ride_jax as rj
-from ride_jax._cli import main
+from ride_jax._app.cli import main
 
 
 def test_welch_psd_is_scipys():

@@ -32,7 +32,7 @@ RUN_ELSEWHERE = {"reproduce": "tests/test_cli.py::test_reproduce_json_and_files"
 # Each optimise run compiles the optimiser (tens of seconds): the first one runs (one start), the
 # variants after it are parsed only; tests/test_optimise.py runs such options itself.
 _PARSE = (
-    "python -c 'import shlex, sys; from ride_jax._cli import build_parser; "
+    "python -c 'import shlex, sys; from ride_jax._app.cli import build_parser; "
     "build_parser().parse_args(shlex.split(sys.argv[1])[1:])' "
 )
 
@@ -103,7 +103,7 @@ def test_every_readme_command_is_exercised():
         for line in block.splitlines()
         if line.startswith("ride-jax ")
     }
-    from ride_jax._cli import build_parser
+    from ride_jax._app.cli import build_parser
 
     parser = build_parser()
     subcommands = set(parser._subparsers._group_actions[0].choices)

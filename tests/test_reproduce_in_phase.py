@@ -5,7 +5,7 @@ import pytest
 from helpers import lsim_reference
 
 import ride_jax as rj
-from ride_jax._reproduce import format_steady_state, steady_state
+from ride_jax._app.reproduce import format_steady_state, steady_state
 
 
 def test_in_phase_input_definition():

@@ -37,7 +37,7 @@ def octave_checks(n, measured, expected, nperseg, n_total, lo=0.05, hi=5.0):
 
 def one_period(road, key):
     """The whole period of a seeded road: (x, z) with N points."""
-    grid = rj._wheel_inputs.profile_grid(road)
+    grid = rj._road.wheel_inputs.profile_grid(road)
     x, z = rj.iso8608_profile(road, length=grid.n_points * grid.dx * 0.5, key=key)
     return np.asarray(x[: grid.n_points]), np.asarray(z[: grid.n_points]), grid
 
@@ -368,7 +368,7 @@ def test_a_road_argument_can_be_lowered_ahead_of_time(road):
 
 @pytest.mark.parametrize("command", ["comfort", "simulate", "sweep"])
 def test_cli_defaults_to_isotropic_tracks(command, capsys):
-    from ride_jax._cli import build_parser
+    from ride_jax._app.cli import build_parser
 
     parser = build_parser()
     extra = ["--n", "2"] if command == "sweep" else []

@@ -19,9 +19,9 @@ import pytest
 import scipy.linalg
 
 from ride_jax import assemble, paper_vehicle
-from ride_jax._cli import EXIT_INFEASIBLE, EXIT_INTERRUPTED, TRACKS, _print_json, main
-from ride_jax._model import design_check
-from ride_jax._simulate import discretise
+from ride_jax._app.cli import EXIT_INFEASIBLE, EXIT_INTERRUPTED, TRACKS, _print_json, main
+from ride_jax._model.assembly import design_check
+from ride_jax._response.simulate import discretise
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -113,7 +113,7 @@ def test_simulate_stiff_design_is_finite_and_matches_lsim(tmp_path, capsys):
     # the seat acceleration to 1e-3 of its peak.
     _, _, x = scipy.signal.lsim((A, B, np.eye(20), np.zeros((20, 8))), np.hstack([u, du]), t, X0=x0)
     header = out.read_text().splitlines()[0].split(",")
-    from ride_jax._model import CHANNELS
+    from ride_jax._model.assembly import CHANNELS
 
     row = CHANNELS.index("bounce")
     bounce_ref = x @ C[row]
@@ -133,7 +133,7 @@ def test_simulate_hopeless_design_is_an_error_with_no_file(tmp_path, capsys):
 
 
 def test_non_finite_history_is_refused_naming_channel_and_time():
-    from ride_jax._cli import _check_finite_columns
+    from ride_jax._app.cli import _check_finite_columns
 
     t = np.arange(5) * 0.01
     seat = np.array([0.0, 1.0, np.nan, np.nan, np.nan])
@@ -257,7 +257,7 @@ def test_impossible_design_is_one_line(capsys, setting, words):
 
 
 def test_design_check_traced_and_in_the_problem():
-    from ride_jax._model import DOF_NAMES, GRAVITY
+    from ride_jax._model.assembly import DOF_NAMES, GRAVITY
 
     base = paper_vehicle()
     batch = jax.tree.map(
@@ -332,7 +332,7 @@ def test_help_documents_exit_statuses(capsys):
 
 
 def test_cli_track_names_match_the_library():
-    from ride_jax._road import TRACKS as LIBRARY_TRACKS
+    from ride_jax._road.roads import TRACKS as LIBRARY_TRACKS
 
     assert TRACKS == LIBRARY_TRACKS
 

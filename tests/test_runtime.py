@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import ride_jax as rj
-from ride_jax import _cache
-from ride_jax._cli import build_parser
+from ride_jax._app import cache as _cache
+from ride_jax._app.cli import build_parser
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,7 +36,7 @@ _RUN = textwrap.dedent(
         elif name == "/jax/compilation_cache/cache_misses":
             events["misses"] += 1
     jax.monitoring.register_event_listener(listen)
-    from ride_jax._cli import main
+    from ride_jax._app.cli import main
     status = main(sys.argv[1:])
     print(json.dumps(dict(events, status=status)))
     """
@@ -78,7 +78,7 @@ def test_help_of_every_command_imports_no_jax():
     code = textwrap.dedent(
         f"""
         import contextlib, io, json, sys
-        from ride_jax._cli import main
+        from ride_jax._app.cli import main
         codes = []
         for argv in [["--help"]] + [[c, "--help"] for c in {commands!r}]:
             with contextlib.redirect_stdout(io.StringIO()) as out:
@@ -208,7 +208,7 @@ _EXPORT = textwrap.dedent(
     import jax, jax.numpy as jnp
     jax.config.update("jax_enable_x64", True)
     import ride_jax as rj
-    from ride_jax import _cache
+    from ride_jax._app import cache as _cache
     traced = []
 
     @functools.partial(jax.jit, static_argnames=("power",))
@@ -246,7 +246,8 @@ def _export_run(cache: Path, fingerprint: str) -> dict:
 
 
 def test_exported_program_is_traced_once_per_machine(tmp_path):
-    # The optimiser keeps its traced program in <cache>/exported (ride_jax._cache.exported_call):
+    # The optimiser keeps its traced program in <cache>/exported
+    # (ride_jax._app.cache.exported_call):
     # a fresh process loads it instead of tracing, and gets the same numbers as a direct
     # computation. A fresh process is also where jaxlib < 0.12 crashed calling a deserialised
     # LAPACK kernel (jax-ml/jax#29610): this runs one.
@@ -392,7 +393,7 @@ def test_import_sets_the_xla_cpu_option_on_jaxlib_0_9_only(monkeypatch, inherite
     other flags are kept; other jaxlibs (which have no such flag) get nothing."""
     from importlib.metadata import version
 
-    from ride_jax import _xla_cpu
+    from ride_jax._app import xla_cpu as _xla_cpu
 
     if inherited is None:
         monkeypatch.delenv("XLA_FLAGS", raising=False)
@@ -408,7 +409,7 @@ def test_import_sets_the_xla_cpu_option_on_jaxlib_0_9_only(monkeypatch, inherite
 
 
 def test_an_xla_flags_naming_the_fusion_emitter_option_is_left_alone(monkeypatch):
-    from ride_jax import _xla_cpu
+    from ride_jax._app import xla_cpu as _xla_cpu
 
     monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=true")
     _xla_cpu.set_xla_cpu_flags()

@@ -72,7 +72,7 @@ def test_seat_factor_against_time_domain_ratio():
     u = np.asarray(rj.wheel_inputs(road, v, speed=speed, t=t, key=jax.random.key(3)))
     y = lsim_reference(v, t, u, ("seat_acc", "floor_acc"))
     # Wk as a continuous filter, discretised by scipy (independent of ride_jax.weight_signal).
-    from ride_jax._weighting import weighting
+    from ride_jax._comfort.weighting import weighting
 
     f = np.fft.rfftfreq(len(t), dt)
     keep = t >= 10.0
@@ -88,7 +88,7 @@ def test_seat_factor_against_time_domain_ratio():
 def test_last_pivot_is_one_over_the_inverse_diagonal(n, last):
     """The resonance search's elementwise pivot against numpy's inverse (batches of
     complex symmetric, diagonally dominant matrices, as the chain's dynamic stiffness)."""
-    from ride_jax._seat import _last_pivot
+    from ride_jax._response.seat import _last_pivot
 
     rng = np.random.default_rng(n)
     a = rng.normal(size=(4, n, n)) + 1j * rng.normal(size=(4, n, n))

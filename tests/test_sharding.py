@@ -19,7 +19,7 @@ SCRIPT = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
     import ride_jax as rj
-    from ride_jax import _batch
+    from ride_jax._design import batch as _batch
 
     devices = jax.devices()
     assert len(devices) == 4, devices
@@ -58,7 +58,7 @@ SCRIPT = textwrap.dedent(
     diff = max(float(np.max(np.abs(a - b) / np.abs(b))) for a, b in columns)
     # With the compilation cache on, the chunks run the exported program (written, then loaded
     # from the file): the same table over 4 devices.
-    from ride_jax import _cache
+    from ride_jax._app import cache as _cache
     rj.enable_compilation_cache(sys.argv[1])
     written = rj.evaluate(designs, metrics=metrics, chunk=4, progress=False)
     _cache._EXPORTED.clear()
@@ -114,11 +114,12 @@ def _sweep(tmp_path, name: str, **env_vars) -> tuple[dict, dict]:
 
 
 def test_sweep_takes_one_cpu_device_per_core_unless_told(tmp_path):
-    """ride_jax._batch.request_cpu_devices: the command splits the CPU into one device per core
+    """ride_jax._design.batch.request_cpu_devices: the command splits the CPU into one device per
+    core
     (at most MAX_CPU_DEVICES); a count the user set is kept. Either way the table is the same."""
     import numpy as np
 
-    from ride_jax._batch import MAX_CPU_DEVICES, request_cpu_devices
+    from ride_jax._design.batch import MAX_CPU_DEVICES, request_cpu_devices
 
     cores = len(os.sched_getaffinity(0))
     flags = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "device_count" not in f)

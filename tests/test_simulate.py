@@ -9,7 +9,7 @@ import pytest
 from helpers import lsim_reference
 
 import ride_jax as rj
-from ride_jax import _simulate
+from ride_jax._response import simulate as _simulate
 
 CAR = rj.paper_vehicle()
 SPEED = 80 / 3.6  # m/s, the paper's 80 km/h
@@ -52,7 +52,7 @@ def test_simulate_matches_lsim(road):
 
 def test_loaded_program_matches_lsim_and_the_traced_one(watch_exported_calls):
     """A concrete run with the compilation cache on goes through the program traced once per
-    machine (ride_jax._cache.exported_call): lsim's answer, and the traced program's numbers."""
+    machine (ride_jax._app.cache.exported_call): lsim's answer, and the traced program's numbers."""
     calls = watch_exported_calls(_simulate)
     road = rj.EventRoad(height=0.05, length=0.5, position=1.0)
     resp = rj.simulate(CAR, road, **RUN, channels=ACC)
@@ -285,7 +285,7 @@ def test_t_start_outside_the_run():
 
 
 def test_cli_simulate_writes_csv_npz_and_png(tmp_path):
-    from ride_jax._cli import main
+    from ride_jax._app.cli import main
 
     csv = tmp_path / "bump.csv"
     args = ["--road", "bump:0.05:0.5", "--speed-kmh", "72", "--duration", "2", "--dt", "0.002"]
@@ -322,7 +322,7 @@ def test_cli_simulate_writes_csv_npz_and_png(tmp_path):
     ],
 )
 def test_cli_simulate_bad_input_exits_2(argv, match, tmp_path, capsys):
-    from ride_jax._cli import main
+    from ride_jax._app.cli import main
 
     argv = ["--out", str(tmp_path / "r.csv"), *argv]
     assert main(["simulate", *argv]) == 2

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ride_jax import _weighting as W
+from ride_jax._comfort import weighting as W
 
 
 def _iso_formula(name, f):

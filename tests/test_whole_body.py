@@ -11,8 +11,8 @@ from helpers import G, frequency_response_reference, track_response_reference
 from scipy.integrate import simpson
 
 import ride_jax as rj
-from ride_jax._cli import main
-from ride_jax._whole_body import seat_axes_aw, seat_total_value
+from ride_jax._app.cli import main
+from ride_jax._response.whole_body import seat_axes_aw, seat_total_value
 
 # Lively pitch and roll (soft rear, seat high above the CG) so both terms of each axis matter.
 CAR = rj.paper_vehicle().replace(h_seat=0.35, c_susp=[900.0, 900.0, 700.0, 700.0], c_tyre=80.0)
@@ -75,7 +75,7 @@ def test_the_comfort_commands_program_loaded_or_traced(watch_exported_calls):
     """stationary_comfort (what `ride-jax comfort` reads): for a concrete design with the
     compilation cache on it runs the exported program (traced once per machine), under jit the
     traced one; both give the dense reference's seat axes, and the same numbers."""
-    from ride_jax import _whole_body
+    from ride_jax._response import whole_body as _whole_body
 
     calls = watch_exported_calls(_whole_body)
     road = rj.iso8608_road("C", tracks="independent")
@@ -95,7 +95,7 @@ def test_the_comfort_commands_program_loaded_or_traced(watch_exported_calls):
 def test_the_comfort_program_by_either_solve():
     """`ride-jax comfort` takes the dense solve (REPORT_SOLVER, which compiles faster): both
     solves give every number of the program to round-off; an unknown solve is named."""
-    from ride_jax import _whole_body
+    from ride_jax._response import whole_body as _whole_body
 
     road = rj.iso8608_road("C", tracks="independent")
     sparse = _whole_body.stationary_comfort(CAR, road, speed=20.0)
@@ -198,7 +198,7 @@ def test_sweep_columns_and_problem_objective():
     speed = 20.0
     designs = rj.sample([rj.Parameter("h_seat", -0.2, 0.4)], 3, method="grid", vehicle=CAR)
     drive = rj.Condition(road=road, speed=speed)
-    table = rj.evaluate(designs, drive, metrics=("seat_aw", *rj._batch.SEAT_AXIS_METRICS))
+    table = rj.evaluate(designs, drive, metrics=("seat_aw", *rj._design.batch.SEAT_AXIS_METRICS))
     for i, h in enumerate(np.asarray(designs.h_seat)):
         aw = np.asarray(seat_axes_aw(CAR.replace(h_seat=float(h)), road, speed=speed))
         got = [table[c][i] for c in ("seat_aw_x", "seat_aw_y", "seat_aw_z")]
@@ -217,7 +217,7 @@ def test_sweep_columns_and_problem_objective():
     assert f(k0) == pytest.approx(np.sqrt(np.sum(aw**2)), rel=1e-10)
     import jax
 
-    from ride_jax._optimise import SOLVER
+    from ride_jax._design.optimise import SOLVER
 
     solver = SOLVER["lbfgs"]
     objective = lambda k: problem.evaluate(CAR.replace(k_seat=k), solver=solver)[0]  # noqa: E731

@@ -1,0 +1,1444 @@
+"""The ``ride-jax`` command line.
+
+Every subcommand validates its input at the boundary: a user error prints one line on stderr,
+naming the parameter, its value and what is allowed, and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+# Only light modules at the top: ``ride-jax --help`` must answer without importing jax.
+from . import cache
+from .cache import compilation_cache_dir, enable_compilation_cache, quiet_cache_load_log
+from .xla_cpu import set_xla_cpu_flags
+
+__all__ = ["main"]
+
+
+def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--vehicle",
+        metavar="FILE",
+        help="vehicle file (.toml or .json); default: the paper's vehicle",
+    )
+    p.add_argument(
+        "--set",
+        metavar="NAME=VALUE",
+        action="append",
+        default=[],
+        help="change one vehicle field (repeatable); VALUE is a number, or four "
+        "comma-separated numbers for a per-corner field",
+    )
+
+
+def _vehicle_from_args(args: argparse.Namespace):
+    from .._vehicle.vehicle import load_vehicle, paper_vehicle, parse_assignment
+
+    vehicle = load_vehicle(args.vehicle) if args.vehicle else paper_vehicle()
+    changes = dict(parse_assignment(text) for text in args.set)
+    return vehicle.replace(**changes) if changes else vehicle
+
+
+MAX_SEED = 2**63 - 1  # jax.random.key and numpy's generators take any seed in [0, 2^63)
+BYTES_PER_DESIGN = 1024  # a sweep row: ~40 vehicle fields, metrics, CSV text (generous)
+
+
+def _check_seconds(name: str, value: float, *, zero: bool = False) -> None:
+    """A time flag: finite and > 0 s (>= 0 with ``zero``)."""
+    import math
+
+    if not (math.isfinite(value) and (value >= 0 if zero else value > 0)):
+        raise ValueError(
+            f"--{name} must be {'>= 0' if zero else '> 0'} s and finite, got {value!r}"
+        )
+
+
+def _check_seed(value: int, what: str) -> int:
+    if not 0 <= value <= MAX_SEED:
+        raise ValueError(f"{what} must be an integer in [0, 2^63 - 1], got {value}")
+    return value
+
+
+def _check_history(steps: float, columns: int) -> None:
+    """Refuse a time history that would not fit: ``steps`` samples of ``columns`` float64s."""
+    from .._checks import MAX_HISTORY_BYTES
+
+    need = steps * (columns + 24) * 8  # the stored history, plus the state and road per step
+    if need > MAX_HISTORY_BYTES:
+        raise ValueError(
+            f"--duration / --dt = {steps:.4g} time steps would store {need / 1e9:.3g} GB, over the "
+            f"{MAX_HISTORY_BYTES / 1e9:.3g} GB limit; shorten --duration or raise --dt"
+        )
+
+
+def _memory_bytes() -> float:
+    import os
+
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 16e9
+
+
+def _check_designs(n: int) -> None:
+    """Refuse a sweep whose table would not fit in a quarter of this machine's memory."""
+    if n < 1:
+        raise ValueError(f"--n must be >= 1 design, got {n}")
+    limit = _memory_bytes() / 4
+    if n * BYTES_PER_DESIGN > limit:
+        raise ValueError(
+            f"--n {n} designs would need about {n * BYTES_PER_DESIGN / 1e9:.3g} GB, over the "
+            f"{limit / 1e9:.3g} GB limit (a quarter of this machine's memory, "
+            f"{int(limit // BYTES_PER_DESIGN)} designs); split the sweep"
+        )
+
+
+def _check_design(vehicle) -> None:
+    """One line when a legal design is physically impossible
+    (ride_jax._model.assembly.design_check)."""
+    import numpy as np
+
+    from .._model.assembly import MAX_NATURAL_FREQUENCY_HZ, MIN_NATURAL_FREQUENCY_HZ, design_check
+
+    if not hasattr(vehicle, "m_sprung") or np.ndim(vehicle.m_sprung) != 0:
+        return
+    check = design_check(vehicle)
+    load = np.asarray(check.tyre_load, dtype=float)
+    if not np.all(np.isfinite(load) & (load > 0)):
+        shown = ", ".join(f"{x:.4g}" for x in load)
+        raise ValueError(
+            f"this design cannot stand at rest: static tyre loads (corners 1-4) {shown} N, "
+            "each must be finite and > 0 (check masses, x_seat/y_seat and the geometry)"
+        )
+    f_min = float(check.min_frequency_hz)
+    if not f_min >= MIN_NATURAL_FREQUENCY_HZ:
+        raise ValueError(
+            f"this design's lowest natural frequency is {f_min:.3g} Hz, must be >= "
+            f"{MIN_NATURAL_FREQUENCY_HZ} Hz: a stiffness too small or a mass out of proportion "
+            "leaves a mechanism (its damping ratio and damped frequency would be round-off)"
+        )
+    f_max = float(check.max_frequency_hz)
+    if not f_max <= MAX_NATURAL_FREQUENCY_HZ:
+        raise ValueError(
+            f"this design's highest natural frequency is {f_max:.3g} Hz, must be <= "
+            f"{MAX_NATURAL_FREQUENCY_HZ:.0f} Hz: a mass too small or a stiffness out of proportion"
+        )
+
+
+def _check_finite_columns(columns: dict, what: str) -> None:
+    """Refuse to write a result with non-finite values (the design or step cannot be simulated)."""
+    import numpy as np
+
+    for name, col in columns.items():
+        bad = ~np.isfinite(col)
+        if np.any(bad):
+            first = int(np.flatnonzero(bad)[0])
+            raise ValueError(
+                f"{what}: channel {name} is not finite from sample {first} on (t = "
+                f"{float(columns['t'][first]):.6g} s); the design is unstable or too stiff to "
+                "discretise at this --dt; nothing written"
+            )
+
+
+def _strict_json(data: Any, where: str = "", bad: list[str] | None = None) -> Any:
+    """``data`` with every non-finite float replaced by None (JSON null); paths go to ``bad``."""
+    import math
+
+    import numpy as np
+
+    if isinstance(data, dict):
+        return {
+            k: _strict_json(v, f"{where}.{k}" if where else str(k), bad) for k, v in data.items()
+        }
+    if isinstance(data, list | tuple):
+        return [_strict_json(v, f"{where}[{i}]", bad) for i, v in enumerate(data)]
+    if isinstance(data, np.ndarray):
+        return _strict_json(data.tolist(), where, bad)
+    if isinstance(data, np.generic):
+        data = data.item()
+    if isinstance(data, float) and not math.isfinite(data):
+        if bad is not None:
+            bad.append(where or "value")
+        return None
+    return data
+
+
+def _print_json(data: Any) -> None:
+    """Print strict JSON (RFC 8259: no NaN or Infinity); say on stderr which values are null."""
+    bad: list[str] = []
+    text = json.dumps(_strict_json(data, bad=bad), indent=2, allow_nan=False)
+    print(text)
+    if bad:
+        shown = ", ".join(bad[:6]) + (f" and {len(bad) - 6} more" if len(bad) > 6 else "")
+        print(f"ride-jax: warning: non-finite values written as null: {shown}", file=sys.stderr)
+
+
+def _cmd_modes(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .._model.modes import modes
+
+    vehicle = _vehicle_from_args(args)
+    _check_design(vehicle)
+    m = modes(vehicle)
+    rows = [
+        {
+            "label": lab,
+            "frequency_hz": float(f),
+            "damped_frequency_hz": float(fd),
+            "damping_ratio": float(z),
+        }
+        for lab, f, fd, z in zip(
+            m.labels,
+            np.asarray(m.frequency_hz),
+            np.asarray(m.damped_frequency_hz),
+            np.asarray(m.damping_ratio),
+            strict=True,
+        )
+    ]
+    rows.sort(key=lambda r: r["frequency_hz"])
+    if args.json:
+        _print_json({"modes": rows})
+        return 0
+    print(f"{'mode':<9}{'f (Hz)':>10}{'f_d (Hz)':>10}{'zeta':>8}")
+    for r in rows:
+        print(
+            f"{r['label']:<9}{r['frequency_hz']:>10.4f}{r['damped_frequency_hz']:>10.4f}"
+            f"{r['damping_ratio']:>8.4f}"
+        )
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    progress = None if args.json else (lambda msg: print(f"[reproduce] {msg}", file=sys.stderr))
+    results, report = reproduce(args.out, vehicle=_vehicle_from_args(args), progress=progress)
+    if args.json:
+        _print_json(results)
+    else:
+        print(report)
+        print(f"\nResults written to {args.out}/")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import io
+
+    import numpy as np
+
+    from .._io import check_output_file, write_bytes_atomic, write_text_atomic
+    from .._response.simulate import simulate
+    from .._road.roads import for_vehicle, parse_road_spec
+
+    out = check_output_file(args.out, what="--out", suffixes=(".csv", ".npz"))
+    suffix = out.suffix.lower()
+    if args.plot:
+        check_output_file(out.with_suffix(".png"), what="--plot figure", suffixes=(".png",))
+    if args.damper_plot is not None:
+        check_output_file(args.damper_plot, what="--damper-plot", suffixes=(".png",))
+    import math
+
+    if not (math.isfinite(args.speed_kmh) and args.speed_kmh > 0):
+        raise ValueError(f"--speed-kmh must be > 0 km/h and finite, got {args.speed_kmh!r}")
+    _check_seconds("duration", args.duration)
+    _check_seconds("dt", args.dt)
+    _check_history(args.duration / args.dt + 1, 40)
+    vehicle = _vehicle_from_args(args)
+    road, seed = parse_road_spec(args.road, tracks=args.tracks)
+    _check_seed(seed, f"--road {args.road!r}: the seed")
+    road = for_vehicle(road, vehicle)  # isotropic tracks and CRG tyres: this vehicle's track
+    _check_design(vehicle)
+    import jax
+
+    n = int(args.duration / args.dt) + 1
+    if n > 200_000:
+        print(f"[simulate] {n} time steps ...", file=sys.stderr)
+    resp = simulate(
+        vehicle,
+        road,
+        speed=args.speed_kmh / 3.6,
+        duration=args.duration,
+        dt=args.dt,
+        key=jax.random.key(seed),
+    )
+    first = ("head_acc", "body_acc", "seat_acc", "bounce", "pitch", "roll")
+    names = first + tuple(c for c in resp.names if c not in first)  # nonlinear: more channels
+    columns = {"t": np.asarray(resp.t)}
+    columns.update({c: np.asarray(resp[c]) for c in names})
+    road_u = np.asarray(resp.road)
+    columns.update({f"road_{i + 1}": road_u[:, i] for i in range(4)})
+    _check_finite_columns(columns, "simulate")
+    if suffix == ".csv":
+        table = np.column_stack(list(columns.values()))
+        buf = io.StringIO()
+        np.savetxt(buf, table, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
+        write_text_atomic(out, buf.getvalue())
+    else:
+        buf = io.BytesIO()
+        np.savez(buf, **columns)
+        write_bytes_atomic(out, buf.getvalue())
+    written = [str(out)]
+    from .._vehicle.vehicle import has_nonlinear
+
+    if args.plot:
+        png = out.with_suffix(".png")
+        title = f"{args.road} at {args.speed_kmh:g} km/h"
+        if has_nonlinear(vehicle):  # stops and lift-off: the events figure
+            from .plot_nonlinear import plot_nonlinear_events
+
+            plot_nonlinear_events(resp, png, title=title)
+        else:
+            from .plot import plot_response
+
+            plot_response(resp, png, title=title)
+        written.append(str(png))
+    if args.damper_plot:
+        from .plot_nonlinear import plot_damper_curve
+
+        written.append(str(plot_damper_curve(vehicle, args.damper_plot)))
+    seat = columns["seat_acc"]
+    print(
+        f"{len(columns['t'])} samples, dt = {args.dt:g} s; seat acc. r.m.s. "
+        f"{np.sqrt(np.mean(seat**2)):.4g} m/s^2, peak {np.max(np.abs(seat)):.4g} m/s^2; "
+        f"wrote {', '.join(written)}"
+    )
+    tyres = [f"tyre_force_{i}" for i in range(1, 5)]
+    if all(c in columns for c in tyres) and not bool(getattr(vehicle, "tyre_lift_off", False)):
+        from .._model.assembly import static_equilibrium
+        from .._response.lift_off import lift_off_fraction, lift_off_warning
+
+        static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
+        fraction = lift_off_fraction(np.stack([columns[c] for c in tyres], 1), static)
+        warn = lift_off_warning(fraction, what="time")
+        if warn:
+            print(f"ride-jax simulate: {warn}", file=sys.stderr)
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    import jax
+    import numpy as np
+
+    from .._design.batch import DEFAULT_METRICS, check_output_path, evaluate, sample
+    from .._design.problem import load_problem, standard_problem
+    from .._design.space import Condition, parse_parameter
+    from .._io import check_output_file
+    from .._road.roads import ISO8608Road, for_vehicle
+
+    ranges = [parse_parameter(text) for text in args.vary]
+    if not ranges:
+        raise ValueError("--vary NAME=LO:HI[:log] is required (repeatable)")
+    _check_designs(args.n)
+    _check_seed(args.seed, "--seed")
+    if args.chunk is not None and args.chunk < 1:
+        raise ValueError(f"--chunk must be >= 1 design, got {args.chunk}")
+    out = check_output_file(args.out, what="--out", suffixes=(".csv", ".npz"))
+    if args.plot:
+        check_output_file(out.with_suffix(".png"), what="--plot figure", suffixes=(".png",))
+    vehicle = _vehicle_from_args(args)
+    drive = Condition.from_spec(
+        args.road,
+        args.speed_kmh,
+        tracks=args.tracks,
+        duration=args.duration,
+        dt=args.dt,
+        t_start=args.t_start,
+    )
+    iso = isinstance(drive.road, ISO8608Road)
+    if iso:  # isotropic tracks: the base vehicle's (a CRG road's tyres follow each design's)
+        drive = dataclasses.replace(drive, road=for_vehicle(drive.road, vehicle))
+    from .._vehicle.vehicle import has_nonlinear
+
+    nonlinear = has_nonlinear(vehicle)
+    if args.metrics:
+        metrics = tuple(m.strip() for m in args.metrics.split(",") if m.strip())
+    elif nonlinear:  # the simulated design metrics (stops, lift-off) rather than linearised ones
+        metrics = ("time_metrics", "feasible")
+    elif iso:
+        metrics = (*DEFAULT_METRICS, "feasible")
+    else:
+        metrics = ("seat_acc_rms", "head_acc_rms", "seat_acc_peak", "head_acc_peak")
+    problem = None
+    if "feasible" in metrics:
+        if args.problem:
+            problem = load_problem(args.problem)
+        elif nonlinear:  # the standard limits, simulated on the sweep's own drive
+            problem = standard_problem().replace(scenarios=(drive,), vehicle=vehicle, domain="time")
+        elif iso:
+            # The standard problem's limits on the sweep's own condition.
+            scenario = Condition(road=drive.road, speed=drive.speed)
+            problem = standard_problem().replace(scenarios=(scenario,), vehicle=vehicle)
+        else:
+            raise ValueError("metric 'feasible' on a non-ISO road needs --problem FILE")
+    out = Path(args.out)
+    check_output_path(out)
+    plot_path = out.with_suffix(".png") if args.plot else None
+    designs = sample(ranges, args.n, method=args.method, seed=args.seed, vehicle=vehicle)
+    n_run = len(np.atleast_1d(np.asarray(designs.m_sprung)))
+    if n_run != args.n:
+        m = round(n_run ** (1 / len(ranges)))
+        print(
+            f"ride-jax sweep: note: --method grid runs {m}^{len(ranges)} = {n_run} "
+            f"design{'s' if n_run != 1 else ''} (the largest full grid within --n {args.n})",
+            file=sys.stderr,
+        )
+    start = time.perf_counter()
+    table = evaluate(
+        designs,
+        drive,
+        metrics=metrics,
+        problem=problem,
+        parameters=[r.name for r in ranges],
+        **({} if args.chunk is None else {"chunk": args.chunk}),
+        progress=not args.quiet,
+        out=out,
+    )
+    elapsed = time.perf_counter() - start
+    if plot_path is not None:
+        from .plot import plot_sweep
+
+        plot_sweep(
+            table,
+            plot_path,
+            title=f"{len(designs.m_sprung)} designs, {args.road}, {args.speed_kmh:g} km/h",
+        )
+    n = len(next(iter(table.values())))
+    summary: dict[str, Any] = {
+        "designs": n,
+        "seconds": elapsed,
+        "designs_per_second": n / elapsed if elapsed > 0 else None,
+        "devices": len(jax.devices()),
+        "out": str(out),
+        "plot": None if plot_path is None else str(plot_path),
+    }
+    if "feasible" in table:
+        feasible = table["feasible"].astype(bool)
+        summary["feasible"] = int(feasible.sum())
+        if feasible.any() and "comfort" in table:
+            best = int(np.flatnonzero(feasible)[np.argmin(table["comfort"][feasible])])
+            summary["best_feasible"] = {
+                **{r.name: float(table[r.name][best]) for r in ranges},
+                "comfort": float(table["comfort"][best]),
+            }
+    if args.json:
+        _print_json(summary)
+    else:
+        rate = summary["designs_per_second"]
+        print(
+            f"{n} design{'s' if n != 1 else ''} in {elapsed:.3g} s"
+            + (f" ({rate:.3g} designs/s" if rate is not None else " (")
+            + f" on {summary['devices']} device{'s' if summary['devices'] != 1 else ''})"
+        )
+        if "feasible" in summary:
+            print(f"feasible: {summary['feasible']} of {n}")
+        if "best_feasible" in summary:
+            best = ", ".join(f"{k}={v:.6g}" for k, v in summary["best_feasible"].items())
+            print(f"most comfortable feasible design: {best}")
+        print(f"table written to {out}" + (f", figure to {plot_path}" if plot_path else ""))
+    return 0
+
+
+def _cmd_optimise(args: argparse.Namespace) -> int:
+    import json as _json
+    from pathlib import Path
+
+    from .._design.optimise import OptimisationNaNError, optimise
+    from .._design.problem import load_problem, problem_with, standard_problem
+    from .._io import check_writable_dir, staged_dir, write_text_atomic
+    from .._road.roads import ISO8608Road
+    from .._vehicle.vehicle import save_vehicle
+    from .plot import plot_optimisation_history, plot_seat_psd, prepare_figures
+
+    problem = load_problem(args.problem) if args.problem else standard_problem()
+    if args.vehicle or args.set:
+        problem = problem.replace(vehicle=_vehicle_from_args(args))
+    if args.domain is not None:
+        problem = problem.replace(domain=args.domain)
+    if args.road is not None and problem.domain != "time":
+        kind, _, rest = args.road.partition(":")
+        if kind != "iso8608" or not rest or ":" in rest:
+            raise ValueError(
+                f"--road {args.road!r}: the frequency domain takes iso8608:CLASS (A-H); other "
+                "roads (events, crg:FILE, profile:FILE) need --domain time"
+            )
+    timed = {k: getattr(args, k) for k in ("duration", "dt", "t_start")}
+    if any(v is not None for v in timed.values()):
+        if problem.domain != "time":
+            raise ValueError("--duration, --dt and --t-start need --domain time")
+        first = problem.scenarios[0].replace(**{k: v for k, v in timed.items() if v is not None})
+        problem = problem.replace(scenarios=(first, *problem.scenarios[1:]))
+    vary = None
+    if args.vary:
+        # NAME or NAME=LO:HI[:log] (the sweep spelling), comma-separated or repeated.
+        vary = [v for text in args.vary for v in text.split(",") if v.strip()]
+    problem = problem_with(problem, vary=vary, road=args.road, speed_kmh=args.speed_kmh)
+    if args.starts < 1:
+        raise ValueError(f"--starts must be >= 1, got {args.starts}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {args.out!r} exists and is not a folder")
+    check_writable_dir(out, what="--out")
+    progress = None if args.quiet else (lambda msg: print(f"[optimise] {msg}", file=sys.stderr))
+    scen = problem.scenarios[0]
+    psd = isinstance(scen.road, ISO8608Road)  # a time-domain problem may start on an event
+    # The optimiser's program runs for seconds without the GIL: meanwhile import matplotlib and
+    # load the seat-PSD figure's program, so that the figures are drawn at once afterwards.
+    initial = problem.vehicle_from_design(problem.initial_design()) if psd else None
+    try:
+        result = optimise(
+            problem,
+            starts=args.starts,
+            method=args.method,
+            progress=progress,
+            while_running=lambda: prepare_figures(initial, scen.road, speed=scen.speed),
+        )
+    except OptimisationNaNError as err:
+        raise ValueError(str(err)) from None
+    data = result.to_dict()
+    shown = out
+    out = staged_dir(out, what="--out")  # a hidden folder beside it until the command ends
+    write_text_atomic(out / "result.json", _json.dumps(data, indent=2) + "\n")
+    save_vehicle(result.vehicle, out / "optimised_vehicle.toml")
+    plot_optimisation_history(result, out / "history.png")
+    if psd:
+        plot_seat_psd(
+            {"initial": result.vehicle_initial, "optimised": result.vehicle},
+            scen.road,
+            speed=scen.speed,
+            path=out / "seat_psd.png",
+        )
+    status = EXIT_OK if result.status == "feasible" else EXIT_INFEASIBLE
+    if status != EXIT_OK:
+        print(
+            f"ride-jax optimise: no start met every constraint; the least-violating design is "
+            f"written to {shown}/ (exit status {EXIT_INFEASIBLE})",
+            file=sys.stderr,
+        )
+    if args.json:
+        summary = {k: v for k, v in data.items() if k not in ("history", "problem")}
+        _print_json(summary)
+        return status
+    print(f"{result.status}: objective {result.objective_initial:.4g} -> {result.objective:.4g}")
+    for name, value in result.design.items():
+        print(f"  {name:<16}{result.design_initial[name]:>12.6g} -> {value:.6g}")
+    print(
+        f"comfort: {', '.join(result.initial['comfort_band'])} -> "
+        f"{', '.join(result.final['comfort_band'])}"
+    )
+    print(f"active constraints: {', '.join(result.active) or 'none'}")
+    for msg in result.messages:
+        print(f"note: {msg}")
+    print(
+        f"{result.iterations} outer iterations, {result.n_feasible_starts}/{result.n_starts} "
+        f"starts feasible, {result.wall_time_s:.1f} s; wrote {shown}/result.json, "
+        "optimised_vehicle.toml, history.png" + (", seat_psd.png" if psd else "")
+    )
+    return status
+
+
+# --- issue 16: the seat's three axes and daily exposure (kept apart from _cmd_comfort) ----------
+
+
+def _comfort_seat_axes(
+    args, vehicle, road, speed, seat: dict, resp=None, keep=None, stationary=None
+) -> dict:
+    """Add ``aw_x``, ``aw_y``, ``aw_z`` (= ``aw``) and ``total_value`` to ``seat``; return the
+    ``exposure`` entry for the comfort output (EU 2002/44/EC, ISO 2631-1 Annex B and D).
+
+    Frequency method: stationary Wd a_w of ``seat_acc_x``/``seat_acc_y`` and the Wf a_w of
+    ``seat_acc`` from ``stationary`` (:func:`ride_jax._response.whole_body.stationary_comfort`'s
+    values as
+    floats); VDV is then the estimated VDV. Time method: the simulated axes,
+    weighted over the whole history and evaluated after ``--t-start``; VDV as measured.
+    """
+    import numpy as np
+
+    from .._comfort.exposure import (
+        AXIS_WEIGHTINGS,
+        MOTION_SICKNESS_WEIGHTING,
+        exponential_mtvv,
+        exposure_assessment,
+    )
+    from .._response.whole_body import SEAT_AXIS_CHANNELS, seat_axes_time_report
+
+    hours = args.exposure_h
+    if resp is None:
+        # From the one stationary program of _cmd_comfort (ride_jax._response.whole_body's
+        # stationary_comfort: Wd for x and y, Wf for motion sickness, as ISO 2631-1).
+        aw = {"x": stationary["seat_aw_x"], "y": stationary["seat_aw_y"], "z": float(seat["aw"])}
+        aw_wf = stationary["seat_aw_wf"]
+        band_hz = [float(road.n_min) * speed, float(road.n_max) * speed]
+        assessment = exposure_assessment(aw, hours, aw_wf=aw_wf).to_dict()
+        wf_note = (
+            f"a_wf integrates the road band {band_hz[0]:.3g}-{band_hz[1]:.4g} Hz (n_min v to "
+            "n_max v); Wf's pass band is 0.08-0.63 Hz"
+            + (
+                f", so its part below {band_hz[0]:.3g} Hz is missing (lower the road's n_min)"
+                if band_hz[0] > 0.08
+                else ""
+            )
+        )
+        if band_hz[0] >= 0.63:
+            # The road band starts above Wf's pass band: the dose would be a tail artefact.
+            assessment.update(aw_wf=None, msdv=None, illness_percent=None)
+            wf_note = f"road band starts at {band_hz[0]:.3g} Hz, above Wf's 0.63 Hz: no MSDV"
+        seat.update(_axis_dict(aw))  # seat.aw stays the Wk value of ride_metrics (= aw_z)
+    else:
+        signals = {c: np.asarray(resp[c]) for c in SEAT_AXIS_CHANNELS}
+        report = seat_axes_time_report(signals, args.dt, keep)
+        seat.update(report)
+        aw = {"x": report["aw_x"], "y": report["aw_y"], "z": report["aw_z"]}
+        measured_s = float(np.count_nonzero(keep)) * args.dt
+        from .._comfort.weighting import weight_signal
+
+        z = np.asarray(resp["seat_acc"], dtype=float)
+        aw_wf = float(
+            np.sqrt(np.mean(weight_signal(z, args.dt, MOTION_SICKNESS_WEIGHTING)[keep] ** 2))
+        )
+        vdv = {"x": report["x"]["vdv"], "y": report["y"]["vdv"], "z": seat["vdv"]}
+        weighted = {
+            a: weight_signal(signals[c], args.dt, AXIS_WEIGHTINGS[a])[keep]
+            for a, c in zip(("x", "y", "z"), SEAT_AXIS_CHANNELS, strict=True)
+        }
+        assessment = exposure_assessment(
+            aw, hours, vdv=vdv, measured_s=measured_s, aw_wf=aw_wf
+        ).to_dict()
+        assessment["mtvv_linear"] = {"x": report["x"]["mtvv"], "y": report["y"]["mtvv"]}
+        assessment["mtvv_linear"]["z"] = seat["mtvv"]
+        assessment["mtvv_exponential"] = {
+            a: float(exponential_mtvv(w, args.dt, weighting=None)) for a, w in weighted.items()
+        }
+        band_hz = None
+        wf_note = (
+            f"a_wf from {measured_s:.4g} s of simulated seat acceleration; Wf reaches 0.08 Hz "
+            "(12 s periods), so a record of several minutes is needed for a stable value"
+        )
+    assessment["msdv_band_hz"] = band_hz
+    assessment["msdv_note"] = wf_note
+    return {"exposure": assessment}
+
+
+def _comfort_plot(args, vehicle, road, speed, out: dict, resp=None, keep=None) -> None:
+    """``comfort --seat-card FILE.png``: per-axis weighted seat PSD and the seat-comfort card."""
+    import numpy as np
+
+    from .._response.whole_body import (
+        SEAT_AXES,
+        SEAT_AXIS_CHANNELS,
+        SEAT_AXIS_WEIGHTINGS,
+        seat_axes_psd,
+    )
+    from .plot import plot_seat_comfort
+
+    if resp is None:
+        lo = max(0.1, float(road.n_min) * speed)
+        psd = seat_axes_psd(vehicle, road, np.geomspace(lo, 80.0, 400), speed=speed)
+    else:
+        from scipy.signal import welch
+
+        from .._comfort.weighting import weight_signal
+
+        curves = {}
+        for axis, channel, wname in zip(
+            SEAT_AXES, SEAT_AXIS_CHANNELS, SEAT_AXIS_WEIGHTINGS, strict=True
+        ):
+            a = weight_signal(np.asarray(resp[channel], dtype=float), args.dt, wname)[keep]
+            f, p = welch(a, fs=1.0 / args.dt, nperseg=min(a.size, int(round(20.0 / args.dt))))
+            curves[axis] = p[1:]
+        band = (f[1:] >= 0.1) & (f[1:] <= 80.0)
+        psd = (f[1:][band], {k: v[band] for k, v in curves.items()})
+    plot_seat_comfort(
+        psd,
+        out["seat"],
+        args.seat_card,
+        title=f"{args.road} at {args.speed_kmh:g} km/h ({args.method} method)",
+        exposure=out.get("exposure"),
+        seat_frequency_hz=out.get("seat_frequency_hz"),
+        seat_transmissibility=out["seat"].get("seat_factor"),
+        resonance_hz=out["seat"].get("resonance_hz"),
+    )
+
+
+def _check_exposure_h(value: float) -> None:
+    import math
+
+    if not (math.isfinite(value) and 0 < value <= 24):
+        raise ValueError(f"--exposure-h must be a daily exposure within (0, 24] h, got {value!r}")
+
+
+def _axis_dict(aw: dict) -> dict:
+    """aw_x, aw_y, aw_z, total value and its Annex C band from the three axis values."""
+    from .._response.whole_body import axis_keys
+
+    return axis_keys(aw)
+
+
+def _print_seat_axes(seat: dict, out: dict) -> None:
+    """Text lines for the seat's three axes and the exposure entry."""
+    print(
+        f"  seat axes a_w (x Wd, y Wd, z Wk) {seat['aw_x']:.4g}, {seat['aw_y']:.4g}, "
+        f"{seat['aw_z']:.4g} m/s^2; total value (6.5, k = 1, 1, 1) {seat['total_value']:.4g} "
+        f"m/s^2: {seat['total_value_band']}"
+    )
+    e = out.get("exposure")
+    if not e:
+        return
+    t = e["exposure_h"]
+    print(
+        f"  exposure {t:g} h/day (EU 2002/44/EC): A(8) {e['a8']:.4g} m/s^2 ({e['a8_axis']} axis), "
+        f"{e['a8_verdict']} (0.5 / 1.15); VDV {e['vdv']:.4g} m/s^1.75 ({e['vdv_source']}), "
+        f"{e['vdv_verdict']} (9.1 / 21)"
+    )
+    if e["caution_zone_b1"] is not None:
+        lo, hi = e["caution_zone_b1"]
+        print(
+            f"  ISO 2631-1 Annex B at {t:g} h: highest k a_w {e['health_aw']:.4g} m/s^2 is "
+            f"{e['health_b1']} the B.1 caution zone {lo:.3g}-{hi:.3g} m/s^2 (B.2: "
+            f"{e['health_b2']})"
+        )
+    if e["msdv"] is not None:
+        print(
+            f"  motion sickness (Wf): a_wf {e['aw_wf']:.4g} m/s^2, MSDV {e['msdv']:.4g} "
+            f"m/s^1.5 over {t:g} h, about {e['illness_percent']:.3g} % may vomit ({e['msdv_note']})"
+        )
+    else:
+        print(f"  motion sickness: {e['msdv_note']}")
+
+
+def _cmd_comfort(args: argparse.Namespace) -> int:
+    import math
+
+    import numpy as np
+
+    from .._comfort.metrics import comfort_band, comfort_metrics, griffin_assessment
+    from .._model.modes import modes
+    from .._response.lift_off import (
+        lift_off_fraction,
+        lift_off_probability,
+        lift_off_warning,
+        min_tyre_load,
+        travel_exceedance_probability,
+    )
+    from .._response.seat import seat_resonance
+    from .._road.roads import ISO8608Road, for_vehicle, parse_road_spec
+
+    if not (math.isfinite(args.speed_kmh) and args.speed_kmh > 0):
+        raise ValueError(f"--speed-kmh must be > 0 km/h, got {args.speed_kmh!r}")
+    if args.travel is not None and not (math.isfinite(args.travel) and args.travel > 0):
+        raise ValueError(f"--travel must be > 0 m (working space each way), got {args.travel!r}")
+    if args.plot is not None:
+        from .._io import check_writable_dir
+
+        if not args.plot.lower().endswith(".png"):
+            raise ValueError(f"--plot {args.plot!r} must end in .png")
+        check_writable_dir(args.plot, what="--plot")
+    _check_exposure_h(args.exposure_h)
+    if args.seat_card:
+        from .._io import check_writable_dir
+
+        if not args.seat_card.lower().endswith(".png"):
+            raise ValueError(f"--seat-card {args.seat_card!r} must end in .png")
+        check_writable_dir(args.seat_card, what="--seat-card")
+    vehicle = _vehicle_from_args(args)
+    road, seed = parse_road_spec(args.road, tracks=args.tracks)
+    _check_seed(seed, f"--road {args.road!r}: the seed")
+    road = for_vehicle(road, vehicle)  # isotropic tracks and CRG tyres: this vehicle's track
+    _check_design(vehicle)
+    speed = args.speed_kmh / 3.6
+    out: dict[str, Any] = {
+        "road": args.road,
+        "speed_kmh": args.speed_kmh,
+        "tracks": args.tracks,
+        "method": args.method,
+    }
+    time_extra: dict[str, Any] = {}
+    from .._vehicle.vehicle import has_nonlinear
+
+    nonlinear = has_nonlinear(vehicle)
+    if nonlinear:  # which model the numbers come from
+        out["solver"] = "linearised" if args.method == "frequency" else "nonlinear"
+        if args.method == "frequency":
+            print(
+                "note: --method frequency linearises this vehicle (c_susp; bump/rebound stops, "
+                "tyre lift-off, damper tables and semi-active damping ignored); --method time "
+                "simulates them",
+                file=sys.stderr,
+            )
+    resp = keep = None  # the time method's response, for _comfort_seat_axes
+    stationary = None  # the frequency method's values, for _comfort_seat_axes
+    if args.method == "frequency":
+        from .._model.assembly import static_equilibrium
+        from .._response.frequency import REPORT_SOLVER
+        from .._response.whole_body import stationary_comfort
+
+        if not isinstance(road, ISO8608Road):
+            raise ValueError(
+                f"--method frequency needs an ISO 8608 road (--road iso8608:CLASS), got "
+                f"{args.road!r}; use --method time for this road"
+            )
+        # One compiled program for every stationary number (four before: ride_metrics,
+        # seat_metrics, the seat axes, seat_resonance); static loads come from numpy.
+        stationary = {
+            k: float(v)
+            for k, v in stationary_comfort(vehicle, road, speed=speed, solver=REPORT_SOLVER).items()
+        }
+        seat = {"aw": stationary["seat_aw"]}
+        head = {"aw": stationary["head_aw"]}
+        floor = {"aw": stationary["floor_aw"]}
+        defl = np.array([stationary[f"susp_defl_rms_{i}"] for i in range(1, 5)])
+        force = np.array([stationary[f"tyre_force_rms_{i}"] for i in range(1, 5)])
+        static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
+    else:
+        import jax
+
+        from .._model.assembly import static_equilibrium
+        from .._response.simulate import simulate
+
+        for name in ("duration", "dt", "t_start"):
+            value = getattr(args, name)
+            if not (math.isfinite(value) and value >= 0 and (value > 0 or name == "t_start")):
+                raise ValueError(f"--{name.replace('_', '-')} must be > 0 s, got {value!r}")
+        if args.t_start + 1.0 > args.duration:
+            raise ValueError(
+                f"--duration {args.duration} s must exceed --t-start {args.t_start} s by at least "
+                "the 1 s running r.m.s. window"
+            )
+        chans = (
+            "seat_acc",
+            "head_acc",
+            "floor_acc",
+            *(f"susp_defl_{i}" for i in range(1, 5)),
+            *(f"tyre_force_{i}" for i in range(1, 5)),
+            "seat_acc_x",  # issue 16: the seat's fore-aft and lateral axes (_comfort_seat_axes)
+            "seat_acc_y",
+            *(  # issue 16 item 3: every extra occupant's seat axes and head
+                f"{c}@{o.name}"
+                for o in vehicle.occupants
+                for c in ("seat_acc_x", "seat_acc_y", "seat_acc", "head_acc")
+            ),
+        )
+        resp = simulate(
+            vehicle,
+            road,
+            speed=speed,
+            duration=args.duration,
+            dt=args.dt,
+            key=jax.random.key(seed),
+            channels=chans,
+        )
+        t = np.asarray(resp.t)
+        keep = t >= args.t_start
+        # Weight the whole history (the filter starts from rest), evaluate after t_start.
+        from .._comfort.weighting import weight_signal
+
+        seat, head, floor = {}, {}, {}
+        for name, target in (("seat_acc", seat), ("head_acc", head), ("floor_acc", floor)):
+            a = weight_signal(np.asarray(resp[name]), args.dt, "Wk")[keep]
+            target.update(comfort_metrics(a, args.dt, weighting=None).to_dict())
+            target.pop("duration")
+        defl = np.array(
+            [np.sqrt(np.mean(np.asarray(resp[f"susp_defl_{i}"])[keep] ** 2)) for i in range(1, 5)]
+        )
+        forces = np.stack([np.asarray(resp[f"tyre_force_{i}"])[keep] for i in range(1, 5)], 1)
+        force = np.sqrt(np.mean(forces**2, axis=0))
+        static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
+        time_extra = {
+            "lift_off_fraction": lift_off_fraction(forces, static).tolist(),
+            "min_tyre_load_n": min_tyre_load(forces, static).tolist(),
+        }
+    band = comfort_band(seat["aw"])
+    seat["band"] = band.main
+    seat["bands"] = list(band.all)
+    # ISO 2631-1 evaluates the seat surface, not the head: the head a_w is a body response
+    # (kept in the objective), so it gets no Annex C verdict. The keys stay, as null.
+    head["band"] = None
+    head["bands"] = None
+    head["note"] = "body response, not an ISO 2631-1 evaluation position: no Annex C verdict"
+    whole_body = _comfort_seat_axes(args, vehicle, road, speed, seat, resp, keep, stationary)
+    m_ = modes(vehicle)
+    f_seat = float(np.asarray(m_.frequency_hz)[m_.labels.index("seat")])
+    if stationary is None:
+        f_res, t_peak = (float(x) for x in seat_resonance(vehicle))
+    else:
+        f_res, t_peak = stationary["resonance_hz"], stationary["transmissibility_peak"]
+    seat.update(
+        resonance_hz=f_res,
+        transmissibility_peak=t_peak,
+        seat_factor=seat["aw"] / floor["aw"] if floor["aw"] > 0 else math.nan,
+        seat_pan_mode_hz=f_seat,
+    )
+    ratio = force / static
+    p_lift = np.asarray(lift_off_probability(ratio), dtype=float)
+    out.update(
+        seat=seat,
+        head=head,
+        floor=floor,
+        suspension_deflection_rms_m=defl.tolist(),
+        tyre_force_rms_n=force.tolist(),
+        static_tyre_load_n=static.tolist(),
+        tyre_load_ratio=ratio.tolist(),
+        lift_off_probability=p_lift.tolist(),
+        travel_m=args.travel,
+        travel_exceedance_probability=(
+            None
+            if args.travel is None
+            else np.asarray(travel_exceedance_probability(defl, args.travel)).tolist()
+        ),
+        **time_extra,
+        seat_frequency_hz=f_seat,
+        griffin=griffin_assessment(seat["aw"], f_res),
+    )
+    warn = (
+        lift_off_warning(time_extra["lift_off_fraction"], what="time")
+        if time_extra
+        else lift_off_warning(p_lift, what="probability")
+    )
+    if args.plot is not None:
+        from .plot import plot_seat_and_lift_off
+
+        plot_seat_and_lift_off(
+            vehicle,
+            args.plot,
+            resonance_hz=f_res,
+            transmissibility_peak=t_peak,
+            lift_off=time_extra.get("lift_off_fraction", p_lift.tolist()),
+            lift_off_label="fraction of time" if time_extra else "Gaussian probability",
+            title=f"{args.road} at {args.speed_kmh:g} km/h ({args.tracks} tracks)",
+        )
+    out.update(whole_body)
+    if vehicle.occupants:  # issue 16 item 3: comfort of each extra occupant
+        from .._response.whole_body import occupant_comfort, occupant_comfort_time
+
+        if args.method == "frequency":
+            out["occupants"] = occupant_comfort(vehicle, road, speed=speed)
+        else:
+            signals = {c: np.asarray(resp[c]) for c in resp.names}
+            out["occupants"] = occupant_comfort_time(vehicle, signals, args.dt, keep)
+    if args.seat_card:
+        _comfort_plot(args, vehicle, road, speed, out, resp, keep)
+    if args.json:
+        _print_json(out)
+        if warn:
+            print(f"ride-jax comfort: {warn}", file=sys.stderr)
+        return 0
+    print(
+        f"Comfort on {args.road} at {args.speed_kmh:g} km/h ({args.tracks} tracks, "
+        f"{args.method} method); ISO 2631-1 Wk-weighted"
+    )
+    if nonlinear and args.method == "time":
+        print("  nonlinear solver: bump/rebound stops, lift-off, damper tables, semi-active")
+    for name, part in (("seat", seat), ("head", head), ("floor", floor)):
+        line = f"  {name:<5} a_w {part['aw']:.4g} m/s^2"
+        if name == "seat":
+            also = [b for b in part["bands"] if b != part["band"]]
+            line += f": {part['band']}" + (f" (overlaps: {', '.join(also)})" if also else "")
+        elif name == "head":
+            line += " (a body response: ISO 2631-1 evaluates the seat, so no Annex C verdict)"
+        else:
+            line += f" (seat attachment point); SEAT = seat / floor = {seat['seat_factor']:.3g}"
+        if "vdv" in part and name != "floor":
+            line += (
+                f"; VDV {part['vdv']:.4g} m/s^1.75, MTVV {part['mtvv']:.4g} m/s^2, crest factor "
+                f"{part['crest_factor']:.3g}"
+                + ("" if part["basic_method_adequate"] else " (a_w alone underestimates: 6.3)")
+            )
+        print(line)
+    print(
+        f"  occupied seat: resonance {f_res:.3g} Hz, floor-to-seat transmissibility "
+        f"{t_peak:.3g} there (the {f_seat:.3g} Hz 'seat' mode is the seat pan alone)"
+    )
+    print(
+        "  suspension deflection r.m.s. (mm, corners 1-4): "
+        + " ".join(f"{1e3 * d:.2f}" for d in defl)
+    )
+    if args.travel is not None:
+        print(
+            f"  P(|deflection| > {1e3 * args.travel:g} mm) (corners 1-4): "
+            + " ".join(f"{100 * p:.3g} %" for p in out["travel_exceedance_probability"])
+        )
+    print("  dynamic tyre load / static (corners 1-4): " + " ".join(f"{r:.3f}" for r in ratio))
+    print(
+        "  tyre lift-off, Gaussian probability (corners 1-4): "
+        + " ".join(f"{100 * p:.3g} %" for p in p_lift)
+    )
+    if time_extra:
+        print(
+            "  tyre in tension, fraction of time (corners 1-4): "
+            + " ".join(f"{100 * p:.3g} %" for p in time_extra["lift_off_fraction"])
+            + "; least tyre load (N): "
+            + " ".join(f"{x:.0f}" for x in time_extra["min_tyre_load_n"])
+        )
+    _print_seat_axes(seat, out)
+    for occ in out.get("occupants", ()):
+        s_ = occ["seat"]
+        print(
+            f"  {occ['name']} ({occ['body']} body): seat a_w {s_['aw']:.4g} m/s^2: {s_['band']}; "
+            f"total value {s_['total_value']:.4g} m/s^2 (x {s_['aw_x']:.3g}, y {s_['aw_y']:.3g}); "
+            f"head a_w {occ['head']['aw']:.4g} m/s^2; seat resonance {s_['resonance_hz']:.3g} Hz"
+        )
+    g = out["griffin"]
+    print(
+        f"  Griffin: seat a_w {'within' if g['within_24h_band'] else 'above'} the 0.1-0.45 m/s^2 "
+        f"24 h band; occupied-seat resonance {f_res:.3g} Hz "
+        f"{'inside' if g['seat_frequency_amplifies'] else 'outside'} the amplifying 0.5-4 Hz"
+    )
+    if warn:
+        print(f"  {warn}")
+    if args.plot is not None:
+        print(f"  wrote {args.plot}")
+    return 0
+
+
+def _cmd_road(args: argparse.Namespace) -> int:
+    """``ride-jax road``: a measured profile's spatial PSD, ISO 8608 class estimate and IRI."""
+    import io
+
+    import numpy as np
+
+    from .._io import check_writable_dir, write_bytes_atomic
+    from .._road.iri import iri
+    from .._road.profile import condition_profile, profile_psd, resample_profile, road_class
+    from .._road.roads import ISO8608_CLASSES, load_profile
+
+    if args.plot:
+        if not args.plot.lower().endswith(".png"):
+            raise ValueError(f"--plot {args.plot!r} must end in .png")
+        check_writable_dir(args.plot, what="--plot")
+    profile = load_profile(args.profile)
+    x, z = np.asarray(profile.x), np.asarray(profile.z)
+    dx = float(np.median(np.diff(x))) if args.dx is None else args.dx
+    x, z = resample_profile(x, z, dx)
+    z = condition_profile(x, z, detrend=not args.no_detrend, highpass_wavelength=args.highpass_m)
+    fit = road_class(x, z)
+    out: dict[str, Any] = {
+        "profile": args.profile,
+        "length_m": float(x[-1] - x[0]),
+        "dx_m": dx,
+        "tracks": ["left", "right"],
+        **fit,
+    }
+    if args.iri:
+        out["iri_m_per_km"] = [float(v) for v in iri(x, z)]
+    if args.plot:
+        import matplotlib.pyplot as plt
+
+        n, psd = profile_psd(x, z)
+        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        keep = n > 0
+        for i, name in enumerate(("left", "right")):
+            ax.loglog(n[keep], psd[keep, i], lw=0.8, label=f"{name} track (Welch)")
+        band = np.geomspace(*fit["band"], 50)
+        for i, name in enumerate(("left", "right")):
+            ax.loglog(
+                band,
+                fit["gd_n0"][i] * (band / 0.1) ** -fit["waviness"][i],
+                "--",
+                label=f"{name} fit: w = {fit['waviness'][i]:.2f}, class {fit['class'][i]}",
+            )
+        for cls, g in ISO8608_CLASSES.items():
+            if cls in "ABCDEF":
+                ax.loglog(band, 2 * g * (band / 0.1) ** -2.0, color="0.8", lw=0.6)
+        ax.set_xlabel("spatial frequency n, cycles/m")
+        ax.set_ylabel("G_d(n), m^3")
+        ax.set_title("Profile PSD and ISO 8608 class bounds (grey: upper bounds A-F)", fontsize=9)
+        ax.legend(fontsize=7)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=120)
+        plt.close(fig)
+        write_bytes_atomic(args.plot, buf.getvalue())
+    if args.json:
+        _print_json(out)
+    else:
+        print(f"Profile {args.profile}: {out['length_m']:.1f} m at dx = {dx:.4g} m")
+        for i, name in enumerate(("left", "right")):
+            line = (
+                f"  {name}: ISO 8608 class {fit['class'][i]} (G_d(n0) = "
+                f"{fit['gd_n0_w2'][i]:.3g} m^3 at w = 2; free fit "
+                f"{fit['gd_n0'][i]:.3g} m^3, w = {fit['waviness'][i]:.2f})"
+            )
+            if args.iri:
+                line += f", IRI {out['iri_m_per_km'][i]:.2f} m/km"
+            print(line)
+    return 0
+
+
+# The same as ride_jax._road.roads.TRACKS (a test checks): importing _road here would import jax,
+# and
+# ``ride-jax --help`` must answer without it (and before jaxlib's log level is set).
+TRACKS = ("identical", "independent", "coherent", "isotropic")
+
+
+def _add_tracks_option(p) -> None:
+    p.add_argument(
+        "--tracks",
+        choices=TRACKS,
+        default="isotropic",
+        help="left/right tracks of an ISO 8608 road (default isotropic: Dodds & Robson's "
+        "isotropic road seen by this vehicle's track width, the physically realistic choice; "
+        "identical is the standard tuning problem's; coherent is an ad hoc exp(-n/0.2) model)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ride-jax",
+        description="Vehicle ride comfort with a 10-DOF full-car model and a seated driver.",
+        epilog="Exit statuses: 0 success; 2 bad input (one line on stderr, nothing written); "
+        "3 optimise found no feasible design; 130 interrupted (Ctrl-C, nothing written); "
+        "1 an unexpected error.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("modes", help="natural frequencies, damping ratios and mode labels")
+    _add_vehicle_options(p)
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("reproduce", help="the paper's tables and figures beside ride_jax's")
+    _add_vehicle_options(p)
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="ride_jax_results",
+        help="output folder (default: ride_jax_results)",
+    )
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("simulate", help="time histories on a road (CSV or NPZ, optional PNG)")
+    _add_vehicle_options(p)
+    p.add_argument(
+        "--road",
+        default="sine",
+        metavar="SPEC",
+        help="sine[:AMPLITUDE_M:FREQ_HZ], iso8608:CLASS[:SEED], bump:HEIGHT_M:LENGTH_M, "
+        "pothole:DEPTH_M:LENGTH_M, step:HEIGHT_M, profile:FILE or crg:FILE (OpenCRG) "
+        "(default: the paper's sine)",
+    )
+    _add_tracks_option(p)
+    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time, s (default 30)")
+    p.add_argument("--dt", type=float, default=0.001, help="time step, s (default 0.001)")
+    p.add_argument(
+        "--out",
+        default="response.csv",
+        metavar="FILE",
+        help=".csv (columns t,head_acc,body_acc,seat_acc,bounce,pitch,roll, then the other "
+        "channels and road_1..4; SI units) or .npz",
+    )
+    p.add_argument(
+        "--plot",
+        action="store_true",
+        help="also write FILE.png (a vehicle with nonlinear elements: stop forces and lift-off)",
+    )
+    p.add_argument(
+        "--damper-plot",
+        metavar="FILE.png",
+        help="also write the damper force-velocity curves (tables, semi-active band, c_susp)",
+    )
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("sweep", help="evaluate a sampled design space (one CSV row per design)")
+    _add_vehicle_options(p)
+    p.add_argument("--n", type=int, required=True, help="number of designs (grid: m^d <= N)")
+    p.add_argument(
+        "--vary",
+        metavar="NAME=LO:HI[:log]",
+        action="append",
+        default=[],
+        help="a varied vehicle field (repeatable); per-corner fields take _front, _rear or "
+        "_1.._4 for some corners",
+    )
+    p.add_argument("--method", choices=["lhs", "sobol", "halton", "random", "grid"], default="lhs")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--road", default="iso8608:C", metavar="SPEC", help="road (default iso8608:C)")
+    _add_tracks_option(p)
+    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
+    p.add_argument(
+        "--metrics",
+        metavar="M1,M2",
+        help="comma-separated metrics (default: seat_aw, head_aw, comfort, susp_defl_rms, "
+        "tyre_load_ratio, frequencies, comfort_band, feasible; also seat_aw_x, seat_aw_y, "
+        "seat_aw_z, seat_total_value; <channel>_rms/_peak run in time)",
+    )
+    p.add_argument("--problem", metavar="FILE", help="design problem file for 'feasible'")
+    p.add_argument("--duration", type=float, default=10.0, help="time-domain run, s")
+    p.add_argument("--dt", type=float, default=0.002, help="time-domain step, s")
+    p.add_argument("--t-start", type=float, default=1.0, help="time-domain statistics from, s")
+    p.add_argument("--chunk", type=int, help="designs per chunk (default: ride_jax.evaluate's)")
+    p.add_argument("--out", default="sweep.csv", metavar="FILE", help=".csv or .npz")
+    p.add_argument("--plot", action="store_true", help="also write FILE.png (comfort vs grip)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("road", help="a measured profile: spatial PSD, ISO 8608 class, IRI")
+    p.add_argument(
+        "--profile",
+        required=True,
+        metavar="FILE",
+        help=".csv (x,z or x,z_left,z_right) or .npz (x, z), SI units",
+    )
+    p.add_argument("--dx", type=float, metavar="M", help="resampling step, m (default: median)")
+    p.add_argument("--no-detrend", action="store_true", help="keep the least-squares line")
+    p.add_argument(
+        "--highpass-m",
+        type=float,
+        metavar="L",
+        help="zero-phase Butterworth high-pass, cut-off wavelength L m",
+    )
+    p.add_argument(
+        "--iri",
+        action="store_true",
+        help="International Roughness Index per track (ASTM E1926 golden car)",
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="write the PSD with the fit and class bounds")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=_cmd_road)
+
+    p = sub.add_parser("comfort", help="ISO 2631-1 comfort of seat and head on a road")
+    _add_vehicle_options(p)
+    p.add_argument(
+        "--road",
+        default="iso8608:C",
+        metavar="SPEC",
+        help="iso8608:CLASS[:SEED] (default iso8608:C, geometric mean); other road specs "
+        "(sine, bump, pothole, step, profile) with --method time",
+    )
+    _add_tracks_option(p)
+    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
+    p.add_argument(
+        "--method",
+        choices=["frequency", "time"],
+        default="frequency",
+        help="frequency: exact stationary response (default); time: simulate and add VDV, "
+        "MTVV and crest factor",
+    )
+    p.add_argument("--duration", type=float, default=60.0, help="time method: run, s (default 60)")
+    p.add_argument("--dt", type=float, default=0.002, help="time method: step, s (default 0.002)")
+    p.add_argument(
+        "--t-start", type=float, default=5.0, help="time method: evaluate from, s (default 5)"
+    )
+    p.add_argument(
+        "--travel",
+        type=float,
+        metavar="M",
+        help="suspension working space each way from static, m: adds the Gaussian probability "
+        "that |deflection| exceeds it, per corner",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="write the seat transmissibility and the tyre lift-off per corner",
+    )
+    p.add_argument(
+        "--exposure-h",
+        type=float,
+        default=8.0,
+        metavar="H",
+        help="daily exposure time for A(8), VDV (EU 2002/44/EC), ISO 2631-1 Annex B and the "
+        "motion sickness dose, h (0-24, default 8)",
+    )
+    p.add_argument(
+        "--seat-card",
+        metavar="FILE.png",
+        help="write the per-axis weighted seat PSD and the seat-comfort card",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print JSON instead of text (head.band and head.bands are null: the head a_w is a "
+        "body response, not an ISO 2631-1 evaluation position)",
+    )
+    p.set_defaults(func=_cmd_comfort)
+
+    p = sub.add_parser(
+        "optimise",
+        help="tune suspension and seat against the comfort bands",
+        description="Tune suspension and seat against the comfort bands. Exit status: 0 a "
+        "feasible design was found, 3 no start met every constraint (the least-violating "
+        "design is still written), 2 bad input, 130 interrupted (nothing written).",
+    )
+    _add_vehicle_options(p)
+    p.add_argument("--problem", metavar="FILE", help="design problem (.toml or .json)")
+    p.add_argument(
+        "--road",
+        metavar="SPEC",
+        help="iso8608:CLASS; with --domain time any road (bump:..., crg:FILE, profile:FILE) "
+        "(default: the problem's road)",
+    )
+    p.add_argument("--speed-kmh", type=float, metavar="V", help="speed (default: the problem's)")
+    p.add_argument(
+        "--domain",
+        choices=("frequency", "time"),
+        help="frequency (stationary, ISO 8608 roads) or time (simulated, any road) "
+        "(default: the problem's)",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="time domain: run, s")
+    p.add_argument("--dt", type=float, metavar="S", help="time domain: step, s")
+    p.add_argument("--t-start", type=float, metavar="S", help="time domain: statistics from, s")
+    p.add_argument(
+        "--vary",
+        metavar="NAMES",
+        action="append",
+        help="design variables, comma-separated or repeated: NAME (k_susp, k_susp_front, "
+        "k_susp_1; known bounds or [0.5, 2] x the base value) or NAME=LO:HI[:log] as in sweep",
+    )
+    p.add_argument("--starts", type=int, default=8, metavar="N", help="starts (default 8)")
+    p.add_argument("--method", choices=("lbfgs", "adam"), default="lbfgs")
+    p.add_argument("--out", metavar="DIR", default="ride_jax_optimise", help="output folder")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(func=_cmd_optimise)
+    return parser
+
+
+EXIT_OK = 0
+EXIT_ERROR = 1  # an unexpected failure (a bug): traceback on stderr
+EXIT_USAGE = 2  # bad input: one line on stderr, nothing written
+EXIT_INFEASIBLE = 3  # optimise finished, but its best design violates a constraint
+EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT), nothing written
+
+
+_COMMAND = ["ride-jax"]  # the prefix of the "interrupted" line, once the command is known
+
+
+def _interrupted(signum=None, frame=None) -> None:
+    """SIGINT handler: remove every uncommitted output, print one line, exit 130 at once.
+
+    ``os._exit`` skips unwinding through jaxlib's threads (whose teardown mid-compilation is what
+    segfaulted) and every ``finally``; ``_io.discard_outputs`` has already removed what those
+    would have.
+    """
+    import os
+
+    from .._io import discard_outputs
+
+    discard_outputs()
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    with contextlib.suppress(Exception):
+        print(f"{_COMMAND[0]}: interrupted", file=sys.stderr, flush=True)
+    os._exit(EXIT_INTERRUPTED)
+
+
+def _run_interruptibly(func, args: argparse.Namespace) -> int:
+    """Run ``func(args)`` in one output transaction, so that Ctrl-C ends it at once and cleanly.
+
+    The work runs in a worker thread and the main thread waits for it. Python runs signal
+    handlers only in the main thread and only between bytecodes, so a SIGINT that lands while
+    the worker is inside XLA (compiling for 20 s, say) is still handled at once by the waiting
+    main thread (:func:`_interrupted`).
+    """
+    import threading
+
+    from .._io import output_transaction
+
+    result: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            with output_transaction():
+                result["status"] = func(args)
+        except BaseException as err:  # handed to the main thread
+            result["error"] = err
+
+    if threading.current_thread() is not threading.main_thread():
+        with output_transaction():  # no signals here (an embedding program's thread)
+            return func(args)
+    worker = threading.Thread(target=work, name="ride-jax-work", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.2)  # a short wait keeps the main thread responsive to signals
+    if "error" in result:
+        raise result["error"]
+    return result["status"]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``ride-jax`` console script; returns the exit status.
+
+    Exit statuses: 0 success, 2 bad input (one line on stderr, nothing written), 3 ``optimise``
+    found no feasible design, 130 interrupted (nothing written), 1 an unexpected error.
+    """
+    import signal
+    import threading
+
+    # First of all, so that a Ctrl-C while jax is imported is handled too.
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, _interrupted) if in_main_thread else None
+    try:
+        return _main(argv)
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    # Before anything imports jax (building the parser must not): jaxlib < 0.12 reads its C++
+    # log level once, when it is loaded.
+    if compilation_cache_dir() is not None:
+        quiet_cache_load_log()
+    set_xla_cpu_flags()  # the command line's compiler choice (ride_jax/_app/xla_cpu.py)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _COMMAND[0] = f"ride-jax {args.command}"
+    try:
+        _setup_runtime(args.command)
+        return _run_interruptibly(args.func, args)
+    except (ValueError, OSError) as err:
+        print(f"ride-jax {args.command}: error: {_one_line(err)}", file=sys.stderr)
+        return EXIT_USAGE
+    except OverflowError as err:
+        print(f"ride-jax {args.command}: error: a number is too large: {err}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+# The commands that evaluate a batch: on a CPU they shard it over one jax device per core.
+BATCH_COMMANDS = ("sweep",)
+
+
+def _setup_runtime(command: str) -> None:
+    # jax is imported only now, so --help answers without it.
+    import logging
+    import warnings
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # the command line works in float64
+    if command in BATCH_COMMANDS:  # before jax's backend starts (ride_jax._design.batch)
+        from .._design.batch import request_cpu_devices
+
+        request_cpu_devices()
+    enable_compilation_cache()  # compile once per machine, not once per call
+    cache.install()  # the library's programs through the cache, with one-design options
+    # numpy's "invalid value" and similar warnings would print a Python source line; a command
+    # reports non-finite results itself, in one line.
+    warnings.showwarning = _show_warning
+    logging.getLogger("jax").setLevel(logging.ERROR)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"ride-jax: warning: {_one_line(message)}", file=sys.stderr)
+
+
+def _one_line(err: object) -> str:
+    text = " ".join(str(err).split())
+    if isinstance(err, OSError) and err.strerror and err.filename:
+        text = f"{err.filename}: {err.strerror}"
+    return text
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,741 @@
+"""The 10-DOF model assembled once: matrices, element geometry, output rows, static equilibrium.
+
+:func:`assemble` turns a :class:`~ride_jax.Vehicle` into a :class:`Model`, the one object every
+response (modes, state space, frequency response, stationary response, time simulation) reads.
+The derivation, sign conventions and the departures from the paper's printed equations are in
+``docs/model.md``; in short:
+
+Degrees of freedom, in this order (index: name, unit):
+
+    0 z_head, 1 z_body, 2 z_seat (m): driver head, driver body, seat mass;
+    3 bounce z_s (m), 4 pitch theta (rad, nose down), 5 roll phi (rad, right side up);
+    6..9 z_wheel_1..4 (m): unsprung masses, corners 1 front left, 2 front right, 3 rear right,
+    4 rear left.
+
+Road input ``u`` is the vertical road displacement under the four tyres (m, same corner order).
+
+Every spring and damper is an element between two points whose displacements are linear in ``q``
+and ``u``: elongation ``e = r . q - s . u`` (extension positive). Summing ``k r r^T`` gives K
+(symmetric by construction, which the paper's printed eqs. 5-6 are not: docs/model.md),
+``k r s^T`` the road stiffness matrix, and the same with ``c`` for damping. The equations of
+motion are
+
+    M q'' + C q' + K q = K_road u + C_road u'.
+
+The anti-roll bars are torsion elements on the axle roll angle
+``(deflection_right - deflection_left) / track`` with stiffness in N m/rad.
+
+**Invalid designs.** Inside ``jax.jit``/``vmap`` the vehicle's values cannot be checked, so
+:func:`assemble` computes ``valid`` (:func:`ride_jax._vehicle.vehicle.is_valid`) and replaces the
+matrices
+and element values of an invalid design by NaN: every response of that design is then NaN, and the
+other designs of a batch are untouched. Outside tracing the :class:`~ride_jax.Vehicle` constructor
+raises a ``ValueError`` first.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._checks import array_module, as_jax_arrays, is_concrete
+from .._vehicle.occupants import BODY_MODELS, OCCUPANT_CHANNELS
+from .._vehicle.vehicle import FIELD_NAMES, Vehicle, check_field, check_occupants, is_valid
+
+__all__ = [
+    "DOF_NAMES",
+    "CHANNELS",
+    "CHANNEL_UNITS",
+    "ELEMENT_NAMES",
+    "GRAVITY",
+    "Chain",
+    "Elements",
+    "Layout",
+    "Matrices",
+    "Model",
+    "StateSpace",
+    "StaticEquilibrium",
+    "as_model",
+    "assemble",
+    "channel_names",
+    "dof_names",
+    "layout",
+    "matrices",
+    "state_matrix",
+    "state_space",
+    "static_equilibrium",
+    "DesignCheck",
+    "design_check",
+    "MIN_NATURAL_FREQUENCY_HZ",
+    "MAX_NATURAL_FREQUENCY_HZ",
+]
+
+DOF_NAMES: tuple[str, ...] = (
+    "z_head",
+    "z_body",
+    "z_seat",
+    "bounce",
+    "pitch",
+    "roll",
+    "z_wheel_1",
+    "z_wheel_2",
+    "z_wheel_3",
+    "z_wheel_4",
+)
+N_DOF = 10
+N_ROAD = 4
+N_STATE = 2 * N_DOF
+GRAVITY = 9.80665  # m/s^2, standard gravity
+
+# Spring/damper elements, in the row order of Elements. Per-corner elements follow the corner
+# numbering; SUSP_ELEMENTS and TYRE_ELEMENTS index them (for per-corner nonlinear forces).
+ELEMENT_NAMES: tuple[str, ...] = (
+    "head",  # head - body
+    "body",  # body - seat
+    "seat",  # seat - its attachment point on the sprung mass
+    "susp_1",
+    "susp_2",
+    "susp_3",
+    "susp_4",  # body corner - wheel
+    "tyre_1",
+    "tyre_2",
+    "tyre_3",
+    "tyre_4",  # wheel - road
+    "arb_front",
+    "arb_rear",  # axle roll angle, rad
+)
+SUSP_ELEMENTS: tuple[int, ...] = (3, 4, 5, 6)
+TYRE_ELEMENTS: tuple[int, ...] = (7, 8, 9, 10)
+
+# Output channels of the state-space model (unit in brackets), in this order. The first six are
+# the paper's figures; per-corner channels follow the corner numbering. New channels are appended
+# here (one place), never inserted, so indices stay stable.
+CHANNELS: tuple[str, ...] = (
+    "head_acc",
+    "body_acc",
+    "seat_acc",  # absolute vertical accelerations [m/s^2]
+    "bounce",
+    "pitch",
+    "roll",  # sprung-mass motion [m, rad, rad]
+    "z_head",
+    "z_body",
+    "z_seat",  # displacements [m]
+    "z_wheel_1",
+    "z_wheel_2",
+    "z_wheel_3",
+    "z_wheel_4",  # unsprung displacements [m]
+    "bounce_acc",
+    "pitch_acc",
+    "roll_acc",  # [m/s^2, rad/s^2, rad/s^2]
+    "wheel_acc_1",
+    "wheel_acc_2",
+    "wheel_acc_3",
+    "wheel_acc_4",  # [m/s^2]
+    "susp_defl_1",
+    "susp_defl_2",
+    "susp_defl_3",
+    "susp_defl_4",  # body corner - wheel, extension positive [m]
+    "tyre_force_1",
+    "tyre_force_2",
+    "tyre_force_3",
+    "tyre_force_4",  # dynamic, compression positive [N]
+    "floor_acc",  # absolute vertical acceleration of the seat attachment point [m/s^2]
+    # Issue 16: seat-pad accelerometer fixed to the body at the seat surface (h_seat above the
+    # CG), gravity tilt included: x positive forward, y positive right [m/s^2].
+    "seat_acc_x",
+    "seat_acc_y",
+)
+CHANNEL_UNITS: dict[str, str] = {
+    **{c: "m/s^2" for c in CHANNELS if c.endswith("_acc") or c.startswith("wheel_acc")},
+    "pitch_acc": "rad/s^2",
+    "roll_acc": "rad/s^2",
+    "bounce": "m",
+    "pitch": "rad",
+    "roll": "rad",
+    **{c: "m" for c in CHANNELS if c.startswith(("z_", "susp_defl"))},
+    **{c: "N" for c in CHANNELS if c.startswith("tyre_force")},
+    "seat_acc_x": "m/s^2",
+    "seat_acc_y": "m/s^2",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Chain:
+    """One occupant's chain in the assembled model (static indices).
+
+    Attributes:
+        name: ``"driver"`` or the extra occupant's name.
+        body: its body model (a key of :data:`ride_jax.BODY_MODELS`).
+        dofs: DOF index of each body segment, head first, then of the seat mass.
+        elements: element index below each body segment, head first, then of the seat element
+            (seat mass to its attachment point on the body).
+        index: ``None`` for the driver, else the occupant's index in ``Vehicle.occupants``.
+    """
+
+    name: str
+    body: str
+    dofs: tuple[int, ...]
+    elements: tuple[int, ...]
+    index: int | None
+
+    @property
+    def measured_dofs(self) -> tuple[int, int, int]:
+        """DOFs of its ``head_acc``, ``body_acc``, ``seat_acc`` channels (and ``z_head``, ...):
+        the head, the segment on the seat and the seat mass (0, 1, 2 for the driver)."""
+        return self.dofs[0], self.dofs[-2], self.dofs[-1]
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """Static names of one vehicle's assembled model: DOFs, elements, channels, mode labels.
+
+    The paper's car has :data:`DOF_NAMES`, :data:`ELEMENT_NAMES` and :data:`CHANNELS`; a vehicle
+    with extra occupants (or a non-paper driver body) appends its DOFs, elements and ``@name``
+    channels after them, so every index of the paper's model keeps its meaning.
+    """
+
+    dof_names: tuple[str, ...]
+    element_names: tuple[str, ...]
+    channels: tuple[str, ...]
+    mode_labels: tuple[str, ...]
+    chains: tuple[Chain, ...]
+
+    @property
+    def n_dof(self) -> int:
+        """Number of DOFs (10 for the paper's car)."""
+        return len(self.dof_names)
+
+    def chain(self, name: str = "driver") -> Chain:
+        """The chain of occupant ``name`` (``"driver"`` for the driver).
+
+        Raises:
+            ValueError: for an unknown occupant.
+        """
+        for c in self.chains:
+            if c.name == name:
+                return c
+        raise ValueError(
+            f"unknown occupant {name!r}; this vehicle has {', '.join(c.name for c in self.chains)}"
+        )
+
+
+jax.tree_util.register_static(Layout)
+
+# Mode label of each paper DOF (ride_jax.MODE_LABELS is the same tuple).
+PAPER_MODE_LABELS: tuple[str, ...] = (
+    "head",
+    "body",
+    "seat",
+    "bounce",
+    "pitch",
+    "roll",
+    "wheel 1",
+    "wheel 2",
+    "wheel 3",
+    "wheel 4",
+)
+
+
+def layout(vehicle: Vehicle | Model) -> Layout:
+    """The static :class:`Layout` of a vehicle (from its occupants and ``driver_body`` alone).
+
+    Arguments:
+        vehicle: a :class:`Vehicle` (a batch too: the layout is static) or a :class:`Model`.
+    """
+    if isinstance(vehicle, Model):
+        return vehicle.layout
+    return _layout(tuple((o.name, o.body) for o in vehicle.occupants), vehicle.driver_body)
+
+
+def channel_names(vehicle: Vehicle | Model) -> tuple[str, ...]:
+    """Output channel names of a vehicle: :data:`CHANNELS`, then each extra occupant's
+    :data:`ride_jax.OCCUPANT_CHANNELS` suffixed ``@name``."""
+    return layout(vehicle).channels
+
+
+def dof_names(vehicle: Vehicle | Model) -> tuple[str, ...]:
+    """DOF names of a vehicle: :data:`DOF_NAMES`, then any extra DOFs (``z_seat@passenger``)."""
+    return layout(vehicle).dof_names
+
+
+@functools.cache  # keyed on static names only
+def _layout(occupants: tuple[tuple[str, str], ...], driver_body: str) -> Layout:
+    dofs, elements = list(DOF_NAMES), list(ELEMENT_NAMES)
+    labels, channels = list(PAPER_MODE_LABELS), list(CHANNELS)
+    segs = BODY_MODELS[driver_body].segments
+    # The driver: the top segment is DOF 0 (head), the one on the seat DOF 1 ("body"), any in
+    # between are appended; element "head" is below the top segment, "body" below the bottom.
+    mid = segs[1:-1]
+    mid_dofs = tuple(range(len(dofs), len(dofs) + len(mid)))
+    mid_elems = tuple(range(len(elements), len(elements) + len(mid)))
+    dofs += [f"z_{s}" for s in mid]
+    labels += list(mid)
+    elements += list(mid)
+    chains = [Chain("driver", driver_body, (0, *mid_dofs, 1, 2), (0, *mid_elems, 1, 2), None)]
+    for index, (name, body) in enumerate(occupants):
+        segs = BODY_MODELS[body].segments
+        n0, e0 = len(dofs), len(elements)
+        n = len(segs) + 1
+        chains.append(Chain(name, body, tuple(range(n0, n0 + n)), tuple(range(e0, e0 + n)), index))
+        dofs += [f"z_{s}@{name}" for s in (*segs, "seat")]
+        labels += [f"{s}@{name}" for s in (*segs, "seat")]
+        elements += [f"{s}@{name}" for s in (*segs, "seat")]
+        channels += [f"{c}@{name}" for c in OCCUPANT_CHANNELS]
+    return Layout(tuple(dofs), tuple(elements), tuple(channels), tuple(labels), tuple(chains))
+
+
+class Matrices(NamedTuple):
+    """Second-order model ``M q'' + C q' + K q = K_road u + C_road u'``.
+
+    Shapes (before any batch axes): ``M``, ``C``, ``K`` (10, 10) in kg / N s/m / N/m (and the
+    rotational equivalents for pitch and roll rows); ``K_road``, ``C_road`` (10, 4).
+    """
+
+    M: jax.Array
+    C: jax.Array
+    K: jax.Array
+    K_road: jax.Array
+    C_road: jax.Array
+
+
+class StateSpace(NamedTuple):
+    """First-order model with state ``x = [q, q']`` (20) and input ``w = [u, u']`` (8).
+
+    ``x' = A x + B w``; outputs ``y = C x + D w`` are the :data:`CHANNELS`. ``D`` acts on road
+    velocity only through tyre damping (zero for the paper's vehicle).
+    """
+
+    A: jax.Array  # (20, 20)
+    B: jax.Array  # (20, 8)
+    C: jax.Array  # (n_channels, 20)
+    D: jax.Array  # (n_channels, 8)
+
+
+class StaticEquilibrium(NamedTuple):
+    """Static deflection under gravity.
+
+    ``q`` (10,): DOF displacements from the unloaded springs (m, rad), negative = down.
+    ``tyre_load`` (4,): static tyre load per corner, N (compression positive).
+    ``susp_load`` (4,): static suspension spring force per corner, N (compression positive).
+    """
+
+    q: jax.Array
+    tyre_load: jax.Array
+    susp_load: jax.Array
+
+
+class Elements(NamedTuple):
+    """Every spring/damper element as rows of point displacements (:data:`ELEMENT_NAMES` order).
+
+    Element ``i`` has elongation (extension positive) ``e_i = r[i] . q - s[i] . u`` and force
+    ``k[i] e_i + c[i] e_i'`` (tension positive). Shapes: ``r`` (13, 10), ``s`` (13, 4) (nonzero for
+    the tyres only), ``k`` (13,) N/m (N m/rad for the anti-roll bars), ``c`` (13,) N s/m.
+    """
+
+    r: jax.Array
+    s: jax.Array
+    k: jax.Array
+    c: jax.Array
+
+
+class Model(NamedTuple):
+    """One vehicle assembled for every response: build with :func:`assemble`, pass it down.
+
+    A PyTree (NamedTuple of arrays): ``jax.vmap(assemble)(batch)`` gives a batch of models, and
+    ``jit``/``grad`` see through it.
+
+    Attributes:
+        matrices: :class:`Matrices` (M, C, K, K_road, C_road).
+        elements: :class:`Elements`, the geometry and values every matrix was summed from.
+        state_space: :class:`StateSpace`; its ``C``, ``D`` are the output rows of every
+            :data:`CHANNELS` entry.
+        static: :class:`StaticEquilibrium` under gravity (flat road).
+        static_elongation: (13,) static elongation of each element under gravity, m (rad for the
+            anti-roll bars), extension positive (a compressed spring is negative).
+        corner_x, corner_y: (4,) paper-frame coordinates of the suspension attachment points, m
+            (x rearward, y right; docs/model.md).
+        wheelbase: front to rear axle, m.
+        track_width: mean track width (mean of the four ``2 half_track``), m.
+        valid: bool, False for an invalid design (its arrays above are then NaN).
+        layout: :class:`Layout`, the static names and indices of the DOFs, elements, channels
+            and occupant chains (no array leaves).
+    """
+
+    matrices: Matrices
+    elements: Elements
+    state_space: StateSpace
+    static: StaticEquilibrium
+    static_elongation: jax.Array
+    corner_x: jax.Array
+    corner_y: jax.Array
+    wheelbase: jax.Array
+    track_width: jax.Array
+    valid: jax.Array
+    layout: Layout
+
+
+# --- assembly ------------------------------------------------------------------------------------
+
+
+def _corner_geometry(v: Vehicle) -> tuple[jax.Array, jax.Array]:
+    """Paper-frame coordinates (x rearward, y right) of the four suspension attachment points."""
+    xp = array_module(v)
+    l_f = xp.asarray(v.l_front)
+    l_r = xp.asarray(v.l_rear)
+    x = xp.stack([-l_f, -l_f, l_r, l_r], axis=-1)
+    sign = xp.array([-1.0, 1.0, 1.0, -1.0])
+    y = sign * v.half_track
+    return x, y
+
+
+def _elements(v: Vehicle, x: jax.Array, y: jax.Array, lay: Layout) -> Elements:
+    xp = array_module(v, x, y)
+    eye = xp.eye(lay.n_dof)
+    wheel = eye[6:10]
+    # Body point above each corner: z_s + x theta + y phi (docs/model.md, "Sign conventions").
+    corner = eye[3][None, :] + x[:, None] * eye[4][None, :] + y[:, None] * eye[5][None, :]
+    # x_seat is positive forward, the paper's x rearward: hence the minus sign.
+    seat_point = eye[3] - v.x_seat * eye[4] + v.y_seat * eye[5]
+    susp = corner - wheel  # suspension deflection (extension positive)
+    driver = lay.chains[0]
+    top, bottom = driver.dofs[0], driver.dofs[-2]  # head; the segment on the seat ("body")
+    rows = [
+        eye[top] - eye[driver.dofs[1]],  # head - the segment below it
+        eye[bottom] - eye[2],  # body - seat
+        eye[2] - seat_point,
+        *susp,
+        *wheel,
+        (susp[1] - susp[0]) / (y[1] - y[0]),  # front axle roll angle
+        (susp[2] - susp[3]) / (y[2] - y[3]),  # rear axle roll angle
+    ]
+    if driver.body == "paper":
+        head_kc, body_kc, extra_kc = (v.k_head, v.c_head), (v.k_body, v.c_body), []
+    else:  # a biodynamic driver: the published chain replaces the paper's body fields
+        bm = BODY_MODELS[driver.body]
+        like = xp.zeros_like(v.k_seat)
+        kc = [(like + k_, like + c_) for k_, c_ in zip(bm.stiffness, bm.damping, strict=True)]
+        head_kc, body_kc, extra_kc = kc[0], kc[-1], kc[1:-1]
+        # Elements below the middle segments (segment i to i + 1), appended after the 13.
+        rows += [eye[driver.dofs[i]] - eye[driver.dofs[i + 1]] for i in range(1, len(kc) - 1)]
+    k = [
+        head_kc[0],
+        body_kc[0],
+        v.k_seat,
+        *xp.moveaxis(v.k_susp, -1, 0),
+        *xp.moveaxis(v.k_tyre, -1, 0),
+        v.k_arb_front,
+        v.k_arb_rear,
+        *(kc_[0] for kc_ in extra_kc),
+    ]
+    c = [
+        head_kc[1],
+        body_kc[1],
+        v.c_seat,
+        *xp.moveaxis(v.c_susp, -1, 0),
+        *xp.moveaxis(v.c_tyre, -1, 0),
+        xp.zeros_like(v.k_arb_front),
+        xp.zeros_like(v.k_arb_rear),
+        *(kc_[1] for kc_ in extra_kc),
+    ]
+    for chain in lay.chains[1:]:
+        o = v.occupants[chain.index]
+        d = chain.dofs  # segments head first, then the seat mass
+        point = eye[3] - o.x * eye[4] + o.y * eye[5]  # x positive forward, as x_seat
+        rows += [eye[d[i]] - eye[d[i + 1]] for i in range(len(d) - 1)]
+        rows.append(eye[d[-1]] - point)
+        k += [*xp.moveaxis(o.k_body, -1, 0), o.k_seat]
+        c += [*xp.moveaxis(o.c_body, -1, 0), o.c_seat]
+    zeros4 = xp.zeros((N_ROAD,))
+    road = [*([zeros4] * 7), *xp.eye(N_ROAD), *([zeros4] * (len(rows) - 11))]
+    return Elements(xp.stack(rows), xp.stack(road), xp.stack(k), xp.stack(c))
+
+
+def _masses(v: Vehicle, lay: Layout) -> list[jax.Array]:
+    """The diagonal of M in DOF order (kg, kg m^2 for pitch and roll)."""
+    xp = array_module(v)
+    driver = lay.chains[0]
+    if driver.body == "paper":
+        head, body, mid = v.m_head, v.m_body, []
+    else:
+        like = xp.zeros_like(v.m_seat)
+        bm = [like + m_ for m_ in BODY_MODELS[driver.body].mass]
+        head, body, mid = bm[0], bm[-1], bm[1:-1]
+    m = [
+        head,
+        body,
+        v.m_seat,
+        v.m_sprung,
+        v.I_pitch,
+        v.I_roll,
+        *xp.moveaxis(v.m_unsprung, -1, 0),
+        *mid,
+    ]
+    for chain in lay.chains[1:]:
+        o = v.occupants[chain.index]
+        m += [*xp.moveaxis(o.m_body, -1, 0), o.m_seat]
+    return m
+
+
+def _sum_elements(e: Elements, v: Vehicle, lay: Layout) -> Matrices:
+    xp = array_module(e, v)
+    K = e.r.T @ (e.k[:, None] * e.r)
+    C = e.r.T @ (e.c[:, None] * e.r)
+    K_road = e.r.T @ (e.k[:, None] * e.s)
+    C_road = e.r.T @ (e.c[:, None] * e.s)
+    return Matrices(xp.diag(xp.stack(_masses(v, lay))), C, K, K_road, C_road)
+
+
+def state_matrix(mats: Matrices) -> jax.Array:
+    """The (2n, 2n) state matrix ``A`` of ``x = [q, q']`` from assembled matrices (n = 10 DOF
+    for the paper's car)."""
+    xp = array_module(mats)
+    M, C, K, _, _ = mats
+    n = M.shape[-1]
+    m_inv = (1.0 / xp.diag(M))[:, None]
+    zeros = xp.zeros((n, n), dtype=K.dtype)
+    return xp.block([[zeros, xp.eye(n, dtype=K.dtype)], [-m_inv * K, -m_inv * C]])
+
+
+def _channel_rows(
+    mats: Matrices, e: Elements, h_seat=0.0, lay: Layout | None = None, occupants=()
+) -> tuple[jax.Array, jax.Array]:
+    """``C`` (n_channels, 2n) and ``D`` (n_channels, 8) for ``lay.channels``, in that order.
+
+    ``h_seat`` (m) is the seat surface's height above the CG for ``seat_acc_x``/``seat_acc_y``;
+    ``occupants`` are the vehicle's extra occupants (their own heights ``h``).
+    """
+    xp = array_module(mats, e, h_seat)
+    M, C, K, K_road, C_road = mats
+    m_inv = 1.0 / xp.diag(M)
+    # q'' = M^-1 (-K q - C q' + K_road u + C_road u').
+    acc_x = xp.concatenate([-m_inv[:, None] * K, -m_inv[:, None] * C], axis=1)
+    acc_w = xp.concatenate([m_inv[:, None] * K_road, m_inv[:, None] * C_road], axis=1)
+    eye = xp.eye(2 * M.shape[-1])
+    none = lambda n: xp.zeros((n, 2 * N_ROAD))  # noqa: E731
+    susp = e.r[xp.array(SUSP_ELEMENTS)]
+    tyre = xp.array(TYRE_ELEMENTS)
+    kt, ct = e.k[tyre][:, None], e.c[tyre][:, None]
+    # Dynamic tyre force (compression positive) = -(k e + c e'), e = r q - s u.
+    tyre_x = xp.concatenate([-kt * e.r[tyre], -ct * e.r[tyre]], axis=1)
+    tyre_w = xp.concatenate([kt * e.s[tyre], ct * e.s[tyre]], axis=1)
+    # The seat attachment point ("floor") is minus the body part of the seat element's row
+    # (e_seat = z_seat - floor point): its acceleration mixes bounce, pitch and roll.
+    floor = -e.r[2, 3:6]
+    floor_x, floor_w = floor @ acc_x[3:6], floor @ acc_w[3:6]
+    rows = [
+        (acc_x[0:3], acc_w[0:3]),  # head_acc, body_acc, seat_acc
+        (eye[3:6], none(3)),  # bounce, pitch, roll
+        (eye[0:3], none(3)),  # z_head, z_body, z_seat
+        (eye[6:10], none(4)),  # z_wheel_1..4
+        (acc_x[3:6], acc_w[3:6]),  # bounce_acc, pitch_acc, roll_acc
+        (acc_x[6:10], acc_w[6:10]),  # wheel_acc_1..4
+        (xp.concatenate([susp, xp.zeros_like(susp)], axis=1), none(4)),  # susp_defl_1..4
+        (tyre_x, tyre_w),  # tyre_force_1..4
+        (floor_x[None], floor_w[None]),  # floor_acc
+        *_seat_axis_rows(acc_x, acc_w, eye, h_seat),  # seat_acc_x, seat_acc_y
+    ]
+    for chain in lay.chains[1:] if lay is not None else ():
+        # OCCUPANT_CHANNELS: head_acc, body_acc, seat_acc, floor_acc, seat_acc_x, seat_acc_y,
+        # z_head, z_body, z_seat of this occupant.
+        pick = xp.array(chain.measured_dofs)
+        fl = -e.r[chain.elements[-1], 3:6]  # its seat attachment point, as for the driver
+        rows += [
+            (acc_x[pick], acc_w[pick]),
+            ((fl @ acc_x[3:6])[None], (fl @ acc_w[3:6])[None]),
+            *_seat_axis_rows(acc_x, acc_w, eye, occupants[chain.index].h),
+            (eye[pick], none(3)),
+        ]
+    return xp.concatenate([r[0] for r in rows]), xp.concatenate([r[1] for r in rows])
+
+
+def _seat_axis_rows(acc_x, acc_w, eye, h):
+    """Rows of ``seat_acc_x``, ``seat_acc_y``: what a seat-pad accelerometer fixed to the body
+    ``h`` above the CG reads along the body's forward and right axes (specific force, small
+    angles; docs/guides/whole-body.md).
+
+    Nose-down pitch moves a point above the CG forward by ``h theta`` and tilts the forward axis
+    down, so gravity pulls along it: ``a_x = h theta'' - g theta``. Roll (right side up) moves it
+    left by ``h phi`` and tilts the right axis up: ``a_y = -h phi'' + g phi``. The tilt terms are
+    displacement terms: they enter the state part of the rows, the feed-through only through
+    ``theta''`` and ``phi''``.
+    """
+    x_row = (h * acc_x[4] - GRAVITY * eye[4], h * acc_w[4])
+    y_row = (-h * acc_x[5] + GRAVITY * eye[5], -h * acc_w[5])
+    return [(r[None, :], w[None, :]) for r, w in (x_row, y_row)]
+
+
+def _static(mats: Matrices, e: Elements) -> tuple[StaticEquilibrium, jax.Array]:
+    xp = array_module(mats, e)
+    # Gravity acts on the translational DOFs only (pitch and roll rows carry no weight); every
+    # DOF after the paper's ten is a vertical translation.
+    dof = xp.arange(mats.M.shape[-1])
+    on = xp.where((dof >= 4) & (dof < 6), 0.0, 1.0)
+    weight = -xp.diag(mats.M) * on * GRAVITY
+    try:
+        q = xp.linalg.solve(mats.K, weight)
+    except np.linalg.LinAlgError:  # numpy only (a concrete, exactly singular K): NaN as in jnp
+        q = xp.full_like(weight, xp.nan)
+    elongation = e.r @ q
+    tyre_load = -e.k[xp.array(TYRE_ELEMENTS)] * elongation[xp.array(TYRE_ELEMENTS)]
+    susp_load = -e.k[xp.array(SUSP_ELEMENTS)] * elongation[xp.array(SUSP_ELEMENTS)]
+    return StaticEquilibrium(q, tyre_load, susp_load), elongation
+
+
+def assemble(vehicle: Vehicle) -> Model:
+    """Assemble one vehicle into the :class:`Model` every response reads.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` (``jax.vmap(assemble)`` for a batch).
+
+    Returns:
+        :class:`Model` in SI units, DOF order :data:`DOF_NAMES`, channel order :data:`CHANNELS`.
+        For an invalid traced design (a non-finite or non-positive mass, stiffness or distance,
+        a negative damping) ``valid`` is False and every matrix is NaN.
+
+    Raises:
+        ValueError: for a batch of vehicles (vmap instead), something that is not a Vehicle, or
+            (outside tracing) an invalid field value, named.
+    """
+    v = vehicle
+    if not isinstance(v, Vehicle):
+        raise ValueError(f"assemble() takes a ride_jax.Vehicle, got {type(v).__name__}")
+    if v.batch_shape:
+        raise ValueError(
+            f"assemble() takes a single vehicle, got batch shape {v.batch_shape}; use jax.vmap"
+        )
+    # A concrete vehicle is assembled in numpy (then handed back as jax arrays): eagerly in jnp,
+    # each of its ~130 small operations would be a separate XLA program compiled on first use.
+    xp = array_module(v)
+    if xp is np:
+        v = jax.tree.map(np.asarray, v)
+    valid = is_valid(v)
+    if is_concrete(valid) and not bool(valid):
+        # Outside tracing an invalid vehicle (built around the constructor, e.g. by
+        # jax.tree.map) gets the constructor's error, naming the field.
+        for name in FIELD_NAMES:
+            check_field(name, getattr(v, name))
+        check_occupants(v)
+    nan_if_invalid = lambda a: xp.where(valid, a, xp.nan)  # noqa: E731
+    lay = layout(v)
+    x, y = _corner_geometry(v)
+    e = jax.tree.map(nan_if_invalid, _elements(v, x, y, lay))
+    mats = jax.tree.map(nan_if_invalid, _sum_elements(e, v, lay))
+    m_inv = (1.0 / xp.diag(mats.M))[:, None]
+    A = state_matrix(mats)
+    B = xp.block([[xp.zeros((lay.n_dof, 2 * N_ROAD))], [m_inv * mats.K_road, m_inv * mats.C_road]])
+    C_out, D_out = _channel_rows(mats, e, v.h_seat, lay, v.occupants)
+    static, elongation = _static(mats, e)
+    model = Model(
+        matrices=mats,
+        elements=e,
+        # Poisoned too: the identity and selection rows would otherwise stay finite.
+        state_space=jax.tree.map(nan_if_invalid, StateSpace(A, B, C_out, D_out)),
+        static=static,
+        static_elongation=elongation,
+        corner_x=nan_if_invalid(x),
+        corner_y=nan_if_invalid(y),
+        wheelbase=nan_if_invalid(v.l_front + v.l_rear),
+        track_width=nan_if_invalid(2 * xp.mean(v.half_track)),
+        valid=valid,
+        layout=lay,
+    )
+    return model if xp is jnp else as_jax_arrays(model)
+
+
+def as_model(vehicle_or_model: Vehicle | Model) -> Model:
+    """A :class:`Model` as is, a :class:`Vehicle` assembled (the public wrappers take either)."""
+    if isinstance(vehicle_or_model, Model):
+        return vehicle_or_model
+    return assemble(vehicle_or_model)
+
+
+# --- thin public wrappers (assemble once, return one part) -------------------------------------
+
+
+def matrices(vehicle: Vehicle | Model) -> Matrices:
+    """M, C, K and the road-input matrices of one vehicle.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` (use ``jax.vmap`` for a batch) or its :class:`Model`.
+
+    Returns:
+        :class:`Matrices`, each in SI units, DOF order :data:`DOF_NAMES`.
+
+    Raises:
+        ValueError: for a batch of vehicles.
+    """
+    return as_model(vehicle).matrices
+
+
+def state_space(vehicle: Vehicle | Model) -> StateSpace:
+    """State-space form of one vehicle: state ``[q, q']``, input ``[u, u']``, outputs CHANNELS."""
+    return as_model(vehicle).state_space
+
+
+def static_equilibrium(vehicle: Vehicle | Model) -> StaticEquilibrium:
+    """Deflections and loads of one vehicle standing on a flat road under gravity (GRAVITY)."""
+    return as_model(vehicle).static
+
+
+# --- physical consistency ------------------------------------------------------------------------
+
+MIN_NATURAL_FREQUENCY_HZ = 0.01  # a mode slower than 100 s is no suspension: a mechanism
+# A mode faster than 1 MHz is no vehicle: a mass out of scale (a 1e-30 kg body), whose
+# eigenvalues are round-off next to the others. A stiff real design (1 mg seat: 18 kHz) passes.
+MAX_NATURAL_FREQUENCY_HZ = 1.0e6
+
+
+class DesignCheck(NamedTuple):
+    """Whether a (valid) design is a physically possible car at rest: see :func:`design_check`.
+
+    ``ok``: bool, every check below passed (and ``valid``). ``tyre_load`` (4,): static tyre
+    loads, N. ``min_frequency_hz``: the lowest undamped natural frequency, Hz. Batch axes lead.
+    """
+
+    ok: jax.Array
+    tyre_load: jax.Array
+    min_frequency_hz: jax.Array
+    max_frequency_hz: jax.Array
+
+
+def design_check(vehicle: Vehicle | Model) -> DesignCheck:
+    """Check a design that passes the field checks is physically possible (traceable).
+
+    Two conditions, both needed for every modal, frequency and time result to mean something:
+    every static tyre load is finite and > 0 (otherwise the car tips over or a wheel lifts at
+    rest: ``x_seat = 30`` m, ``m_sprung = 1e-30`` kg), and the mass-normalised stiffness is
+    positive definite with every undamped natural frequency >= :data:`MIN_NATURAL_FREQUENCY_HZ`
+    (``k_susp = 1e-30`` N/m leaves a 0 Hz mechanism, whose damping ratio and damped frequency
+    are round-off: -15, 1e13). With M, K positive definite and C positive semi-definite the
+    model is then stable, so damping ratios are >= 0. Uses ``eigh`` only (runs on every backend).
+
+    Arguments:
+        vehicle: a :class:`Vehicle` or its :class:`Model` (batch axes allowed under ``vmap``).
+
+    Returns:
+        :class:`DesignCheck`; ``ok`` is what an optimiser or sweep should count as feasible.
+    """
+    model = as_model(vehicle)
+    xp = array_module(model)  # numpy for one concrete design: no eager XLA programs
+    if xp is np:
+        model = jax.tree.map(np.asarray, model)
+    M, K = model.matrices.M, model.matrices.K
+    # M is diagonal for this model; M^-1/2 K M^-1/2 is symmetric with eigenvalues omega^2.
+    inv_sqrt_m = 1.0 / xp.sqrt(xp.diagonal(M))
+    Kn = K * inv_sqrt_m[:, None] * inv_sqrt_m[None, :]
+    Kn = 0.5 * (Kn + Kn.T)
+    finite_k = xp.all(xp.isfinite(Kn))
+    omega2 = xp.linalg.eigvalsh(xp.where(finite_k, Kn, xp.eye(Kn.shape[0], dtype=Kn.dtype)))
+    f_min = xp.sqrt(xp.maximum(omega2[0], 0.0)) / (2 * xp.pi)
+    f_min = xp.where(finite_k & (omega2[0] > 0), f_min, 0.0)
+    f_max = xp.where(finite_k, xp.sqrt(xp.maximum(omega2[-1], 0.0)) / (2 * xp.pi), xp.inf)
+    load = model.static.tyre_load
+    ok = model.valid & xp.all(xp.isfinite(load) & (load > 0)) & (f_min >= MIN_NATURAL_FREQUENCY_HZ)
+    ok = ok & (f_max <= MAX_NATURAL_FREQUENCY_HZ)
+    check = DesignCheck(ok=ok, tyre_load=load, min_frequency_hz=f_min, max_frequency_hz=f_max)
+    return check if xp is jnp else as_jax_arrays(check)

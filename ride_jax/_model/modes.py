@@ -1,0 +1,246 @@
+"""Modal analysis: natural frequencies, damping ratios, mode shapes and mode labels."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._checks import array_module, as_jax_arrays
+from .._vehicle.vehicle import Vehicle
+from .assembly import PAPER_MODE_LABELS, Model, as_model
+
+__all__ = [
+    "MODE_LABELS",
+    "Modes",
+    "assign_labels",
+    "label_modes",
+    "labelled_frequencies",
+    "modes",
+    "natural_frequencies",
+    "undamped_modes",
+]
+
+# One label per DOF: a mode takes the label of the DOF holding most of its kinetic energy.
+# A vehicle with extra occupants appends one label per extra DOF (``seat@passenger``,
+# ``upper_torso`` for a Boileau-Rakheja driver): ``Modes.label_names``, ``Model.layout``.
+MODE_LABELS: tuple[str, ...] = PAPER_MODE_LABELS
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Modes:
+    """Modes of one vehicle (or a batch, with leading axes), sorted by undamped frequency.
+
+    Attributes:
+        frequency_hz: undamped natural frequencies, Hz, shape (10,).
+        damped_frequency_hz: damped natural frequencies (imaginary part of the state-space
+            eigenvalue / 2 pi), Hz, (10,); 0 for an overdamped mode.
+        damping_ratio: damping ratios of the state-space eigenvalues, (10,).
+        shapes: mass-normalised undamped mode shapes, one per column, (10, 10), DOF order of
+            :data:`ride_jax.DOF_NAMES`.
+        energy_share: kinetic-energy share of each DOF (rows) in each mode (columns), (10, 10).
+        label_index: index into ``label_names`` of each mode, (10,) int.
+        label_names: (static) the label of each DOF: :data:`MODE_LABELS` for the paper's car,
+            followed by one per extra DOF (``head@passenger``, ``seat@passenger``, ...) for a
+            vehicle with extra occupants. Shapes are (n, n) for its n DOF.
+    """
+
+    frequency_hz: jax.Array
+    damped_frequency_hz: jax.Array
+    damping_ratio: jax.Array
+    shapes: jax.Array
+    energy_share: jax.Array
+    label_index: jax.Array
+    label_names: tuple[str, ...] = dataclasses.field(default=MODE_LABELS, metadata={"static": True})
+
+    @property
+    def labels(self) -> list[str]:
+        """Mode labels of a single vehicle, in frequency order."""
+        idx = np.asarray(self.label_index)  # numpy: iterating a jax array compiles _unstack
+        if idx.ndim != 1:
+            raise ValueError("labels needs a single vehicle's modes; index the batch first")
+        return [self.label_names[int(i)] for i in idx]
+
+
+def natural_frequencies(vehicle: Vehicle | Model) -> jax.Array:
+    """Undamped natural frequencies of one vehicle, Hz, ascending, shape (10,).
+
+    Solves ``K v = w^2 M v`` as the symmetric problem ``M^-1/2 K M^-1/2``; differentiable.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+    """
+    return undamped_modes(vehicle)[0]
+
+
+def undamped_modes(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
+    """Undamped frequencies (Hz, ascending, (10,)) and mass-normalised shapes (10, 10, columns).
+
+    ``shapes^T M shapes = I``. Differentiable for distinct frequencies.
+    """
+    mats = _concrete_as_numpy(as_model(vehicle).matrices)
+    xp = array_module(mats)
+    # M is diagonal by construction (every DOF is a separate mass or a principal rotation).
+    s = 1.0 / xp.sqrt(xp.diag(mats.M))
+    w2, u = xp.linalg.eigh(s[:, None] * mats.K * s[None, :])
+    freq = xp.sqrt(xp.clip(w2, 0.0, None)) / (2 * xp.pi)
+    return freq, s[:, None] * u
+
+
+def _concrete_as_numpy(tree):
+    """``tree`` with numpy leaves when all are concrete (one small design runs eagerly in numpy:
+    each eager jnp operation would be its own XLA program, compiled on first use), else as is."""
+    return jax.tree.map(np.asarray, tree) if array_module(tree) is np else tree
+
+
+def _set(a, index, value):
+    """``a.at[index].set(value)`` for jnp and numpy arrays alike (numpy: on a copy)."""
+    if isinstance(a, np.ndarray):
+        a = a.copy()
+        a[index] = value
+        return a
+    return a.at[index].set(value)
+
+
+def assign_labels(score: jax.Array) -> jax.Array:
+    """Assign each column of ``score`` (rows x cols) a distinct row, best score first.
+
+    Returns the row index chosen for each column, (cols,) int. Plain jnp, so it jits and vmaps
+    (numpy for a numpy ``score``).
+    """
+    xp = array_module(score)
+    n_rows, n_cols = score.shape
+    assigned = xp.full((n_cols,), -1)
+    s = score
+    for _ in range(n_cols):
+        flat = xp.argmax(s)
+        r, c = flat // n_cols, flat % n_cols
+        assigned = _set(assigned, c, r)
+        s = _set(_set(s, (r, slice(None)), -xp.inf), (slice(None), c), -xp.inf)
+    return assigned
+
+
+def label_modes(m: jax.Array, shapes: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The one mode labelling of ride_jax: each mode takes the DOF of most kinetic energy.
+
+    Labels are distinct: the largest energy share of all (mode, DOF) pairs is assigned first,
+    then the largest among the remaining modes and DOFs, and so on.
+
+    Arguments:
+        m: (10,) diagonal of the mass matrix (kg, kg m^2).
+        shapes: (10, 10) undamped mode shapes, one per column (:func:`undamped_modes`).
+
+    Returns:
+        ``(label_index, energy_share)``: (10,) int index into :data:`MODE_LABELS` of each mode,
+        and (10, 10) kinetic-energy share of each DOF (rows) in each mode (columns).
+    """
+    energy = m[:, None] * shapes**2  # columns sum to 1 for mass-normalised shapes
+    if array_module(energy) is np:
+        return assign_labels(energy), energy
+    return assign_labels(jax.lax.stop_gradient(energy)), energy
+
+
+def labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
+    """Undamped natural frequency of each labelled mode, Hz, (n,) in :data:`MODE_LABELS` order.
+
+    Entry ``i`` is the frequency of the mode labelled ``MODE_LABELS[i]`` (``[4]`` is pitch; for
+    a vehicle with extra DOFs the entries after the tenth follow ``Model.layout.mode_labels``), by
+    :func:`label_modes`. Differentiable for distinct frequencies (the labels are piecewise
+    constant), ``jax.vmap``-able; NaN for an invalid traced design. Two nearly degenerate modes
+    that share their energy almost equally between two DOFs (the wheel hops of some designs,
+    hundredths of a hertz apart) can swap labels under round-off, e.g. between one process and
+    a sharded batch: the set of frequencies is the same, which of them is labelled which is not.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+    """
+    model = _concrete_as_numpy(as_model(vehicle))
+    xp = array_module(model)
+    freq, shapes = undamped_modes(model)
+    label_index, _ = label_modes(xp.diag(model.matrices.M), shapes)
+    # Scatter by label: label_index is a permutation, so each label gets exactly one mode.
+    by_label = _set(xp.zeros_like(freq), label_index, freq)
+    return by_label if xp is jnp else as_jax_arrays(by_label)
+
+
+@jax.custom_jvp
+def _eig(a: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Eigenvalues and right eigenvectors of a real square matrix; eigenvalues differentiable.
+
+    The eigenvalue tangent is first-order perturbation theory, d lambda_i = (V^-1 dA V)_ii, exact
+    for distinct eigenvalues. Eigenvectors get a zero tangent: they only feed the (stop-gradient)
+    mode matching. This works on every supported jax; jax.lax.linalg.eig itself refuses any
+    derivative when eigenvectors are requested (jax-ml/jax#2748) before jax 0.10.
+    """
+    return tuple(jax.lax.linalg.eig(a, compute_left_eigenvectors=False))
+
+
+@_eig.defjvp
+def _eig_jvp(primals, tangents):
+    (a,), (da,) = primals, tangents
+    lam, vec = _eig(a)
+    dlam = jnp.diagonal(jnp.linalg.solve(vec, da.astype(vec.dtype) @ vec))
+    return (lam, vec), (dlam, jnp.zeros_like(vec))
+
+
+def modes(vehicle: Vehicle | Model) -> Modes:
+    """Undamped and damped modes of one vehicle, sorted by undamped frequency.
+
+    Labels come from the dominant DOF by kinetic-energy share, assigned so that no two modes
+    share a label. Each damped eigenvalue pair of the 20-state system is matched to the undamped
+    mode whose shape it resembles most (mass-weighted overlap), so the damping ratio of "seat" is
+    the seat mode's even when damping reorders frequencies. Frequencies are differentiable;
+    use ``jax.vmap`` over a batch of vehicles.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+
+    Returns:
+        :class:`Modes` (NaN for an invalid traced design).
+    """
+    model = _concrete_as_numpy(as_model(vehicle))
+    xp = array_module(model)  # numpy for one concrete design (see _concrete_as_numpy)
+    mats = model.matrices
+    freq, shapes = undamped_modes(model)
+    m = xp.diag(mats.M)
+    label_index, energy = label_modes(m, shapes)
+
+    lam, vec = (np.linalg.eig if xp is np else _eig)(model.state_space.A)
+    n_dof = m.shape[-1]
+    psi = vec[:n_dof, :]  # displacement part of each eigenvector
+    # Mass-weighted correlation between undamped shape j and complex shape k.
+    num = xp.abs(shapes.T @ (m[:, None] * psi)) ** 2
+    den = xp.sum(m[:, None] * xp.abs(psi) ** 2, axis=0)
+    overlap = num / den if xp is np else jax.lax.stop_gradient(num / den)  # (10 modes, 20 eigs)
+    # Prefer the upper half plane: conjugates carry the same information.
+    upper = xp.imag(lam) >= 0
+    score = xp.where(upper[None, :], overlap, -1.0).T  # (20, 10)
+    pick = assign_labels(score)
+    lam1 = lam[pick]
+    is_real = xp.abs(xp.imag(lam1)) <= 1e-9 * xp.abs(lam1)
+    # An overdamped mode has two real eigenvalues: find its partner (next best real overlap).
+    real_mask = (xp.abs(xp.imag(lam)) <= 1e-9 * xp.abs(lam))[:, None]
+    taken = _set(xp.zeros((2 * n_dof, n_dof), bool), (pick, xp.arange(n_dof)), True)
+    partner_score = xp.where(real_mask & ~taken, overlap.T, -1.0)
+    lam2 = lam[xp.argmax(partner_score, axis=0)]
+    wn_pair = xp.abs(lam1)
+    zeta_pair = -xp.real(lam1) / wn_pair
+    wn_real = xp.sqrt(xp.abs(xp.real(lam1) * xp.real(lam2)))
+    # Only an overdamped mode's entry is used: a 1 elsewhere keeps an undamped mode's 0 / 0 out
+    # (numpy would warn of a division by zero for a value nobody reads).
+    zeta_real = -(xp.real(lam1) + xp.real(lam2)) / (2 * xp.where(is_real, wn_real, 1.0))
+    damping_ratio = xp.where(is_real, zeta_real, zeta_pair)
+    damped = xp.where(is_real, 0.0, xp.abs(xp.imag(lam1)) / (2 * xp.pi))
+    result = Modes(
+        frequency_hz=freq,
+        damped_frequency_hz=damped,
+        damping_ratio=damping_ratio,
+        shapes=shapes,
+        energy_share=energy,
+        label_index=label_index,
+        label_names=model.layout.mode_labels,
+    )
+    return result if xp is jnp else as_jax_arrays(result)

@@ -1,0 +1,989 @@
+"""Frequency-domain ride response: exact transfer functions from the road and the stationary
+random response on an ISO 8608 road.
+
+**Transfer functions.** At each frequency the dynamic stiffness ``Z = K - w^2 M + j w C`` is complex
+symmetric and sparse (each occupant's chain hangs off the body, each wheel touches only the body,
+its tyre and its anti-roll-bar partner). It is factorised by an unrolled sparse ``L D L^T``
+elimination (each chain head first, then the wheels, the 3x3 body block last; no fill-in), whose
+pattern comes from the model's :class:`~ride_jax._model.assembly.Layout`: the paper's car, extra
+occupants
+and a biodynamic driver alike. A frequency costs a few hundred complex operations and no LAPACK
+call, vectorised over frequencies and, under ``jax.vmap``, over designs. No pivoting is needed:
+every pivot carries the damping of its element (``j w c``), which is nonzero for a damped design.
+Outputs are the model's :data:`ride_jax.CHANNELS`, computed with the state-space output rows
+(``y = C x + D w``), so the frequency response agrees with :func:`ride_jax.state_space` exactly.
+
+**Two solvers, one system.** ``solver="sparse"`` (the default) is the unrolled elimination above:
+the fastest per design, so sweeps and batches use it, but the unrolled graph is large and XLA
+compiles it slowly, most of all under ``jacfwd``. ``solver="dense"`` solves the same system by
+LAPACK's LU per frequency (``jnp.linalg.solve``): a few times slower per design (the paper's car;
+16-44x with two extra occupants, where the LU of 18 x 18 matrices dominates), but a smaller program
+that compiles in about half the time under ``jacfwd`` (the standard problem's metrics and their
+Jacobian over 8 designs, from trace to executable: 5-8 s against 10-14 s; a run 23-32 against 6-8 ms
+on jaxlib 0.12.1). The L-BFGS optimiser, which evaluates a handful of starts about a hundred times
+and whose wall time is mostly compilation, uses it (``ride_jax._design.optimise.SOLVER``). Both
+agree to
+round-off (``tests/test_frequency.py``).
+
+**Road input.** Corner order 1 front left, 2 front right, 3 rear right, 4 rear left. The rear
+wheels see their track delayed by ``L / v`` (``exp(-j w L / v)``, exact). The left and right tracks
+have the same one-sided temporal PSD ``G(f) = G_d(f / v) / v`` (m^2/Hz, ``iso8608_psd``) and
+cross-spectrum ``gamma(f / v) G(f)`` with ``gamma`` from ``ride_jax._road.roads.track_coherence``
+(identical: 1, independent: 0, coherent: ``exp(-n / n_coherence)``). So an output ``y`` with
+responses ``a`` to the left track and ``b`` to the right track has the PSD
+``G (|a|^2 + |b|^2 + 2 gamma Re(a conj(b)))``.
+
+**Quadrature (the grid).** ``rms^2 = int_{n_min v}^{n_max v} |W(f)|^2 G_y(f) df`` is integrated in
+``x = ln f`` by Gauss-Legendre panels (``GRID.order`` points each) between sorted breakpoints:
+``GRID.n_base`` equal panels in ``ln f`` over the band, plus, around each mode ``k`` of the design
+(natural frequency ``f_k``: ``eigh`` of ``M^-1/2 K M^-1/2``, differentiable), breakpoints at ``ln
+f_k + w_k o`` for the offsets ``o`` in ``GRID.offsets`` and at ``ln f_k + d`` for ``d`` in
+``GRID.span``. ``w_k = min(zeta_k, GRID.zeta_ref)`` with ``zeta_k`` the modal damping ratio (for
+light damping the damped pole's ``-Re(s_k) / |s_k|``), the mode's half-power half-width in ``ln f``:
+the panels at a resonance are a fixed fraction of its own peak however light its damping, widening
+geometrically (offsets up to 15 half-widths) to the fixed span (+-0.15 in ln f) that meets the base
+panels. Breakpoints move with the design (and with the speed), so the gradient is the exact
+derivative of the computed value. The default, 252 nodes, was checked on random designs (every field
+0.4-2.5x the paper's, the dampers scaled so the lightest mode has a damping ratio of 0.002-0.02) at
+speeds 5-40 m/s on identical, independent and coherent tracks: worst error 0.21 % against a 200
+000-node reference on seat and head a_w, suspension deflection and tyre force
+(``tests/test_frequency.py`` checks 0.5 % down to 0.002).
+
+**Undamped and unstable designs.** A mode without damping (``zeta_k <= ZETA_UNDAMPED``) has an
+unbounded stationary response on a random road: :func:`stationary_rms` and :func:`ride_metrics`
+return ``inf`` for it (never the finite sum of a quadrature), and NaN for an unstable design (a
+pole in the right half plane). :func:`stationary_status` says which, in one line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _programs
+from .._checks import check_positive, is_concrete
+from .._comfort.weighting import WEIGHTINGS, check_frequencies, weighting_squared
+from .._model.assembly import (
+    CHANNELS,
+    N_DOF,
+    N_ROAD,
+    Layout,
+    Model,
+    as_model,
+    assemble,
+    channel_names,
+)
+from .._road.roads import ISO8608Road, iso8608_psd, track_coherence
+from .._vehicle.occupants import Occupant
+from .._vehicle.vehicle import FIELD_NAMES, PER_CORNER, Vehicle
+
+__all__ = [
+    "GRID",
+    "Grid",
+    "RideMetrics",
+    "frequency_response",
+    "track_response",
+    "transmissibility",
+    "stationary_rms",
+    "stationary_psd",
+    "ride_metrics",
+    "quadrature_grid",
+    "stationary_status",
+    "ZETA_UNDAMPED",
+    "SOLVERS",
+]
+
+# The linear solve of the stationary response (static; see the module docstring).
+SOLVERS = ("sparse", "dense")
+
+# The solve of a report on one design (``ride-jax comfort``, the seat PSD figure): its cost is
+# compilation, and LAPACK's LU compiles in about half the time of the unrolled elimination
+# (the comfort program 1.0-1.7 against 1.9-2.4 s on jaxlib 0.9.2, 2.0-2.6 against 3.9-4.5 s
+# on 0.12.1), for a few milliseconds more of running (BENCHMARKS.md, 2026-12-18).
+REPORT_SOLVER = "dense"
+
+# The paper car's DOFs by role (ride_jax._model.assembly.DOF_NAMES); every layout keeps them.
+_WHEEL_ROWS = (6, 7, 8, 9)
+_BODY_ROWS = (3, 4, 5)
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """Static description of the frequency quadrature (see the module docstring).
+
+    Attributes:
+        n_base: equal panels in ln f across the band.
+        offsets: breakpoint offsets around each damped mode, in units of its half-power
+            half-width in ln f (its damping ratio, at most ``zeta_ref``).
+        zeta_ref: widest half-width unit: a mode with more damping than this gets panels sized
+            as if it had ``zeta_ref`` (its peak is broad enough for the base panels to follow).
+        order: Gauss-Legendre points per panel.
+        span: breakpoint offsets around each mode in ln f itself (independent of its damping),
+            joining the mode's narrow panels to the base panels.
+    """
+
+    n_base: int = 16
+    offsets: tuple[float, ...] = (-15.0, -6.0, -2.5, -1.0, 0.0, 1.0, 2.5, 6.0, 15.0)
+    zeta_ref: float = 0.05
+    order: int = 2
+    span: tuple[float, ...] = (-0.15, 0.15)
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of frequency nodes (static) for the paper's ten modes; each extra DOF (an
+        extra occupant's) adds ``order * (len(offsets) + len(span))``."""
+        return self.order * (self.n_base + N_DOF * (len(self.offsets) + len(self.span)))
+
+    def scaled(self, factor: int) -> Grid:
+        """A grid with ``factor`` times as many panels everywhere (for convergence checks)."""
+        lo, hi = min(self.offsets), max(self.offsets)
+        offsets = tuple(np.linspace(lo, hi, factor * (len(self.offsets) - 1) + 1).tolist())
+        return Grid(self.n_base * factor, offsets, self.zeta_ref, self.order, self.span)
+
+
+GRID = Grid()
+
+
+# --- sparse complex-symmetric solve ------------------------------------------------------------
+
+
+@functools.cache
+def _structure(lay: Layout) -> tuple[np.ndarray, ...]:
+    """M, C, K, K_road, C_road and the output rows [C D] of a vehicle of layout ``lay`` with
+    every field nonzero and generic, as numpy arrays: their nonzeros are the structural nonzeros
+    of every model of that layout (the paper's car, extra occupants, a biodynamic driver).
+
+    :func:`assemble` of a concrete vehicle runs in numpy: no program is compiled (a compiled
+    ``assemble`` cost 1.4 s before the first stationary response of a process).
+    """
+    rng = np.random.default_rng(0)
+    generic = lambda *shape: 1.0 + rng.random(shape)  # noqa: E731
+    with jax.ensure_compile_time_eval():  # concrete leaves even while a caller is being traced
+        occupants = tuple(
+            Occupant(
+                name=chain.name,
+                body=chain.body,
+                **{f: generic() for f in ("x", "y", "h", "m_seat", "k_seat", "c_seat")},
+                **{f: generic(len(chain.dofs) - 1) for f in ("m_body", "k_body", "c_body")},
+            )
+            for chain in lay.chains[1:]
+        )
+        model = assemble(
+            Vehicle(
+                **{name: generic(*((4,) if name in PER_CORNER else ())) for name in FIELD_NAMES},
+                occupants=occupants,
+                driver_body=lay.chains[0].body,
+            )
+        )
+    if model.layout != lay:
+        raise AssertionError(f"the generic vehicle's layout differs from {lay}")
+    out = (*model.matrices, model.state_space.C, model.state_space.D)
+    return tuple(np.asarray(a) for a in out)
+
+
+@functools.cache
+def _patterns(lay: Layout) -> tuple[frozenset, tuple[int, ...], tuple[tuple[int, ...], ...]]:
+    """Structural nonzeros of the models of layout ``lay``.
+
+    Returns ``(pairs (i <= j) of Z, (row, wheel) pairs of the road forcing, nonzero columns of
+    each output row in [q, q', u, u'])``.
+    """
+    m, c, k, kr, cr, c_out, d_out = _structure(lay)
+    n = lay.n_dof
+    z = (m != 0) | (c != 0) | (k != 0)
+    pairs = frozenset((i, j) for i in range(n) for j in range(i, n) if z[i, j])
+    road = tuple((int(i), int(j)) for i, j in zip(*np.nonzero((kr != 0) | (cr != 0)), strict=True))
+    full = np.concatenate([c_out, d_out], axis=1)
+    cols = tuple(tuple(int(j) for j in np.flatnonzero(row != 0)) for row in full)
+    return pairs, road, cols
+
+
+@functools.cache
+def _matrix_patterns(lay: Layout) -> tuple[frozenset, frozenset]:
+    """Structural nonzero pairs (i <= j) of M and of C."""
+    m, c = _structure(lay)[:2]
+    n = lay.n_dof
+    pick = lambda a: frozenset(  # noqa: E731
+        (i, j) for i in range(n) for j in range(i, n) if a[i, j] != 0
+    )
+    return pick(m), pick(c)
+
+
+def _key(i: int, j: int) -> tuple[int, int]:
+    return (i, j) if i <= j else (j, i)
+
+
+@functools.cache
+def _order(lay: Layout) -> tuple[int, ...]:
+    """Elimination order: each occupant's chain from the head down to its seat mass (the
+    driver's first), the wheels, then the body (bounce, pitch, roll). Each chain DOF then
+    touches only the next one down, and the seat mass and the wheels only the body block and
+    the anti-roll-bar partner, so the elimination adds no fill-in outside the 3 x 3 body block.
+    For the paper's car: 0, 1, 2 (head, body, seat), 6-9, then 3, 4, 5."""
+    chains = tuple(d for chain in lay.chains for d in chain.dofs)
+    return (*chains, *_WHEEL_ROWS, *_BODY_ROWS)
+
+
+@functools.cache
+def _schedule(lay: Layout) -> dict[int, tuple[int, ...]]:
+    """Symbolic elimination: the not-yet-eliminated neighbours of each pivot (fill-in included)."""
+    pairs = _patterns(lay)[0]
+    adj: dict[int, set[int]] = {i: set() for i in range(lay.n_dof)}
+    for i, j in pairs:
+        if i != j:
+            adj[i].add(j)
+            adj[j].add(i)
+    done: set[int] = set()
+    sched = {}
+    for k in _order(lay):
+        nb = sorted(adj[k] - done)
+        sched[k] = tuple(nb)
+        for i in nb:
+            adj[i].update(j for j in nb if j != i)
+        done.add(k)
+    return sched
+
+
+def _reciprocal(p: jax.Array) -> jax.Array:
+    """``1 / p`` as ``conj(p) / |p|^2``: one real division where XLA's complex division scales
+    against overflow (a pivot is a dynamic stiffness, ~1e3-1e9 N/m or N m/rad: |p|^2 is far
+    from the limits of float32 and float64)."""
+    return jnp.conj(p) * (1.0 / (p.real * p.real + p.imag * p.imag))
+
+
+def _factor(lay: Layout, z: dict, divide: bool = False) -> tuple[dict, dict]:
+    """Numeric ``L D L^T`` factors: the updated entries (the pivots on the diagonal) and the
+    multipliers ``L[i, k]``, formed by divisions by the pivots or (``divide=False``) by products
+    with their reciprocals (``_ldl_solve`` says which is used where)."""
+    sched = _schedule(lay)
+    a = dict(z)
+    mult = {}
+    for k in _order(lay):
+        nb = sched[k]
+        if divide:
+            mult[k] = {i: a[_key(i, k)] / a[(k, k)] for i in nb}
+        else:
+            inv = _reciprocal(a[(k, k)])
+            mult[k] = {i: a[_key(i, k)] * inv for i in nb}
+        touched = {}
+        for p, i in enumerate(nb):
+            for j in nb[p:]:
+                touched[_key(i, j)] = a.get(_key(i, j), 0.0) - mult[k][i] * a[_key(j, k)]
+        a.update(touched)
+    return a, mult
+
+
+def _substitute(lay: Layout, factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
+    """Forward substitution with the multipliers and back substitution dividing by the pivots;
+    ``rhs`` rows (..., n_rhs), others 0."""
+    a, mult = factors
+    sched = _schedule(lay)
+    r = dict(rhs)
+    for k in _order(lay):
+        if k in r:
+            step = {}
+            for i in sched[k]:
+                step[i] = (
+                    r[i] - mult[k][i][..., None] * r[k] if i in r else -mult[k][i][..., None] * r[k]
+                )
+            r.update(step)
+    x: dict = {}
+    for k in reversed(_order(lay)):
+        acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
+        for j in sched[k]:
+            acc = acc - a[_key(k, j)][..., None] * x[j]
+        x[k] = acc / a[(k, k)][..., None]
+    return x
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
+    """Solve ``Z x = r`` for complex symmetric sparse ``Z`` by unrolled elimination.
+
+    ``lay`` (static) is the models' :class:`~ride_jax._model.assembly.Layout`, which fixes the
+    pattern
+    and the elimination order; ``z`` maps index pairs (i <= j) to arrays (n_f,); ``rhs`` maps
+    rows to arrays (n_f, n_rhs) (missing rows are zero). Returns the solution as a dict row ->
+    (n_f, n_rhs). The derivative is ``dx = Z^-1 (dr - dZ x)`` with the same factors, solved by
+    ``lax.custom_linear_solve``: reverse mode then solves ``Z^T l = x_bar`` (``Z`` is
+    symmetric: the same substitution) with those factors, instead of transposing the
+    substitution's unrolled graph (which XLA fused into a reverse pass 1.3-1.5x slower and
+    about twice as long to compile on jaxlib 0.12.1, 2-9 % slower on 0.9.2; BENCHMARKS.md,
+    2026-12-17).
+
+    Divisions or products. XLA materialises a division once where it re-fuses a cheap product
+    (with its elimination chain) into every consumer, and the fastest mix was measured
+    (BENCHMARKS.md, 2026-12-17). The back substitution always divides by the pivots: against
+    products with their reciprocals the value ran 4-5x faster on jaxlib 0.12.1, and on jaxlib
+    0.9.2 1.35-1.4x faster in ``lax.map`` chunks and 8-15 % slower in the sweep's plain
+    ``vmap`` (``experiments/stationary_kernel_variants.py --substitution``). The value's
+    multipliers are products (dividing there too slowed the 0.9.2 sweep 1.5x); the derivative's
+    are divisions (with products the transposed reverse pass of before cost 15x the value; with
+    ``custom_linear_solve`` the two measured alike, 176 against 182 us a design).
+
+    Columns one by one. The value substitutes each right-hand side column on its own, as
+    (n_f, 1) arrays in a ``lax.map`` over the columns, with the factors formed once
+    (:func:`_response` forms its outputs column by column, too): XLA:CPU vectorises those over
+    frequencies, where a trailing axis of 2 columns (the left and right tracks of a road) made
+    the stationary value of two tracks 1.9-2.5x slower on jaxlib 0.12.1 and 1.2-1.4x on 0.9.2.
+    The substitution unrolled once per column ran faster still on 0.12.1 (76 against 110-114 us
+    a design, coherent tracks) but made every two-track program compile about 2 s longer, so
+    the map (BENCHMARKS.md, 2026-12-17, eighth session). The derivative keeps the columns
+    together: split too, the gradient of two tracks was 1.2x slower (196 against 169 us on
+    jaxlib 0.12.1, 212 against 179 on 0.9.2).
+    """
+    factors = _factor(lay, z)
+    n_f = next(iter(rhs.values())).shape[0]
+    columns = {k: jnp.moveaxis(r, 1, 0)[..., None] for k, r in rhs.items()}  # (n_rhs, n_f, 1)
+    x = jax.lax.map(lambda col: _substitute(lay, factors, col, (n_f, 1)), columns)
+    return {k: jnp.moveaxis(v[..., 0], 0, 1) for k, v in x.items()}
+
+
+@_ldl_solve.defjvp
+def _ldl_solve_jvp(lay, primals, tangents):
+    z, rhs = primals
+    dz, drhs = tangents
+    shape = next(iter(rhs.values())).shape
+    factors = _factor(lay, z, divide=True)  # divisions under differentiation (_ldl_solve)
+    x = _substitute(lay, factors, rhs, shape)
+    dzx = _matvec(dz, x)
+    t = {k: drhs[k] - dzx[k] if k in drhs else -dzx[k] for k in dzx}  # dr - dZ x, every row
+    dx = jax.lax.custom_linear_solve(
+        functools.partial(_matvec, z),
+        t,
+        lambda _, r: _substitute(lay, factors, r, shape),
+        symmetric=True,
+    )
+    return x, dx
+
+
+def _matvec(z: dict, v: dict) -> dict:
+    """``Z v`` for the symmetric sparse ``z`` of :func:`_ldl_solve` (rows -> (n_f, n_rhs)):
+    every row, as every diagonal entry is in ``z``."""
+    out: dict = {}
+    for (i, j), zij in z.items():
+        for row, col in ((i, j), (j, i)) if i != j else ((i, j),):
+            term = zij[..., None] * v[col]
+            out[row] = out[row] + term if row in out else term
+    return out
+
+
+def channel_index(channels: tuple[str, ...], vehicle=None) -> tuple[int, ...]:
+    """Row indices of ``channels`` among the vehicle's channels (:data:`CHANNELS` without one)."""
+    names = CHANNELS if vehicle is None else channel_names(vehicle)
+    if isinstance(channels, str):
+        raise ValueError(f"channels must be a tuple of names, got the string {channels!r}")
+    bad = [c for c in channels if c not in names]
+    if bad:
+        raise ValueError(f"unknown channel {bad[0]!r}; valid: {', '.join(names)}")
+    if not channels:
+        raise ValueError("channels must name at least one output channel")
+    return tuple(names.index(c) for c in channels)
+
+
+def _dense_response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...]):
+    """:func:`_response` by a dense complex solve (``solver="dense"``), for any layout:
+    ``q = Z^-1 (K_road + j w C_road) u`` per frequency, outputs from the state-space rows
+    ``C [q, j w q] + D [u, j w u]``."""
+    M, C, K, K_road, C_road = model.matrices
+    jw = (1j * omega)[:, None, None]
+    u = jnp.stack(road_in, axis=1)  # (n_f, 4, n_rhs)
+    z = K[None] - (omega**2)[:, None, None] * M[None] + jw * C[None]
+    force = _batched_matmul(K_road[None] + jw * C_road[None], u)
+    q = jnp.linalg.solve(z, force)  # (n_f, n, n_rhs)
+    n = M.shape[-1]
+    rows = jnp.asarray(np.array(idx))
+    c_out, d_out = model.state_space.C[rows], model.state_space.D[rows]
+    from_q = _batched_matmul(c_out[None, :, :n] + jw * c_out[None, :, n:], q)
+    from_u = _batched_matmul(d_out[None, :, :N_ROAD] + jw * d_out[None, :, N_ROAD:], u)
+    return from_q + from_u
+
+
+def _batched_matmul(a: jax.Array, v: jax.Array) -> jax.Array:
+    """``a @ v`` per frequency, ``a`` (n_f or 1, r, c) and ``v`` (n_f, c, n_rhs), as a broadcast
+    product summed over ``c``, which XLA:CPU fuses with its operands. As batched matrix products
+    (``dot_general`` over frequencies) the optimiser's model Jacobian over 8 designs ran 44 against
+    23 ms on jaxlib 0.12.1 (BENCHMARKS.md, 2026-12-18, twelfth session)."""
+    return jnp.sum(a[..., None] * v[:, None, :, :], axis=2)
+
+
+def _gather(matrix: jax.Array, index: list[tuple[int, int]]) -> list[jax.Array]:
+    """Entries of a small matrix as a list of (1,) arrays: one gather, one split.
+
+    Slicing entries one by one would cost a full-matrix pad per entry in reverse mode.
+    """
+    if not index:
+        return []
+    rows, cols = (np.array(a) for a in zip(*index, strict=True))
+    return jnp.split(matrix[rows, cols], len(index))
+
+
+def _response(
+    model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...], solver: str = "sparse"
+):
+    """Outputs ``idx`` at ``omega`` (n_f,) rad/s for road inputs ``road_in``: a tuple of 4 arrays
+    (n_f, n_rhs), the displacement under each wheel; ``solver`` one of ``SOLVERS``.
+
+    Returns complex (n_f, len(idx), n_rhs).
+    """
+    if solver == "dense":
+        return _dense_response(model, omega, road_in, idx)
+    lay = model.layout
+    pairs, road, cols = _patterns(lay)
+    m_pairs, c_pairs = _matrix_patterns(lay)
+    M, C, K, K_road, C_road = model.matrices
+    jw = 1j * omega
+    w2 = omega**2
+    pairs = sorted(pairs)
+    # M is diagonal; skip the structural zeros of M and C (c_tyre etc. count as nonzero).
+    k_ij = dict(zip(pairs, _gather(K, pairs), strict=True))
+    c_ij = dict(zip(sorted(c_pairs), _gather(C, sorted(c_pairs)), strict=True))
+    m_ij = dict(zip(sorted(m_pairs), _gather(M, sorted(m_pairs)), strict=True))
+    z = {}
+    for p in pairs:
+        zij = k_ij[p] + jw * c_ij[p] if p in c_pairs else k_ij[p] + 0j * jw
+        z[p] = zij - w2 * m_ij[p] if p in m_pairs else zij
+    kr, cr = _gather(K_road, list(road)), _gather(C_road, list(road))
+    force: dict = {}
+    for (i, j), k_, c_ in zip(road, kr, cr, strict=True):
+        term = (k_ + jw * c_)[:, None] * road_in[j]
+        force[i] = force[i] + term if i in force else term
+    q = _ldl_solve(lay, z, force)
+    full = jnp.concatenate([model.state_space.C, model.state_space.D], axis=1)
+    # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system);
+    # other channels use the state-space output rows.
+    acc_dof = _acc_dofs(lay)
+    general = [ch for ch in idx if ch not in acc_dof]
+    entries = [(ch, col) for ch in general for col in cols[ch]]
+    coef = dict(zip(entries, _gather(full, entries), strict=True))
+    zero = jnp.zeros((omega.shape[0], 1), dtype=complex)
+    by_column = []  # one right-hand side column at a time (_ldl_solve says why)
+    for c in range(road_in[0].shape[1]):
+        qc = [q[i][:, c : c + 1] for i in range(lay.n_dof)]
+        uc = [u[:, c : c + 1] for u in road_in]
+        # Columns of ``full``: q (0 to n-1), q' (n to 2n-1), u (the next 4), u' (the last 4).
+        terms = [*qc, *(jw[:, None] * x for x in qc), *uc, *(jw[:, None] * u for u in uc)]
+        outs = [
+            -w2[:, None] * qc[acc_dof[ch]]
+            if ch in acc_dof
+            else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
+            for ch in idx
+        ]
+        by_column.append(jnp.stack(outs, axis=1))
+    return jnp.concatenate(by_column, axis=2)
+
+
+@functools.cache
+def _acc_dofs(lay: Layout) -> dict[int, int]:
+    """Channel index -> DOF of each absolute-acceleration channel of layout ``lay``: the paper's
+    ``head_acc`` ... ``wheel_acc_4`` and every extra occupant's ``head_acc@name``,
+    ``body_acc@name`` and ``seat_acc@name`` (ride_jax._model.assembly.CHANNELS,
+    OCCUPANT_CHANNELS)."""
+    body = ("bounce_acc", "pitch_acc", "roll_acc")
+    dofs = dict(zip(body, _BODY_ROWS, strict=True))
+    dofs.update({f"wheel_acc_{i}": dof for i, dof in enumerate(_WHEEL_ROWS, start=1)})
+    for chain in lay.chains:
+        suffix = "" if chain.index is None else f"@{chain.name}"  # the driver's are unsuffixed
+        for name, dof in zip(("head", "body", "seat"), chain.measured_dofs, strict=True):
+            dofs[f"{name}_acc{suffix}"] = dof
+    return {lay.channels.index(name): dof for name, dof in dofs.items()}
+
+
+def _check_speed(speed) -> None:
+    check_positive("speed", speed, "m/s")
+
+
+def _check_solver(solver) -> None:
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
+
+
+@functools.partial(jax.jit, static_argnames=("idx",))
+def _frequency_response_jit(vehicle, freq_hz, idx):
+    f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
+    eye = np.eye(N_ROAD, dtype=complex)
+    unit = tuple(jnp.broadcast_to(jnp.asarray(eye[i]), (f.shape[0], N_ROAD)) for i in range(N_ROAD))
+    h = _response(as_model(vehicle), 2 * jnp.pi * f, unit, idx)
+    return h.reshape((*jnp.shape(freq_hz), len(idx), N_ROAD))
+
+
+def frequency_response(
+    vehicle: Vehicle | Model, freq_hz, *, channels: tuple[str, ...] = CHANNELS
+) -> jax.Array:
+    """Complex response of output channels to a unit road displacement under each wheel.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` (``jax.vmap`` for a batch) or its
+            :class:`~ride_jax.Model`.
+        freq_hz: frequencies, Hz, any shape, finite and >= 0.
+        channels: names from :data:`ride_jax.CHANNELS` or, for a vehicle with extra occupants,
+            :func:`ride_jax.channel_names` (``seat_acc@passenger``) (static).
+
+    Returns:
+        complex array ``freq_hz.shape + (len(channels), 4)``: output unit per metre of road
+        under wheel 1..4 (front left, front right, rear right, rear left), the others still.
+
+    Raises:
+        ValueError: for an unknown channel or a negative or non-finite frequency.
+    """
+    idx = channel_index(tuple(channels), vehicle)
+    check_frequencies(freq_hz)
+    return _frequency_response_jit(vehicle, freq_hz, idx)
+
+
+def _track_inputs(omega, delay, n_tracks: int) -> tuple:
+    """Displacement under each wheel, 4 arrays (n_f, n_tracks): the left and right tracks (one
+    column for identical tracks), the rear wheels delayed by ``delay`` s."""
+    e = jnp.exp(-1j * omega * delay)[:, None]
+    one = jnp.ones_like(e)
+    if n_tracks == 1:
+        return one, one, e, e
+    zero = jnp.zeros_like(e)
+    left, right = jnp.concatenate([one, zero], 1), jnp.concatenate([zero, one], 1)
+    return left, right, jnp.concatenate([zero, e], 1), jnp.concatenate([e, zero], 1)
+
+
+@functools.partial(jax.jit, static_argnames=("idx", "n_tracks"))
+def _track_response_jit(vehicle, freq_hz, speed, idx, n_tracks):
+    f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
+    omega = 2 * jnp.pi * f
+    model = as_model(vehicle)
+    u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
+    h = _response(model, omega, u, idx)
+    return h.reshape((*jnp.shape(freq_hz), len(idx), n_tracks))
+
+
+def track_response(
+    vehicle: Vehicle | Model,
+    freq_hz,
+    *,
+    speed,
+    channels: tuple[str, ...] = CHANNELS,
+    tracks: str = "identical",
+) -> jax.Array:
+    """Complex response to the left and right tracks, the rear wheels delayed by ``L / speed``.
+
+    This combines the four wheel inputs of :func:`frequency_response` for a track model:
+    ``a = h_1 + h_4 exp(-j w L / v)`` (left), ``b = h_2 + h_3 exp(-j w L / v)`` (right).
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+        freq_hz: frequencies, Hz, finite and >= 0.
+        speed: forward speed, m/s (> 0).
+        channels: names from :data:`ride_jax.CHANNELS` (static).
+        tracks: ``"identical"`` (one column: both tracks the same profile), ``"independent"`` or
+            ``"coherent"`` (two columns: left track, right track).
+
+    Returns:
+        complex array ``freq_hz.shape + (len(channels), n_tracks)``, output unit per metre.
+
+    Raises:
+        ValueError: for an unknown channel or tracks value, a bad frequency or speed.
+    """
+    idx = channel_index(tuple(channels), vehicle)
+    if tracks not in ("identical", "independent", "coherent"):
+        raise ValueError(f"tracks must be one of identical, independent, coherent, got {tracks!r}")
+    check_frequencies(freq_hz)
+    _check_speed(speed)
+    return _track_response_jit(vehicle, freq_hz, speed, idx, 1 if tracks == "identical" else 2)
+
+
+def transmissibility(
+    vehicle: Vehicle | Model, freq_hz, *, speed, channels: tuple[str, ...] = CHANNELS
+) -> jax.Array:
+    """Gain ``|output| / |road|`` for identical tracks with the rear delay (the paper's Fig. 14).
+
+    Arguments and errors as :func:`track_response`. Returns real ``freq_hz.shape +
+    (len(channels),)`` (output unit per metre of road amplitude).
+    """
+    return jnp.abs(
+        track_response(vehicle, freq_hz, speed=speed, channels=channels, tracks="identical")[..., 0]
+    )
+
+
+# --- stationary random response ----------------------------------------------------------------
+
+
+def _gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
+    xi, wi = np.polynomial.legendre.leggauss(order)
+    return xi, wi
+
+
+# A mode whose half-power half-width in ln f (its damping ratio) is below this is undamped to
+# the precision of the eigenvalues (eps times the largest entry of the state matrix, relative to
+# the slowest pole, is ~1e-13 for any plausible car): its stationary response is unbounded.
+ZETA_UNDAMPED = 1e-9
+
+
+def _modal_resonances(model: Model) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """Centre (ln Hz), half-power half-width in ln f, and status of each of the ten modes.
+
+    The centre is the undamped natural frequency (``eigh`` of ``M^-1/2 K M^-1/2``, differentiable
+    as before); the half-width is the modal damping ratio ``zeta_k = u_k^T C~ u_k / (2 w_k)``. For
+    light damping, where the width matters, that is the damped pole's ``-Re(s) / |s|`` to first
+    order; for heavy damping both are wider than ``GRID.zeta_ref``. A 10 x 10 ``eigh`` costs a
+    fraction of the 20 x 20 non-symmetric ``eig`` of the damped poles. Centres and widths are
+    differentiable (distinct frequencies), so the gradient is that of the computed value.
+    Status 0: finite; 1: a mode without damping (C u_k = 0 for a positive semi-definite C, so
+    the damped system has that undamped mode exactly: unbounded response); 2: unstable (a
+    non-positive stiffness eigenvalue or a negative modal damping).
+    """
+    M, C, K = model.matrices.M, model.matrices.C, model.matrices.K
+    s = 1.0 / jnp.sqrt(jnp.diag(M))
+    w2, u = jnp.linalg.eigh(s[:, None] * K * s[None, :])
+    x_k = 0.5 * jnp.log(jnp.clip(w2, 1e-12)) - jnp.log(2 * jnp.pi)
+    w0 = w2
+    c_modal = jnp.sum(u * ((s[:, None] * C * s[None, :]) @ u), axis=0)
+    zeta = c_modal / (2 * jnp.sqrt(jnp.clip(w2, 1e-300)))
+    status = jnp.where(
+        (jnp.min(w0) <= 0) | (jnp.min(zeta) < -ZETA_UNDAMPED),
+        2,
+        jnp.where(jnp.min(zeta) <= ZETA_UNDAMPED, 1, 0),
+    )
+    return x_k, zeta, status
+
+
+def _grid(x_k, zeta, road, speed, grid: Grid):
+    x_lo = jnp.log(road.n_min * speed)
+    x_hi = jnp.log(road.n_max * speed)
+    base = x_lo + (x_hi - x_lo) * jnp.linspace(0.0, 1.0, grid.n_base + 1)
+    width = jnp.clip(zeta, ZETA_UNDAMPED, grid.zeta_ref)
+    local = x_k[:, None] + width[:, None] * jnp.asarray(grid.offsets)[None, :]
+    outer = x_k[:, None] + jnp.asarray(grid.span)[None, :]
+    pts = jnp.concatenate([local.ravel(), outer.ravel()])
+    # Unstable: equal breakpoints are interchangeable, and jaxlib 0.12.1's stable sort of 127
+    # breakpoints took 8.8 us a design against 3.9 us unstable (0.9.2: 13.8 us either way).
+    breaks = jax.lax.sort(jnp.concatenate([base, jnp.clip(pts, x_lo, x_hi)]), is_stable=False)
+    a, b = breaks[:-1], breaks[1:]
+    xi, wi = _gauss_legendre(grid.order)
+    half = 0.5 * (b - a)
+    x = (0.5 * (a + b))[:, None] + half[:, None] * xi[None, :]
+    f = jnp.exp(x).ravel()
+    w = (half[:, None] * wi[None, :]).ravel() * f  # df = f dx
+    return f, w
+
+
+def quadrature_grid(vehicle: Vehicle | Model, road: ISO8608Road, speed, grid: Grid = GRID):
+    """Frequency nodes (Hz) and weights (Hz) of the stationary-response quadrature.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+        road: the :class:`ISO8608Road` (its band ``n_min``-``n_max`` cycles/m).
+        speed: m/s.
+        grid: static :class:`Grid`.
+
+    Returns:
+        ``(freq_hz, weight_hz)``, each (grid.n_nodes,): ``int g df ~= sum(weight * g(freq))``.
+    """
+    x_k, zeta, _ = _modal_resonances(as_model(vehicle))
+    return _grid(x_k, zeta, road, speed, grid)
+
+
+def stationary_status(vehicle: Vehicle | Model) -> str | None:
+    """Why the stationary response of one design is not a finite accurate number, or ``None``.
+
+    :func:`stationary_rms` and :func:`ride_metrics` return ``inf`` for an undamped design (a
+    mode without damping resonates without bound on a random road) and NaN for an unstable
+    one; this says which, in one line, for a concrete (not traced) design.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+
+    Returns:
+        ``None`` when the response is finite, else a one-line explanation.
+    """
+    from .._model.modes import modes
+
+    m = modes(vehicle)
+    zeta = np.asarray(m.damping_ratio, dtype=float)
+    if not np.all(np.isfinite(zeta)):
+        return "the design is invalid (its matrices are not finite)"
+    i = int(np.argmin(zeta))
+    name = m.label_names[int(np.asarray(m.label_index)[i])]
+    freq = float(np.asarray(m.frequency_hz)[i])
+    if zeta[i] < -ZETA_UNDAMPED:
+        return (
+            f"the design is unstable: the {name} mode ({freq:.3g} Hz) has damping ratio "
+            f"{zeta[i]:.3g} < 0, so there is no stationary response"
+        )
+    if zeta[i] <= ZETA_UNDAMPED:
+        return (
+            f"the {name} mode ({freq:.3g} Hz) has no damping (damping ratio {zeta[i]:.1e}): "
+            "its stationary response on a random road is unbounded"
+        )
+    return None
+
+
+def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
+    """|W|^2 per channel, (n_f, n_channels)."""
+    sq = {w: weighting_squared(w, f) for w in dict.fromkeys(weightings) if w is not None}
+    cols = [jnp.ones_like(f) if w is None else sq[w] for w in weightings]
+    return jnp.stack(cols, axis=-1)
+
+
+def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse"):
+    """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz)."""
+    n_tracks = 1 if road.tracks == "identical" else 2
+    omega = 2 * jnp.pi * f
+    u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
+    h = _response(model, omega, u, idx, solver)  # (n_f, n_ch, n_tracks)
+    n = f / speed
+    g = iso8608_psd(road, n) / speed  # m^2/Hz
+    abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731  (|c|^2 without a hypot)
+    if n_tracks == 1:
+        s = abs2(h[..., 0])
+    else:
+        gamma = track_coherence(road, n, track_width=model.track_width)[:, None]
+        a, b = h[..., 0], h[..., 1]
+        s = abs2(a) + abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
+    return g[:, None] * s * _weight_sq(weightings, f)
+
+
+def model_stationary_rms(model: Model, road, speed, idx, weightings, grid, solver="sparse"):
+    x_k, zeta, status = _modal_resonances(model)
+    f, w = _grid(x_k, zeta, road, speed, grid)
+    psd = _output_psd(model, road, speed, f, idx, weightings, solver)
+    rms = jnp.sqrt(jnp.sum(w[:, None] * psd, axis=0))
+    # An undamped design has no finite stationary response and an unstable one none at all:
+    # say so with inf / NaN rather than the finite value of a quadrature (stationary_status).
+    return jnp.where(status == 0, rms, jnp.where(status == 1, jnp.inf, jnp.nan))
+
+
+@functools.partial(jax.jit, static_argnames=("idx", "weightings", "grid", "solver"))
+def _stationary_rms_jit(vehicle, road, speed, idx, weightings, grid, solver):
+    return model_stationary_rms(as_model(vehicle), road, speed, idx, weightings, grid, solver)
+
+
+@functools.partial(jax.jit, static_argnames=("idx", "weightings", "solver"))
+def _stationary_psd_jit(vehicle, road, speed, f, idx, weightings, solver):
+    return _output_psd(as_model(vehicle), road, speed, f, idx, weightings, solver)
+
+
+def _normalise_weightings(weightings, n: int) -> tuple[str | None, ...]:
+    if weightings is None:
+        return (None,) * n
+    if isinstance(weightings, str):
+        weightings = (weightings,) * n
+    weightings = tuple(None if w in (None, "", "none") else w for w in weightings)
+    if len(weightings) != n:
+        raise ValueError(f"weightings must have one entry per channel ({n}), got {len(weightings)}")
+    for w in weightings:
+        if w is not None and w not in WEIGHTINGS:
+            raise ValueError(f"unknown weighting {w!r}; valid: {', '.join(WEIGHTINGS)} or None")
+    return weightings
+
+
+def _check_road(road) -> None:
+    if not isinstance(road, ISO8608Road):
+        raise ValueError(
+            f"the frequency-domain response needs an ISO8608Road, got {type(road).__name__}; "
+            "use the time-domain simulation for other roads"
+        )
+
+
+def stationary_rms(
+    vehicle: Vehicle | Model,
+    road: ISO8608Road,
+    *,
+    speed,
+    channels: tuple[str, ...],
+    weightings: tuple[str | None, ...] | str | None = None,
+    grid: Grid = GRID,
+    solver: str = "sparse",
+) -> jax.Array:
+    """Stationary r.m.s. of output channels on an ISO 8608 road at constant speed.
+
+    Exact frequency-domain response (rear delay, track coherence) integrated over the road band
+    ``n_min v``-``n_max v`` Hz with the design-adapted quadrature of the module docstring.
+    Jit-compiled (one compile per channel/weighting/grid choice and shape), vmappable over
+    vehicles, roads and speeds, differentiable with respect to every vehicle field and the speed.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+        road: :class:`ride_jax.ISO8608Road`.
+        speed: forward speed, m/s (> 0).
+        channels: names from :data:`ride_jax.CHANNELS` (static).
+        weightings: one ISO 2631-1 weighting name (``"Wk"``, ...) or ``None`` per channel, or one
+            name for all (static); default unweighted.
+        grid: quadrature :class:`Grid` (static).
+        solver: the linear solve (static): ``"sparse"``, the unrolled elimination (fastest per
+            design), or ``"dense"``, LAPACK's LU (compiles about three times faster under
+            ``jacfwd``; the L-BFGS optimiser's choice). They agree to round-off.
+
+    Returns:
+        (len(channels),) r.m.s. values in the channels' units.
+
+    Raises:
+        ValueError: for a non-ISO-8608 road, an unknown channel, weighting or solver, or a bad
+            speed.
+    """
+    _check_road(road)
+    channels = tuple(channels)
+    idx = channel_index(channels, vehicle)
+    wts = _normalise_weightings(weightings, len(channels))
+    _check_speed(speed)
+    _check_solver(solver)
+    speed = jnp.asarray(speed, dtype=float)
+    return _stationary_rms_jit(vehicle, road, speed, idx, wts, grid, solver)
+
+
+def stationary_psd(
+    vehicle: Vehicle | Model,
+    road: ISO8608Road,
+    freq_hz,
+    *,
+    speed,
+    channels: tuple[str, ...],
+    weightings: tuple[str | None, ...] | str | None = None,
+    solver: str = "sparse",
+) -> jax.Array:
+    """One-sided PSD of (weighted) output channels at ``freq_hz`` on an ISO 8608 road.
+
+    Arguments as :func:`stationary_rms`; ``freq_hz`` (n_f,) Hz, finite and >= 0.
+
+    Returns:
+        (n_f, len(channels)) PSD, channel unit^2 / Hz.
+    """
+    _check_road(road)
+    channels = tuple(channels)
+    idx = channel_index(channels, vehicle)
+    wts = _normalise_weightings(weightings, len(channels))
+    _check_speed(speed)
+    check_frequencies(freq_hz)
+    _check_solver(solver)
+    f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
+    speed = jnp.asarray(speed, dtype=float)
+    return _stationary_psd_jit(vehicle, road, speed, f, idx, wts, solver)
+
+
+@functools.partial(jax.jit, static_argnames=("idx", "solver"))
+def _psd_curves_jit(vehicle, road, speed, f, idx, solver):
+    model = as_model(vehicle)
+    psd = _output_psd(model, road, speed, f, idx, (None,), solver)[:, 0]
+    wk2 = weighting_squared("Wk", f)  # _output_psd's weighted PSD is the unweighted times this
+    a_w = model_stationary_rms(model, road, speed, idx, ("Wk",), GRID, solver)[0]
+    return psd, psd * wk2, a_w, jnp.sqrt(wk2)
+
+
+def psd_curves(vehicle, road, freq_hz, *, speed, channel: str, solver: str = REPORT_SOLVER):
+    """A PSD figure's data for one design: the unweighted and the Wk-weighted PSD of
+    ``channel`` at ``freq_hz`` (as :func:`stationary_psd`), its Wk-weighted r.m.s. (as
+    :func:`stationary_rms`) and ``|Wk|`` at ``freq_hz``, as one program.
+
+    A concrete design with the compilation cache on runs a program traced once per machine
+    (:func:`ride_jax._app.cache.exported_call`): tracing and lowering the three programs took
+    0.8-1.5 s of every ``ride-jax optimise`` (BENCHMARKS.md, 2026-12-18, eleventh session).
+    One design, so compilation is its cost: LAPACK's LU by default (``REPORT_SOLVER``) and, for
+    a concrete design, LLVM's optimisation off (``ride_jax._app.cache.ONE_DESIGN_OPTIONS``).
+
+    Returns:
+        ``(psd (n_f,), weighted psd (n_f,), a_w (), |Wk| (n_f,))``.
+    """
+    _check_road(road)
+    _check_speed(speed)
+    check_frequencies(freq_hz)
+    _check_solver(solver)
+    idx = channel_index((channel,), vehicle)
+    f = np.ravel(np.asarray(freq_hz, dtype=float)) if is_concrete(freq_hz) else freq_hz
+    speed = np.asarray(speed, dtype=float) if is_concrete(speed) else speed
+    args = (vehicle, road, speed, f)
+    fingerprint = ["psd_curves", idx, solver, dataclasses.asdict(GRID)]
+    static = dict(idx=idx, solver=solver)
+    return _programs.call(_psd_curves_jit, args, static, fingerprint=fingerprint, one_design=True)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RideMetrics:
+    """Stationary ride metrics of one design on one road (leading batch axes under vmap).
+
+    Attributes:
+        seat_aw: ISO 2631-1 Wk-weighted r.m.s. seat acceleration, m/s^2.
+        head_aw: Wk-weighted r.m.s. head acceleration, m/s^2.
+        susp_defl_rms: (4,) r.m.s. suspension deflection per corner, m.
+        tyre_force_rms: (4,) r.m.s. dynamic tyre force per corner, N.
+        static_tyre_load: (4,) static tyre load under gravity, N.
+        tyre_load_ratio: (4,) dynamic r.m.s. / static tyre load.
+    """
+
+    seat_aw: jax.Array
+    head_aw: jax.Array
+    susp_defl_rms: jax.Array
+    tyre_force_rms: jax.Array
+    static_tyre_load: jax.Array
+    tyre_load_ratio: jax.Array
+
+
+# The channels of RideMetrics and their weightings, in the order model_ride_metrics solves them.
+METRIC_CHANNELS = (
+    "seat_acc",
+    "head_acc",
+    *(f"susp_defl_{i}" for i in range(1, 5)),
+    *(f"tyre_force_{i}" for i in range(1, 5)),
+)
+METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
+
+
+def model_ride_metrics(
+    model: Model, road, speed, grid, solver, channels=(), weightings=()
+) -> tuple[RideMetrics, jax.Array]:
+    """:class:`RideMetrics` of an assembled model, and the r.m.s. of every channel solved:
+    :data:`METRIC_CHANNELS`, then the further ``channels`` (names from :data:`CHANNELS`, with
+    their ``weightings``), from the same grid and solve."""
+    idx = tuple(CHANNELS.index(c) for c in (*METRIC_CHANNELS, *channels))
+    weights = (*METRIC_WEIGHTS, *weightings)
+    rms = model_stationary_rms(model, road, speed, idx, weights, grid, solver)
+    static = model.static.tyre_load
+    metrics = RideMetrics(
+        seat_aw=rms[0],
+        head_aw=rms[1],
+        susp_defl_rms=rms[2:6],
+        tyre_force_rms=rms[6:10],
+        static_tyre_load=static,
+        tyre_load_ratio=rms[6:10] / static,
+    )
+    return metrics, rms
+
+
+@functools.partial(jax.jit, static_argnames=("grid", "solver"))
+def _ride_metrics_jit(vehicle, road, speed, grid, solver):
+    # Assembled once for the grid, the response and the static loads.
+    return model_ride_metrics(as_model(vehicle), road, speed, grid, solver)[0]
+
+
+def ride_metrics(
+    vehicle: Vehicle | Model,
+    road: ISO8608Road,
+    *,
+    speed,
+    grid: Grid = GRID,
+    solver: str = "sparse",
+) -> RideMetrics:
+    """Seat and head a_w, suspension deflection and dynamic tyre load on an ISO 8608 road.
+
+    One jit-compiled evaluation (one compile per shape) of :func:`stationary_rms` on the ten
+    channels it needs; vmappable and differentiable.
+
+    Arguments:
+        vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
+        road: :class:`ride_jax.ISO8608Road`.
+        speed: m/s (> 0).
+        grid: quadrature :class:`Grid` (static).
+        solver: the linear solve (static): ``"sparse"``, the unrolled elimination (fastest per
+            design), or ``"dense"``, LAPACK's LU (compiles about three times faster under
+            ``jacfwd``; the L-BFGS optimiser's choice). They agree to round-off.
+
+    Returns:
+        :class:`RideMetrics`.
+
+    Raises:
+        ValueError: for a non-ISO-8608 road, a bad speed or an unknown solver.
+    """
+    _check_road(road)
+    _check_speed(speed)
+    _check_solver(solver)
+    return _ride_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid, solver)

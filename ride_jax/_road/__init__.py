@@ -1,0 +1,2 @@
+"""Roads: every road kind (ISO 8608 random, events, sines, measured profiles, OpenCRG), the wheel
+inputs a road gives a vehicle, profile PSD estimation and the IRI."""
