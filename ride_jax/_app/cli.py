@@ -22,22 +22,6 @@ from .xla_cpu import set_xla_cpu_flags
 __all__ = ["main"]
 
 
-def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--vehicle",
-        metavar="FILE",
-        help="vehicle file (.toml or .json); default: the paper's vehicle",
-    )
-    p.add_argument(
-        "--set",
-        metavar="NAME=VALUE",
-        action="append",
-        default=[],
-        help="change one vehicle field (repeatable); VALUE is a number, or four "
-        "comma-separated numbers for a per-corner field",
-    )
-
-
 def _vehicle_from_args(args: argparse.Namespace):
     from .._vehicle.vehicle import load_vehicle, paper_vehicle, parse_assignment
 
@@ -1074,23 +1058,285 @@ def _cmd_road(args: argparse.Namespace) -> int:
 
 
 # The same as ride_jax._road.roads.TRACKS (a test checks): importing _road here would import jax,
-# and
-# ``ride-jax --help`` must answer without it (and before jaxlib's log level is set).
+# and ``ride-jax --help`` must answer without it (and before jaxlib's log level is set).
 TRACKS = ("identical", "independent", "coherent", "isotropic")
 
-
-def _add_tracks_option(p) -> None:
-    p.add_argument(
-        "--tracks",
-        choices=TRACKS,
-        default="isotropic",
-        help="left/right tracks of an ISO 8608 road (default isotropic: Dodds & Robson's "
+# The flags several commands share, each defined once. A command's table below names a flag and
+# may override its keywords (its default, its help text); a flag not named here is spelled out
+# in full in its command's table.
+_SHARED_FLAGS: dict[str, dict[str, Any]] = {
+    "--vehicle": {
+        "metavar": "FILE",
+        "help": "vehicle file (.toml or .json); default: the paper's vehicle",
+    },
+    "--set": {
+        "metavar": "NAME=VALUE",
+        "action": "append",
+        "default": [],
+        "help": "change one vehicle field (repeatable); VALUE is a number, or four "
+        "comma-separated numbers for a per-corner field",
+    },
+    "--road": {"metavar": "SPEC"},
+    "--tracks": {
+        "choices": TRACKS,
+        "default": "isotropic",
+        "help": "left/right tracks of an ISO 8608 road (default isotropic: Dodds & Robson's "
         "isotropic road seen by this vehicle's track width, the physically realistic choice; "
         "identical is the standard tuning problem's; coherent is an ad hoc exp(-n/0.2) model)",
-    )
+    },
+    "--speed-kmh": {"type": float, "default": 80.0, "help": "speed, km/h (default 80)"},
+    "--duration": {"type": float},
+    "--dt": {"type": float},
+    "--t-start": {"type": float},
+    "--problem": {"metavar": "FILE"},
+    "--vary": {"action": "append"},
+    "--out": {},
+    "--plot": {"metavar": "FILE.png"},
+    "--json": {"action": "store_true"},
+    "--quiet": {"action": "store_true"},
+}
+
+_VEHICLE = ("--vehicle", "--set")  # every command that builds a vehicle takes both
+_STORE_TRUE = {"action": "store_true", "metavar": None}  # a --plot switch, not a file name
+
+_ROAD_SPECS = (
+    "sine[:AMPLITUDE_M:FREQ_HZ], iso8608:CLASS[:SEED], bump:HEIGHT_M:LENGTH_M, "
+    "pothole:DEPTH_M:LENGTH_M, step:HEIGHT_M, profile:FILE or crg:FILE (OpenCRG) "
+    "(default: the paper's sine)"
+)
+_OUT_CSV = (
+    ".csv (columns t,head_acc,body_acc,seat_acc,bounce,pitch,roll, then the other "
+    "channels and road_1..4; SI units) or .npz"
+)
+_SWEEP_METRICS = (
+    "comma-separated metrics (default: seat_aw, head_aw, comfort, susp_defl_rms, "
+    "tyre_load_ratio, frequencies, comfort_band, feasible; also seat_aw_x, seat_aw_y, "
+    "seat_aw_z, seat_total_value; <channel>_rms/_peak run in time)"
+)
+_OPTIMISE_DESCRIPTION = (
+    "Tune suspension and seat against the comfort bands. Exit status: 0 a "
+    "feasible design was found, 3 no start met every constraint (the least-violating "
+    "design is still written), 2 bad input, 130 interrupted (nothing written)."
+)
+
+
+def _flag(name: str, help: str | None = None, **keywords: Any) -> tuple[str, dict[str, Any]]:
+    """A row of a command's flags: ``name`` with keywords over its shared ones (if any)."""
+    return name, ({"help": help} if help is not None else {}) | keywords
+
+
+# One row a command: its name, what ``add_parser`` takes (help, description), the function it
+# runs, and its flags in the order ``--help`` lists them: a shared flag by name, or a
+# :func:`_flag` that overrides a shared flag's keywords or, for a flag of its own, gives them all.
+_COMMANDS: tuple[tuple[str, dict[str, str], Any, tuple], ...] = (
+    (
+        "modes",
+        {"help": "natural frequencies, damping ratios and mode labels"},
+        _cmd_modes,
+        (*_VEHICLE, _flag("--json", "print JSON instead of a table")),
+    ),
+    (
+        "reproduce",
+        {"help": "the paper's tables and figures beside ride_jax's"},
+        _cmd_reproduce,
+        (
+            *_VEHICLE,
+            _flag(
+                "--out",
+                "output folder (default: ride_jax_results)",
+                metavar="DIR",
+                default="ride_jax_results",
+            ),
+            _flag("--json", "print the results as JSON"),
+        ),
+    ),
+    (
+        "simulate",
+        {"help": "time histories on a road (CSV or NPZ, optional PNG)"},
+        _cmd_simulate,
+        (
+            *_VEHICLE,
+            _flag("--road", _ROAD_SPECS, default="sine"),
+            "--tracks",
+            "--speed-kmh",
+            _flag("--duration", "simulated time, s (default 30)", default=30.0),
+            _flag("--dt", "time step, s (default 0.001)", default=0.001),
+            _flag("--out", _OUT_CSV, default="response.csv", metavar="FILE"),
+            _flag(
+                "--plot",
+                "also write FILE.png (a vehicle with nonlinear elements: stop forces and lift-off)",
+                **_STORE_TRUE,
+            ),
+            _flag(
+                "--damper-plot",
+                "also write the damper force-velocity curves (tables, semi-active band, c_susp)",
+                metavar="FILE.png",
+            ),
+        ),
+    ),
+    (
+        "sweep",
+        {"help": "evaluate a sampled design space (one CSV row per design)"},
+        _cmd_sweep,
+        (
+            *_VEHICLE,
+            _flag("--n", "number of designs (grid: m^d <= N)", type=int, required=True),
+            _flag(
+                "--vary",
+                "a varied vehicle field (repeatable); per-corner fields take _front, _rear or "
+                "_1.._4 for some corners",
+                metavar="NAME=LO:HI[:log]",
+                default=[],
+            ),
+            _flag("--method", choices=["lhs", "sobol", "halton", "random", "grid"], default="lhs"),
+            _flag("--seed", "sampling seed (default 0)", type=int, default=0),
+            _flag("--road", "road (default iso8608:C)", default="iso8608:C"),
+            "--tracks",
+            "--speed-kmh",
+            _flag("--metrics", _SWEEP_METRICS, metavar="M1,M2"),
+            _flag("--problem", "design problem file for 'feasible'"),
+            _flag("--duration", "time-domain run, s", default=10.0),
+            _flag("--dt", "time-domain step, s", default=0.002),
+            _flag("--t-start", "time-domain statistics from, s", default=1.0),
+            _flag("--chunk", "designs per chunk (default: ride_jax.evaluate's)", type=int),
+            _flag("--out", ".csv or .npz", default="sweep.csv", metavar="FILE"),
+            _flag("--plot", "also write FILE.png (comfort vs grip)", **_STORE_TRUE),
+            _flag("--quiet", "no progress bar"),
+            _flag("--json", "print the summary as JSON"),
+        ),
+    ),
+    (
+        "road",
+        {"help": "a measured profile: spatial PSD, ISO 8608 class, IRI"},
+        _cmd_road,
+        (
+            _flag(
+                "--profile",
+                ".csv (x,z or x,z_left,z_right) or .npz (x, z), SI units",
+                required=True,
+                metavar="FILE",
+            ),
+            _flag("--dx", "resampling step, m (default: median)", type=float, metavar="M"),
+            _flag("--no-detrend", "keep the least-squares line", action="store_true"),
+            _flag(
+                "--highpass-m",
+                "zero-phase Butterworth high-pass, cut-off wavelength L m",
+                type=float,
+                metavar="L",
+            ),
+            _flag(
+                "--iri",
+                "International Roughness Index per track (ASTM E1926 golden car)",
+                action="store_true",
+            ),
+            _flag("--plot", "write the PSD with the fit and class bounds"),
+            _flag("--json", "print JSON instead of text"),
+        ),
+    ),
+    (
+        "comfort",
+        {"help": "ISO 2631-1 comfort of seat and head on a road"},
+        _cmd_comfort,
+        (
+            *_VEHICLE,
+            _flag(
+                "--road",
+                "iso8608:CLASS[:SEED] (default iso8608:C, geometric mean); other road specs "
+                "(sine, bump, pothole, step, profile) with --method time",
+                default="iso8608:C",
+            ),
+            "--tracks",
+            "--speed-kmh",
+            _flag(
+                "--method",
+                "frequency: exact stationary response (default); time: simulate and add VDV, "
+                "MTVV and crest factor",
+                choices=["frequency", "time"],
+                default="frequency",
+            ),
+            _flag("--duration", "time method: run, s (default 60)", default=60.0),
+            _flag("--dt", "time method: step, s (default 0.002)", default=0.002),
+            _flag("--t-start", "time method: evaluate from, s (default 5)", default=5.0),
+            _flag(
+                "--travel",
+                "suspension working space each way from static, m: adds the Gaussian "
+                "probability that |deflection| exceeds it, per corner",
+                type=float,
+                metavar="M",
+            ),
+            _flag("--plot", "write the seat transmissibility and the tyre lift-off per corner"),
+            _flag(
+                "--exposure-h",
+                "daily exposure time for A(8), VDV (EU 2002/44/EC), ISO 2631-1 Annex B and the "
+                "motion sickness dose, h (0-24, default 8)",
+                type=float,
+                default=8.0,
+                metavar="H",
+            ),
+            _flag(
+                "--seat-card",
+                "write the per-axis weighted seat PSD and the seat-comfort card",
+                metavar="FILE.png",
+            ),
+            _flag(
+                "--json",
+                "print JSON instead of text (head.band and head.bands are null: the head a_w is "
+                "a body response, not an ISO 2631-1 evaluation position)",
+            ),
+        ),
+    ),
+    (
+        "optimise",
+        {
+            "help": "tune suspension and seat against the comfort bands",
+            "description": _OPTIMISE_DESCRIPTION,
+        },
+        _cmd_optimise,
+        (
+            *_VEHICLE,
+            _flag("--problem", "design problem (.toml or .json)"),
+            _flag(
+                "--road",
+                "iso8608:CLASS; with --domain time any road (bump:..., crg:FILE, profile:FILE) "
+                "(default: the problem's road)",
+            ),
+            _flag("--speed-kmh", "speed (default: the problem's)", default=None, metavar="V"),
+            _flag(
+                "--domain",
+                "frequency (stationary, ISO 8608 roads) or time (simulated, any road) "
+                "(default: the problem's)",
+                choices=("frequency", "time"),
+            ),
+            _flag("--duration", "time domain: run, s", metavar="S"),
+            _flag("--dt", "time domain: step, s", metavar="S"),
+            _flag("--t-start", "time domain: statistics from, s", metavar="S"),
+            _flag(
+                "--vary",
+                "design variables, comma-separated or repeated: NAME (k_susp, k_susp_front, "
+                "k_susp_1; known bounds or [0.5, 2] x the base value) or NAME=LO:HI[:log] as in "
+                "sweep",
+                metavar="NAMES",
+            ),
+            _flag("--starts", "starts (default 8)", type=int, default=8, metavar="N"),
+            _flag("--method", choices=("lbfgs", "adam"), default="lbfgs"),
+            _flag("--out", "output folder", metavar="DIR", default="ride_jax_optimise"),
+            _flag("--json", "print the result as JSON"),
+            _flag("--quiet", "no progress lines on stderr"),
+        ),
+    ),
+)
+
+
+def _add_flag(parser: argparse.ArgumentParser, flag: str | tuple[str, dict[str, Any]]) -> None:
+    name, overrides = (flag, {}) if isinstance(flag, str) else flag
+    keywords = {**_SHARED_FLAGS.get(name, {}), **overrides}
+    if keywords.get("metavar", "") is None:  # a switch (store_true) takes no metavar
+        del keywords["metavar"]
+    parser.add_argument(name, **keywords)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ride-jax`` parser, one subcommand per row of :data:`_COMMANDS`."""
     parser = argparse.ArgumentParser(
         prog="ride-jax",
         description="Vehicle ride comfort with a 10-DOF full-car model and a seated driver.",
@@ -1099,208 +1345,11 @@ def build_parser() -> argparse.ArgumentParser:
         "1 an unexpected error.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    p = sub.add_parser("modes", help="natural frequencies, damping ratios and mode labels")
-    _add_vehicle_options(p)
-    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.set_defaults(func=_cmd_modes)
-
-    p = sub.add_parser("reproduce", help="the paper's tables and figures beside ride_jax's")
-    _add_vehicle_options(p)
-    p.add_argument(
-        "--out",
-        metavar="DIR",
-        default="ride_jax_results",
-        help="output folder (default: ride_jax_results)",
-    )
-    p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.set_defaults(func=_cmd_reproduce)
-
-    p = sub.add_parser("simulate", help="time histories on a road (CSV or NPZ, optional PNG)")
-    _add_vehicle_options(p)
-    p.add_argument(
-        "--road",
-        default="sine",
-        metavar="SPEC",
-        help="sine[:AMPLITUDE_M:FREQ_HZ], iso8608:CLASS[:SEED], bump:HEIGHT_M:LENGTH_M, "
-        "pothole:DEPTH_M:LENGTH_M, step:HEIGHT_M, profile:FILE or crg:FILE (OpenCRG) "
-        "(default: the paper's sine)",
-    )
-    _add_tracks_option(p)
-    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
-    p.add_argument("--duration", type=float, default=30.0, help="simulated time, s (default 30)")
-    p.add_argument("--dt", type=float, default=0.001, help="time step, s (default 0.001)")
-    p.add_argument(
-        "--out",
-        default="response.csv",
-        metavar="FILE",
-        help=".csv (columns t,head_acc,body_acc,seat_acc,bounce,pitch,roll, then the other "
-        "channels and road_1..4; SI units) or .npz",
-    )
-    p.add_argument(
-        "--plot",
-        action="store_true",
-        help="also write FILE.png (a vehicle with nonlinear elements: stop forces and lift-off)",
-    )
-    p.add_argument(
-        "--damper-plot",
-        metavar="FILE.png",
-        help="also write the damper force-velocity curves (tables, semi-active band, c_susp)",
-    )
-    p.set_defaults(func=_cmd_simulate)
-
-    p = sub.add_parser("sweep", help="evaluate a sampled design space (one CSV row per design)")
-    _add_vehicle_options(p)
-    p.add_argument("--n", type=int, required=True, help="number of designs (grid: m^d <= N)")
-    p.add_argument(
-        "--vary",
-        metavar="NAME=LO:HI[:log]",
-        action="append",
-        default=[],
-        help="a varied vehicle field (repeatable); per-corner fields take _front, _rear or "
-        "_1.._4 for some corners",
-    )
-    p.add_argument("--method", choices=["lhs", "sobol", "halton", "random", "grid"], default="lhs")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    p.add_argument("--road", default="iso8608:C", metavar="SPEC", help="road (default iso8608:C)")
-    _add_tracks_option(p)
-    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
-    p.add_argument(
-        "--metrics",
-        metavar="M1,M2",
-        help="comma-separated metrics (default: seat_aw, head_aw, comfort, susp_defl_rms, "
-        "tyre_load_ratio, frequencies, comfort_band, feasible; also seat_aw_x, seat_aw_y, "
-        "seat_aw_z, seat_total_value; <channel>_rms/_peak run in time)",
-    )
-    p.add_argument("--problem", metavar="FILE", help="design problem file for 'feasible'")
-    p.add_argument("--duration", type=float, default=10.0, help="time-domain run, s")
-    p.add_argument("--dt", type=float, default=0.002, help="time-domain step, s")
-    p.add_argument("--t-start", type=float, default=1.0, help="time-domain statistics from, s")
-    p.add_argument("--chunk", type=int, help="designs per chunk (default: ride_jax.evaluate's)")
-    p.add_argument("--out", default="sweep.csv", metavar="FILE", help=".csv or .npz")
-    p.add_argument("--plot", action="store_true", help="also write FILE.png (comfort vs grip)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.set_defaults(func=_cmd_sweep)
-
-    p = sub.add_parser("road", help="a measured profile: spatial PSD, ISO 8608 class, IRI")
-    p.add_argument(
-        "--profile",
-        required=True,
-        metavar="FILE",
-        help=".csv (x,z or x,z_left,z_right) or .npz (x, z), SI units",
-    )
-    p.add_argument("--dx", type=float, metavar="M", help="resampling step, m (default: median)")
-    p.add_argument("--no-detrend", action="store_true", help="keep the least-squares line")
-    p.add_argument(
-        "--highpass-m",
-        type=float,
-        metavar="L",
-        help="zero-phase Butterworth high-pass, cut-off wavelength L m",
-    )
-    p.add_argument(
-        "--iri",
-        action="store_true",
-        help="International Roughness Index per track (ASTM E1926 golden car)",
-    )
-    p.add_argument("--plot", metavar="FILE.png", help="write the PSD with the fit and class bounds")
-    p.add_argument("--json", action="store_true", help="print JSON instead of text")
-    p.set_defaults(func=_cmd_road)
-
-    p = sub.add_parser("comfort", help="ISO 2631-1 comfort of seat and head on a road")
-    _add_vehicle_options(p)
-    p.add_argument(
-        "--road",
-        default="iso8608:C",
-        metavar="SPEC",
-        help="iso8608:CLASS[:SEED] (default iso8608:C, geometric mean); other road specs "
-        "(sine, bump, pothole, step, profile) with --method time",
-    )
-    _add_tracks_option(p)
-    p.add_argument("--speed-kmh", type=float, default=80.0, help="speed, km/h (default 80)")
-    p.add_argument(
-        "--method",
-        choices=["frequency", "time"],
-        default="frequency",
-        help="frequency: exact stationary response (default); time: simulate and add VDV, "
-        "MTVV and crest factor",
-    )
-    p.add_argument("--duration", type=float, default=60.0, help="time method: run, s (default 60)")
-    p.add_argument("--dt", type=float, default=0.002, help="time method: step, s (default 0.002)")
-    p.add_argument(
-        "--t-start", type=float, default=5.0, help="time method: evaluate from, s (default 5)"
-    )
-    p.add_argument(
-        "--travel",
-        type=float,
-        metavar="M",
-        help="suspension working space each way from static, m: adds the Gaussian probability "
-        "that |deflection| exceeds it, per corner",
-    )
-    p.add_argument(
-        "--plot",
-        metavar="FILE.png",
-        help="write the seat transmissibility and the tyre lift-off per corner",
-    )
-    p.add_argument(
-        "--exposure-h",
-        type=float,
-        default=8.0,
-        metavar="H",
-        help="daily exposure time for A(8), VDV (EU 2002/44/EC), ISO 2631-1 Annex B and the "
-        "motion sickness dose, h (0-24, default 8)",
-    )
-    p.add_argument(
-        "--seat-card",
-        metavar="FILE.png",
-        help="write the per-axis weighted seat PSD and the seat-comfort card",
-    )
-    p.add_argument(
-        "--json",
-        action="store_true",
-        help="print JSON instead of text (head.band and head.bands are null: the head a_w is a "
-        "body response, not an ISO 2631-1 evaluation position)",
-    )
-    p.set_defaults(func=_cmd_comfort)
-
-    p = sub.add_parser(
-        "optimise",
-        help="tune suspension and seat against the comfort bands",
-        description="Tune suspension and seat against the comfort bands. Exit status: 0 a "
-        "feasible design was found, 3 no start met every constraint (the least-violating "
-        "design is still written), 2 bad input, 130 interrupted (nothing written).",
-    )
-    _add_vehicle_options(p)
-    p.add_argument("--problem", metavar="FILE", help="design problem (.toml or .json)")
-    p.add_argument(
-        "--road",
-        metavar="SPEC",
-        help="iso8608:CLASS; with --domain time any road (bump:..., crg:FILE, profile:FILE) "
-        "(default: the problem's road)",
-    )
-    p.add_argument("--speed-kmh", type=float, metavar="V", help="speed (default: the problem's)")
-    p.add_argument(
-        "--domain",
-        choices=("frequency", "time"),
-        help="frequency (stationary, ISO 8608 roads) or time (simulated, any road) "
-        "(default: the problem's)",
-    )
-    p.add_argument("--duration", type=float, metavar="S", help="time domain: run, s")
-    p.add_argument("--dt", type=float, metavar="S", help="time domain: step, s")
-    p.add_argument("--t-start", type=float, metavar="S", help="time domain: statistics from, s")
-    p.add_argument(
-        "--vary",
-        metavar="NAMES",
-        action="append",
-        help="design variables, comma-separated or repeated: NAME (k_susp, k_susp_front, "
-        "k_susp_1; known bounds or [0.5, 2] x the base value) or NAME=LO:HI[:log] as in sweep",
-    )
-    p.add_argument("--starts", type=int, default=8, metavar="N", help="starts (default 8)")
-    p.add_argument("--method", choices=("lbfgs", "adam"), default="lbfgs")
-    p.add_argument("--out", metavar="DIR", default="ride_jax_optimise", help="output folder")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    p.set_defaults(func=_cmd_optimise)
+    for name, about, func, flags in _COMMANDS:
+        p = sub.add_parser(name, **about)
+        for flag in flags:
+            _add_flag(p, flag)
+        p.set_defaults(func=func)
     return parser
 
 
