@@ -5,20 +5,29 @@ import json
 import jax
 import numpy as np
 import pytest
-import scipy.signal
 
 import ride_jax as rj
 from ride_jax._app.cli import main
 
 
-def test_welch_psd_is_scipys():
-    rng = np.random.default_rng(0)
-    x = np.arange(5000) * 0.1
-    z = rng.standard_normal((5000, 2)) * 0.01 + np.linspace(0, 0.3, 5000)[:, None]
-    n, psd = rj.profile_psd(x, z, segment_length=51.2)
-    n_ref, psd_ref = scipy.signal.welch(z, fs=10.0, nperseg=512, axis=0)
-    np.testing.assert_allclose(n, n_ref, rtol=1e-15)
-    np.testing.assert_allclose(psd, psd_ref, rtol=1e-10, atol=1e-18)
+def test_welch_psd_of_a_sine_on_a_line():
+    """A sine on bin k0 of an N-sample segment, through the periodic Hann window, has three
+    lines: X[k0] = a N / 4, X[k0 +- 1] = a N / 8 (the window's Fourier coefficients 1/2 and
+    -1/4). With sum(w^2) = 3 N / 8, the one-sided density 2 |X|^2 / (fs sum(w^2)) is
+    a^2 N / (3 fs) at k0 and a^2 N / (12 fs) beside it, 0 elsewhere, and integrates to a^2 / 2.
+    Each segment's mean is removed, so a constant offset (per track) leaves no trace."""
+    dx, nper, k0 = 0.1, 512, 40
+    fs = 1.0 / dx
+    x = np.arange(9 * nper // 2) * dx
+    amplitude = np.array([0.003, 0.001])
+    z = amplitude * np.sin(2 * np.pi * k0 * x[:, None] / (nper * dx) + 0.3) + [0.5, -0.2]
+    n, psd = rj.profile_psd(x, z, segment_length=nper * dx)
+    np.testing.assert_allclose(n, np.arange(nper // 2 + 1) / (nper * dx), rtol=1e-15)
+    expected = np.zeros_like(psd)
+    expected[k0] = amplitude**2 * nper / (3 * fs)
+    expected[[k0 - 1, k0 + 1]] = amplitude**2 * nper / (12 * fs)
+    np.testing.assert_allclose(psd, expected, rtol=1e-10, atol=1e-12 * expected.max())
+    np.testing.assert_allclose(psd.sum(axis=0) * (n[1] - n[0]), amplitude**2 / 2, rtol=1e-10)
 
 
 def test_resample_and_condition():

@@ -18,6 +18,7 @@ unsprung masses and their rates, started at the profile's average slope over its
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 
 __all__ = ["GOLDEN_CAR", "iri"]
 
@@ -39,22 +40,6 @@ def golden_car_matrices(k1=653.0, k2=63.3, c=6.0, mu=0.15) -> tuple[np.ndarray, 
     )
     b = np.array([0.0, 0.0, 0.0, k1 / mu])
     return a, b
-
-
-def _expm(a: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of a 20-term Taylor series (a 4 x 4 matrix;
-    numpy has no expm and scipy is not a dependency)."""
-    norm = np.linalg.norm(a, 1)
-    s = max(0, int(np.ceil(np.log2(norm))) + 1) if norm > 0 else 0
-    m = a / 2.0**s
-    term = np.eye(a.shape[0])
-    out = term.copy()
-    for k in range(1, 21):
-        term = term @ m / k
-        out = out + term
-    for _ in range(s):
-        out = out @ out
-    return out
 
 
 def iri(x, z) -> np.ndarray:
@@ -89,7 +74,7 @@ def iri(x, z) -> np.ndarray:
     k = max(1, int(round(_BASE / dx)))  # samples in the moving-average base
     slope = (z[k:] - z[:-k]) / (k * dx)  # slope of the 250 mm moving average
     a, b = golden_car_matrices(**GOLDEN_CAR)
-    st = _expm(a * dx / _SPEED)
+    st = scipy.linalg.expm(a * dx / _SPEED)
     pr = np.linalg.solve(a, (st - np.eye(4)) @ b)
     i11 = int(round(_START / dx))
     z0 = (z[i11] - z[0]) / (i11 * dx)  # average slope over the first 11 m

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.signal
 
 from .roads import ISO8608_CLASSES, N0
 
@@ -109,22 +110,11 @@ def profile_psd(x, z, *, segment_length: float | None = None) -> tuple[np.ndarra
         nper = int(round(segment_length / dx))
     if not 8 <= nper <= total:
         raise ValueError(f"segment_length must give 8..{total} samples, got {nper}")
-    step = nper // 2
-    window = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(nper) / nper)  # periodic Hann
-    scale = 1.0 / (np.sum(window**2) / dx)
-    acc = np.zeros((nper // 2 + 1, cols.shape[1]))
-    count = 0
-    for start in range(0, total - nper + 1, step):
-        seg = cols[start : start + nper]
-        seg = seg - seg.mean(axis=0)  # as scipy's detrend="constant"
-        spec = np.fft.rfft(seg * window[:, None], axis=0)
-        acc += np.abs(spec) ** 2
-        count += 1
-    psd = acc * scale / count
-    psd[1:-1] *= 2.0 if nper % 2 == 0 else 1.0
-    if nper % 2:
-        psd[1:] *= 2.0
-    n = np.fft.rfftfreq(nper, d=dx)
+    # Hann window, segments nper // 2 samples apart (50 % overlap; for an odd nper the
+    # overlap is the larger half), each segment's mean removed, one-sided density.
+    n, psd = scipy.signal.welch(
+        cols, fs=1.0 / dx, window="hann", nperseg=nper, noverlap=nper - nper // 2, axis=0
+    )
     return n, psd.reshape((n.shape[0], *z.shape[1:]))
 
 
