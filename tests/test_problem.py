@@ -279,3 +279,32 @@ def test_mode_band_constraint_sign():
     assert float(mode_band_margin(3.0, (2.0, 5.0))) == pytest.approx(0.4)
     assert float(mode_band_margin(1.0, (2.0, 5.0))) == pytest.approx(-0.5)
     assert float(mode_band_margin(10.0, (2.0, 5.0))) == pytest.approx(-1.0)
+
+
+def test_limits_are_constraint_objects_with_hand_values():
+    """Every limit that is set is one Constraint (name, metric, bound, kind), in constraint order,
+    and its values are ``quantity / bound - 1`` from ride_metrics computed here by hand."""
+    from ride_jax._design.problem import Constraint
+
+    p = standard_problem().replace(
+        max_susp_defl_rms=None, max_lift_off_probability=0.05, frequency_band_hz=(0.5, 4.0)
+    )
+    assert p.constraints == (
+        Constraint("max_tyre_load_ratio", "tyre_load_ratio", pytest.approx(1 / 3)),
+        Constraint("max_lift_off_probability", "lift_off_probability", 0.05),
+        Constraint("frequency_band_hz", "seat", (0.5, 4.0), "outside_band"),
+    )
+    vehicle = p.vehicle
+    (s,) = p.scenarios
+    m = rj.ride_metrics(vehicle, s.road, speed=s.speed)
+    ratio = np.asarray(m.tyre_load_ratio)
+    # Phi(-1 / r), the Gaussian probability that the tyre force exceeds the static load
+    from scipy.stats import norm
+
+    lift = norm.cdf(-1.0 / ratio)
+    f = float(mode_frequency(vehicle, "seat"))
+    expected = [*(ratio * 3.0 - 1.0), *(lift / 0.05 - 1.0), min(f / 0.5 - 1.0, 1.0 - f / 4.0)]
+    names = [f"tyre_load_ratio_{c}" for c in range(1, 5)]
+    names += [f"lift_off_probability_{c}" for c in range(1, 5)] + ["seat_frequency"]
+    assert p.constraint_names == tuple(names)
+    np.testing.assert_allclose(p.constraint_values(vehicle), expected, rtol=1e-9, atol=1e-12)

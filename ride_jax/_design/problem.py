@@ -61,14 +61,14 @@ import json
 import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._checks import array_module, as_jax_arrays
-from .._io import read_toml_or_json, write_text_atomic
+from .._io import read_toml_or_json, to_toml, write_text_atomic
 from .._model.assembly import Model, as_model, design_check
 from .._model.modes import MODE_LABELS, labelled_frequencies
 from .._response.frequency import ride_metrics
@@ -98,6 +98,7 @@ __all__ = [
     "DesignVariable",
     "Scenario",
     "Named",
+    "Constraint",
     "DesignProblem",
     "standard_problem",
     "load_problem",
@@ -110,7 +111,8 @@ CORNER_SETS = CORNERS  # historical name
 # -- named values ---------------------------------------------------------------------------------
 
 
-@jax.tree_util.register_pytree_node_class
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True, eq=False)
 class Named:
     """Values with their names: ``names`` (static, a tuple of str) and ``values`` (k,) array.
 
@@ -118,16 +120,11 @@ class Named:
     names are static PyTree metadata (``jax.eval_shape`` gives them without computing anything).
     """
 
-    def __init__(self, names: Sequence[str], values: Any):
-        self.names = tuple(names)
-        self.values = values
+    names: Sequence[str] = dataclasses.field(metadata={"static": True})
+    values: Any
 
-    def tree_flatten(self):
-        return (self.values,), self.names
-
-    @classmethod
-    def tree_unflatten(cls, names, children):
-        return cls(names, children[0])
+    def __post_init__(self):
+        object.__setattr__(self, "names", tuple(self.names))  # static metadata: hashable
 
     @classmethod
     def concat(cls, parts: Sequence[Named]) -> Named:
@@ -150,6 +147,13 @@ def _seat_total_value(metrics: Any) -> jax.Array:
     return metrics.seat_total_value
 
 
+# The objectives that are one scalar of each scenario's metrics, beside MINIMISE's.
+_PER_SCENARIO: dict[str, Callable[[Any], jax.Array]] = {
+    "comfort": comfort_value,
+    "seat_total_value": _seat_total_value,
+}
+
+
 def _rms_over_corners(values: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.mean(values**2))
 
@@ -164,53 +168,101 @@ MINIMISE: dict[str, Callable[[Any], jax.Array]] = {
     "bump_stop_force": lambda m: jnp.max(m.bump_stop_force_peak),
     "lift_off": lambda m: jnp.max(m.lift_off_smooth),
 }
-# Per-scenario, per-corner limits, by the problem attribute that holds the limit:
-# (name prefix of the constraint, the limited quantity of one scenario's metrics).
-# A quantity of shape (4,) gives one constraint per corner (``<prefix>_1`` .. ``_4``), a scalar one.
-SCENARIO_LIMITS: dict[str, tuple[str, Callable[[Any], jax.Array]]] = {
-    "max_susp_defl_rms": ("susp_defl_rms", lambda m: m.susp_defl_rms),
-    "max_tyre_load_ratio": ("tyre_load_ratio", lambda m: m.tyre_load_ratio),
+# The limited quantity of one scenario's metrics, by constraint name prefix. A quantity of shape
+# (4,) gives one constraint per corner (``<prefix>_1`` .. ``_4``), a scalar one.
+LIMITED: dict[str, Callable[[Any, Any], jax.Array]] = {
+    "susp_defl_rms": lambda m, p: m.susp_defl_rms,
+    "tyre_load_ratio": lambda m, p: m.tyre_load_ratio,
     # Gaussian probability that the linear tyre is in tension (ride_jax.lift_off_probability).
-    "max_lift_off_probability": (
-        "lift_off_probability",
-        lambda m: lift_off_probability(m.tyre_load_ratio),
-    ),
+    "lift_off_probability": lambda m, p: lift_off_probability(m.tyre_load_ratio),
     # time domain only (ride_jax.TimeMetrics):
-    "max_bump_stop_force": ("bump_stop_force", lambda m: m.bump_stop_force_peak),
-    "max_rebound_stop_force": ("rebound_stop_force", lambda m: m.rebound_stop_force_peak),
-    "max_lift_off_fraction": ("lift_off", lambda m: m.lift_off_smooth),
-    "max_susp_defl_peak": ("susp_defl_peak", lambda m: m.susp_defl_peak),
-    "max_seat_vdv": ("seat_vdv", lambda m: m.seat_vdv),
-    "max_seat_peak_acc": ("seat_peak_acc", lambda m: m.seat_peak_acc),
+    "bump_stop_force": lambda m, p: m.bump_stop_force_peak,
+    "rebound_stop_force": lambda m, p: m.rebound_stop_force_peak,
+    "lift_off": lambda m, p: m.lift_off_smooth,
+    "susp_defl_peak": lambda m, p: m.susp_defl_peak,
+    "seat_vdv": lambda m, p: m.seat_vdv,
+    "seat_peak_acc": lambda m, p: m.seat_peak_acc,
+    # Gaussian probability that |deflection| exceeds the working space (travel_exceedance_...).
+    "travel_probability": lambda m, p: travel_exceedance_probability(
+        m.susp_defl_rms, p.susp_travel
+    ),
+    # a target-band problem's comfort level
+    "comfort": lambda m, p: comfort_value(m),
+}
+# The per-scenario limits, by the problem attribute (and file key) that holds the limit, in
+# constraint order: (the limited quantity, a LIMITED name; its unit; "time" for a simulated
+# quantity, "probability" for one in (0, 1), else "").
+LIMITS: dict[str, tuple[str, str, str]] = {
+    # r.m.s. suspension deflection at every corner (working space / 3)
+    "max_susp_defl_rms": ("susp_defl_rms", "m", ""),
+    # r.m.s. dynamic tyre force / static tyre load at every corner
+    "max_tyre_load_ratio": ("tyre_load_ratio", "", ""),
+    # Gaussian probability that a tyre is in tension, Phi(-1 / tyre_load_ratio), at every corner
+    "max_lift_off_probability": ("lift_off_probability", "", "probability"),
+    # peak bump and rebound stop forces at every corner
+    "max_bump_stop_force": ("bump_stop_force", "N", "time"),
+    "max_rebound_stop_force": ("rebound_stop_force", "N", "time"),
+    # smoothed fraction of time each tyre is off the ground
+    "max_lift_off_fraction": ("lift_off", "", "time"),
+    # peak suspension deflection at every corner
+    "max_susp_defl_peak": ("susp_defl_peak", "m", "time"),
+    # the seat's VDV and peak acceleration, per scenario
+    "max_seat_vdv": ("seat_vdv", "m/s^1.75", "time"),
+    "max_seat_peak_acc": ("seat_peak_acc", "m/s^2", "time"),
+    # Gaussian probability that |suspension deflection| exceeds susp_travel at every corner
+    "max_travel_probability": ("travel_probability", "", "probability"),
 }
 # What the mode-band constraint can target, by name: a frequency (Hz) of one vehicle. The six
 # body and occupant mode labels (undamped modes), and the occupied-seat resonance (the peak of the
 # floor-to-seat transmissibility, ride_jax.seat_resonance: what Griffin's 0.5-4 Hz rule is about;
 # the undamped "seat" mode is the seat pan alone).
 FREQUENCY_TARGETS: tuple[str, ...] = (*MODE_LABELS[:6], "seat_resonance")
-# Units of the limits (for messages) and the names that need the time domain.
-_LIMIT_UNITS = {
-    "max_susp_defl_rms": "m",
-    "max_tyre_load_ratio": "",
-    "max_lift_off_probability": "",
-    "max_bump_stop_force": "N",
-    "max_rebound_stop_force": "N",
-    "max_lift_off_fraction": "",
-    "max_susp_defl_peak": "m",
-    "max_seat_vdv": "m/s^1.75",
-    "max_seat_peak_acc": "m/s^2",
-}
-TIME_ONLY_LIMITS = (
-    "max_bump_stop_force",
-    "max_rebound_stop_force",
-    "max_lift_off_fraction",
-    "max_susp_defl_peak",
-    "max_seat_vdv",
-    "max_seat_peak_acc",
-)
+TIME_ONLY_LIMITS = tuple(attr for attr, (_, _, kind) in LIMITS.items() if kind == "time")
 TIME_ONLY_MINIMISE = ("seat_vdv", "seat_peak_acc", "bump_stop_force", "lift_off")
 OBJECTIVES = ("comfort", "target_band", "minimise", "seat_total_value")
 DOMAINS = ("frequency", "time")
+# A problem file's settings beside variables, scenarios and vehicle: file key -> attribute.
+SETTINGS: dict[str, str] = {
+    "objective": "objective_kind",
+    **{k: k for k in ("target_aw", "minimise", "max_susp_defl_rms", "max_tyre_load_ratio")},
+    **{k: k for k in ("frequency_band_hz", "frequency_band_mode", "max_lift_off_probability")},
+    **{k: k for k in ("max_travel_probability", "susp_travel", "domain", *TIME_ONLY_LIMITS)},
+}
+
+
+class Constraint(NamedTuple):
+    """One constraint of a design problem, normalised so that it is feasible iff ``g <= 0``.
+
+    Attributes:
+        name: the problem attribute (and file key) that sets it: a :data:`LIMITS` name,
+            ``"target_aw"`` or ``"frequency_band_hz"``.
+        metric: the constrained quantity, the prefix of the constraint's names: a
+            :data:`LIMITED` name, or for ``kind="outside_band"`` a :data:`FREQUENCY_TARGETS` one.
+        bound: the limit in the metric's unit, or for ``"outside_band"`` the band ``(low,
+            high)``, Hz.
+        kind: ``"upper"`` (per scenario: ``g = value / bound - 1``, per corner where the metric
+            has four values) or ``"outside_band"`` (once per vehicle: :func:`mode_band_margin`).
+    """
+
+    name: str
+    metric: str
+    bound: float | tuple[float, float]
+    kind: str = "upper"
+
+    def named(self, problem: DesignProblem, metrics: Any, suffix: str = "") -> Named:
+        """Names and values of an ``"upper"`` constraint on one scenario's metrics."""
+        value = LIMITED[self.metric](metrics, problem)
+        names = (
+            [f"{self.metric}{suffix}"]
+            if jnp.ndim(value) == 0
+            else [f"{self.metric}_{c}{suffix}" for c in range(1, 5)]
+        )
+        return Named(names, value / self.bound - 1.0)
+
+    def named_band(self, vehicle: Vehicle | Model) -> Named:
+        """Name and value of an ``"outside_band"`` constraint on one vehicle (or its Model)."""
+        margin = mode_band_margin(mode_frequency(vehicle, self.metric), self.bound)
+        return Named([f"{self.metric}_frequency"], margin)
 
 
 def _road_name(road) -> str:
@@ -237,199 +289,131 @@ def _constraint_limit(name: str, value: Any, unit: str) -> float | None:
     return positive_number(name, value, unit)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class DesignProblem:
-    """A ride design problem (see the module docstring for objectives and constraints).
+# -- validation (DesignProblem.__post_init__) -----------------------------------------------------
 
-    Attributes:
-        variables: the design variables (tuple of :class:`~ride_jax.Parameter`; ``DesignVariable``
-            is an alias), in design-vector order.
-        scenarios: one or more :class:`~ride_jax.Condition` (tuple; ``Scenario`` builds one),
-            averaged with their weights: ISO 8608 roads in the frequency domain, any road in the
-            time domain.
-        vehicle: the base vehicle; fields that are not design variables keep its values.
-        objective: ``"comfort"``, ``"target_band"`` or ``"minimise"`` (minimise ``minimise``
-            under the limits alone).
-        target_aw: comfort limit for ``"target_band"``, m/s^2 (0.63: upper edge of "a little
-            uncomfortable", ISO 2631-1 Annex C).
-        minimise: what ``"target_band"`` and ``"minimise"`` minimise: a :data:`MINIMISE` name
-            (``"tyre_load"``, ``"susp_travel"``; time domain also ``"seat_vdv"``,
-            ``"seat_peak_acc"``, ``"bump_stop_force"``, ``"lift_off"``).
-        max_susp_defl_rms: limit on r.m.s. suspension deflection at every corner, m, or None.
-        max_tyre_load_ratio: limit on r.m.s. dynamic tyre force / static tyre load, or None.
-        frequency_band_hz: ``(low, high)`` band, Hz, the mode ``frequency_band_mode`` must avoid,
-            or None (off).
-        frequency_band_mode: what that constraint targets: a mode label (``ride_jax.MODE_LABELS``,
-            undamped modes) or ``"seat_resonance"`` (the occupied-seat resonance, the peak of the
-            floor-to-seat transmissibility; :data:`FREQUENCY_TARGETS`).
-        max_lift_off_probability: limit on the Gaussian probability that a tyre is in tension
-            (``Phi(-1 / tyre_load_ratio)``) at every corner, or None (off, the default).
-        max_travel_probability: limit on the Gaussian probability that ``|suspension
-            deflection|`` exceeds ``susp_travel`` at every corner, or None (off, the default).
-        susp_travel: suspension working space each way from static, m (default 0.06).
-        frequency_band_mode: the mode label (``ride_jax.MODE_LABELS``) for that constraint.
-        domain: ``"frequency"`` (stationary response of the linear model on ISO 8608 roads) or
-            ``"time"`` (the nonlinear simulation on each scenario; module docstring).
-        max_bump_stop_force, max_rebound_stop_force: limits on the peak stop force at every
-            corner, N, or None (time domain).
-        max_lift_off_fraction: limit on the smoothed fraction of time each tyre is off the
-            ground, or None (time domain).
-        max_susp_defl_peak: limit on the peak suspension deflection at every corner, m, or None.
-        max_seat_vdv: limit on the seat VDV, m/s^1.75, or None (time domain).
-        max_seat_peak_acc: limit on the peak seat acceleration, m/s^2, or None (time domain).
 
-    Raises:
-        ValueError: for an empty or duplicate variable list, no scenario, an unknown objective,
-            a limit <= 0, or a band with low >= high.
-    """
+def _checked_variables(variables: Sequence[Parameter]) -> tuple[Parameter, ...]:
+    variables = tuple(variables)
+    if not variables:
+        raise ValueError("a design problem needs at least one design variable")
+    for v in variables:
+        if not isinstance(v, Parameter):
+            raise ValueError(f"variables must be ride_jax.Parameter, got {v!r}")
+    labels = [v.label for v in variables]
+    for i, v in enumerate(variables):
+        if labels.index(v.label) != i:
+            raise ValueError(f"design variable {v.label!r} appears twice")
+        others = {w.corners for w in variables if w.field == v.field and w is not v}
+        if others and (v.corners == "all" or "all" in others):
+            raise ValueError(
+                f"design variable {v.field!r} is given both for all corners and per axle"
+            )
+    parameters(variables)  # no corner set twice (front and 1, ...)
+    return variables
+
+
+def _checked_scenarios(scenarios: Sequence[Condition], timed: bool) -> tuple[Condition, ...]:
+    scenarios = tuple(scenarios)
+    if not scenarios:
+        raise ValueError("a design problem needs at least one scenario")
+    for s in scenarios:
+        if not isinstance(s, Condition):
+            raise ValueError(f"scenarios must be ride_jax.Condition, got {s!r}")
+        if not timed and not isinstance(s.road, ISO8608Road):
+            raise ValueError(
+                f"scenario {s.label!r}: road {_road_name(s.road)} is a deterministic road, "
+                "but the frequency domain (stationary response) needs an ISO 8608 random "
+                "road; use the time domain (domain='time'; a problem file's domain = "
+                '"time"; ride-jax optimise --domain time)'
+            )
+    if len({s.label for s in scenarios}) != len(scenarios):
+        raise ValueError("scenario labels must be distinct")
+    return scenarios
+
+
+def _check_vehicle(vehicle: Vehicle, variables: Sequence[Parameter], timed: bool) -> None:
+    if not isinstance(vehicle, Vehicle) or vehicle.batch_shape:
+        raise ValueError("vehicle must be a single Vehicle")
+    if not timed and has_nonlinear(vehicle):
+        raise ValueError(
+            "the vehicle has nonlinear elements (stops, lift-off, damper tables or "
+            "semi-active damping), which the frequency domain ignores; use domain='time'"
+        )
+    for v in variables:
+        if getattr(vehicle, v.field) is None:
+            raise ValueError(
+                f"design variable {v.label!r}: the vehicle has no {v.field} (set it, and "
+                "what it needs, on the base vehicle)"
+            )
+
+
+def _check_objective(objective: str, minimise: str, timed: bool) -> None:
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+    if minimise not in MINIMISE:  # a dict: names of what target_band can minimise
+        raise ValueError(f"minimise must be one of {', '.join(MINIMISE)}, got {minimise!r}")
+    if not timed and minimise in TIME_ONLY_MINIMISE:
+        raise ValueError(f"minimise={minimise!r} needs domain='time'")
+
+
+def _checked_limit(problem: DesignProblem, attr: str) -> float | None:
+    """A :data:`LIMITS` attribute of ``problem``: > 0 or None (off; also False, "off")."""
+    _, unit, kind = LIMITS[attr]
+    limit = _constraint_limit(attr, getattr(problem, attr), unit)
+    if limit is not None and kind == "time" and problem.domain != "time":
+        raise ValueError(f"{attr} needs domain='time' (a simulated quantity)")
+    if limit is not None and kind == "probability" and not limit < 1.0:
+        raise ValueError(f"{attr} must be a probability in (0, 1), got {limit!r}")
+    return limit
+
+
+def _checked_band(band: Any, mode: str) -> tuple[float, float] | None:
+    if band is not None and band is not False:
+        if len(band) != 2:
+            raise ValueError(f"frequency_band_hz must be (low, high), got {band!r}")
+        lo = positive_number("frequency_band_hz low", band[0], "Hz")
+        hi = positive_number("frequency_band_hz high", band[1], "Hz")
+        if not lo < hi:
+            raise ValueError(f"frequency_band_hz must have low < high, got ({lo!r}, {hi!r})")
+        band = (lo, hi)
+    else:
+        band = None
+    if mode not in FREQUENCY_TARGETS:
+        raise ValueError(
+            f"frequency_band_mode must be one of {', '.join(FREQUENCY_TARGETS)}, got {mode!r}"
+        )
+    return band
+
+
+def _checked(problem: DesignProblem) -> dict[str, Any]:
+    """Every attribute of ``problem`` that its constructor normalises, validated."""
+    if problem.domain not in DOMAINS:
+        raise ValueError(f"domain must be one of {', '.join(DOMAINS)}, got {problem.domain!r}")
+    timed = problem.domain == "time"
+    variables = _checked_variables(problem.variables)
+    scenarios = _checked_scenarios(problem.scenarios, timed)
+    _check_vehicle(problem.vehicle, variables, timed)
+    _check_objective(problem.objective_kind, problem.minimise, timed)
+    return {
+        "variables": variables,
+        "scenarios": scenarios,
+        **{attr: _checked_limit(problem, attr) for attr in LIMITS},
+        "target_aw": positive_number("target_aw", problem.target_aw, "m/s^2"),
+        "frequency_band_hz": _checked_band(problem.frequency_band_hz, problem.frequency_band_mode),
+        "susp_travel": positive_number("susp_travel", problem.susp_travel, "m"),
+    }
+
+
+# -- the design vector ----------------------------------------------------------------------------
+
+
+class _DesignVector:
+    """The design vector of ``self.variables`` over the base vehicle ``self.vehicle``: its names,
+    bounds and the maps between vectors and vehicles (the part of :class:`DesignProblem` that a
+    sweep or an optimiser's transform needs)."""
 
     variables: tuple[Parameter, ...]
-    scenarios: tuple[Condition, ...] = (Scenario(),)
-    vehicle: Vehicle = dataclasses.field(default_factory=paper_vehicle)
-    objective_kind: str = "comfort"
-    target_aw: float = 0.63
-    minimise: str = "tyre_load"
-    max_susp_defl_rms: float | None = 0.020
-    max_tyre_load_ratio: float | None = 1.0 / 3.0
-    frequency_band_hz: tuple[float, float] | None = None
-    frequency_band_mode: str = "seat"
-    max_lift_off_probability: float | None = None
-    max_travel_probability: float | None = None
-    susp_travel: float = 0.06
-    domain: str = "frequency"
-    max_bump_stop_force: float | None = None
-    max_rebound_stop_force: float | None = None
-    max_lift_off_fraction: float | None = None
-    max_susp_defl_peak: float | None = None
-    max_seat_vdv: float | None = None
-    max_seat_peak_acc: float | None = None
-
-    def __post_init__(self):
-        variables = tuple(self.variables)
-        if not variables:
-            raise ValueError("a design problem needs at least one design variable")
-        for v in variables:
-            if not isinstance(v, Parameter):
-                raise ValueError(f"variables must be ride_jax.Parameter, got {v!r}")
-        labels = [v.label for v in variables]
-        for i, v in enumerate(variables):
-            if labels.index(v.label) != i:
-                raise ValueError(f"design variable {v.label!r} appears twice")
-            others = {w.corners for w in variables if w.field == v.field and w is not v}
-            if others and (v.corners == "all" or "all" in others):
-                raise ValueError(
-                    f"design variable {v.field!r} is given both for all corners and per axle"
-                )
-        parameters(variables)  # no corner set twice (front and 1, ...)
-        if self.domain not in DOMAINS:
-            raise ValueError(f"domain must be one of {', '.join(DOMAINS)}, got {self.domain!r}")
-        timed = self.domain == "time"
-        scenarios = tuple(self.scenarios)
-        if not scenarios:
-            raise ValueError("a design problem needs at least one scenario")
-        for s in scenarios:
-            if not isinstance(s, Condition):
-                raise ValueError(f"scenarios must be ride_jax.Condition, got {s!r}")
-            if not timed and not isinstance(s.road, ISO8608Road):
-                raise ValueError(
-                    f"scenario {s.label!r}: road {_road_name(s.road)} is a deterministic road, "
-                    "but the frequency domain (stationary response) needs an ISO 8608 random "
-                    "road; use the time domain (domain='time'; a problem file's domain = "
-                    '"time"; ride-jax optimise --domain time)'
-                )
-        if len({s.label for s in scenarios}) != len(scenarios):
-            raise ValueError("scenario labels must be distinct")
-        if not isinstance(self.vehicle, Vehicle) or self.vehicle.batch_shape:
-            raise ValueError("vehicle must be a single Vehicle")
-        if not timed and has_nonlinear(self.vehicle):
-            raise ValueError(
-                "the vehicle has nonlinear elements (stops, lift-off, damper tables or "
-                "semi-active damping), which the frequency domain ignores; use domain='time'"
-            )
-        for v in variables:
-            if getattr(self.vehicle, v.field) is None:
-                raise ValueError(
-                    f"design variable {v.label!r}: the vehicle has no {v.field} (set it, and "
-                    "what it needs, on the base vehicle)"
-                )
-        if self.objective_kind not in OBJECTIVES:
-            raise ValueError(
-                f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective_kind!r}"
-            )
-        if self.minimise not in MINIMISE:  # a dict: names of what target_band can minimise
-            raise ValueError(
-                f"minimise must be one of {', '.join(MINIMISE)}, got {self.minimise!r}"
-            )
-        if not timed and self.minimise in TIME_ONLY_MINIMISE:
-            raise ValueError(f"minimise={self.minimise!r} needs domain='time'")
-        for attr in TIME_ONLY_LIMITS:
-            limit = _constraint_limit(attr, getattr(self, attr), _LIMIT_UNITS[attr])
-            if limit is not None and not timed:
-                raise ValueError(f"{attr} needs domain='time' (a simulated quantity)")
-            object.__setattr__(self, attr, limit)
-        object.__setattr__(self, "variables", variables)
-        object.__setattr__(self, "scenarios", scenarios)
-        object.__setattr__(self, "target_aw", positive_number("target_aw", self.target_aw, "m/s^2"))
-        object.__setattr__(
-            self,
-            "max_susp_defl_rms",
-            _constraint_limit("max_susp_defl_rms", self.max_susp_defl_rms, "m"),
-        )
-        object.__setattr__(
-            self,
-            "max_tyre_load_ratio",
-            _constraint_limit("max_tyre_load_ratio", self.max_tyre_load_ratio, ""),
-        )
-        band = self.frequency_band_hz
-        if band is not None and band is not False:
-            if len(band) != 2:
-                raise ValueError(f"frequency_band_hz must be (low, high), got {band!r}")
-            lo = positive_number("frequency_band_hz low", band[0], "Hz")
-            hi = positive_number("frequency_band_hz high", band[1], "Hz")
-            if not lo < hi:
-                raise ValueError(f"frequency_band_hz must have low < high, got ({lo!r}, {hi!r})")
-            band = (lo, hi)
-        else:
-            band = None
-        object.__setattr__(self, "frequency_band_hz", band)
-        if self.frequency_band_mode not in FREQUENCY_TARGETS:
-            raise ValueError(
-                f"frequency_band_mode must be one of {', '.join(FREQUENCY_TARGETS)}, "
-                f"got {self.frequency_band_mode!r}"
-            )
-        object.__setattr__(
-            self,
-            "max_lift_off_probability",
-            _constraint_limit("max_lift_off_probability", self.max_lift_off_probability, ""),
-        )
-        object.__setattr__(
-            self,
-            "max_travel_probability",
-            _constraint_limit("max_travel_probability", self.max_travel_probability, ""),
-        )
-        for name in ("max_lift_off_probability", "max_travel_probability"):
-            value = getattr(self, name)
-            if value is not None and not value < 1.0:
-                raise ValueError(f"{name} must be a probability in (0, 1), got {value!r}")
-        object.__setattr__(
-            self, "susp_travel", positive_number("susp_travel", self.susp_travel, "m")
-        )
-
-    # -- identity ---------------------------------------------------------------------------------
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, DesignProblem):
-            return NotImplemented
-        return type(self) is type(other) and self.to_dict() == other.to_dict()
-
-    def __hash__(self) -> int:
-        return hash((type(self).__name__, json.dumps(self.to_dict(), sort_keys=True)))
-
-    def replace(self, **changes: Any) -> DesignProblem:
-        """A copy with some attributes changed (validated like the constructor)."""
-        return dataclasses.replace(self, **changes)
-
-    # -- design vector ----------------------------------------------------------------------------
+    vehicle: Vehicle
 
     @property
     def variable_names(self) -> tuple[str, ...]:
@@ -518,6 +502,166 @@ class DesignProblem:
                 )
         return arr
 
+
+def _time_metrics(problem: DesignProblem, vehicle: Vehicle) -> tuple[Any, ...]:
+    """:meth:`DesignProblem.scenario_metrics` in the time domain."""
+    from .._response.nonlinear import time_metrics
+    from .._road.roads import for_vehicle
+
+    out = []
+    for s in problem.scenarios:
+        road = s.road
+        if isinstance(road, ISO8608Road):  # isotropic tracks: the base vehicle's, so that
+            road = for_vehicle(road, problem.vehicle)  # every design drives one realisation
+        # (a CRG road's tyres follow each design's own half_track, in time_metrics)
+        key = jax.random.key(s.seed) if isinstance(road, ISO8608Road) else None
+        out.append(
+            time_metrics(
+                vehicle,
+                road,
+                speed=s.speed,
+                duration=s.duration,
+                dt=s.dt,
+                key=key,
+                t_start=s.t_start,
+            )
+        )
+    return tuple(out)
+
+
+# -- files ----------------------------------------------------------------------------------------
+
+
+def _problem_to_dict(problem: DesignProblem) -> dict[str, Any]:
+    def off(value):  # a constraint switched off is written false
+        return False if value is None else value
+
+    band = problem.frequency_band_hz
+    return {
+        "objective": problem.objective_kind,
+        "target_aw": problem.target_aw,
+        "minimise": problem.minimise,
+        "max_susp_defl_rms": off(problem.max_susp_defl_rms),
+        "max_tyre_load_ratio": off(problem.max_tyre_load_ratio),
+        "frequency_band_hz": False if band is None else list(band),
+        "frequency_band_mode": problem.frequency_band_mode,
+        "max_lift_off_probability": off(problem.max_lift_off_probability),
+        "max_travel_probability": off(problem.max_travel_probability),
+        "susp_travel": problem.susp_travel,
+        # Time-domain settings only where used: files of frequency problems stay as they were.
+        **({"domain": problem.domain} if problem.domain != "frequency" else {}),
+        **{a: getattr(problem, a) for a in TIME_ONLY_LIMITS if getattr(problem, a) is not None},
+        "variables": [v.to_dict() for v in problem.variables],
+        "scenarios": [s.to_dict() for s in problem.scenarios],
+        "vehicle": problem.vehicle.to_dict(),
+    }
+
+
+def _problem_from_dict(cls, data: Mapping[str, Any], source: str, folder: str | None):
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{source} must hold a table of problem settings")
+    known = {*SETTINGS, "variables", "scenarios", "vehicle"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(
+            f"unknown problem key {unknown[0]!r} in {source}; valid: {', '.join(sorted(known))}"
+        )
+    try:
+        raw_vars = data.get("variables")
+        if not isinstance(raw_vars, list) or not raw_vars:
+            raise ValueError("variables must be a non-empty list of tables")
+        variables = tuple(Parameter.from_dict(v) for v in raw_vars)
+        raw_scen = data.get("scenarios", [{}])
+        if not isinstance(raw_scen, list):
+            raise ValueError("scenarios must be a list of tables")
+        scenarios = tuple(Condition.from_dict(s, folder=folder) for s in raw_scen)
+        vehicle = vehicle_from_mapping(data.get("vehicle", {}), source=f"{source} [vehicle]")
+        kwargs = {attr: data[key] for key, attr in SETTINGS.items() if key in data}
+        if "frequency_band_hz" in data:
+            band = data["frequency_band_hz"]
+            kwargs["frequency_band_hz"] = None if band in (None, False) else tuple(band)
+        return cls(variables=variables, scenarios=scenarios, vehicle=vehicle, **kwargs)
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{err} (in {source})") from None
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DesignProblem(_DesignVector):
+    """A ride design problem (see the module docstring for objectives and constraints).
+
+    Attributes:
+        variables: the design variables (tuple of :class:`~ride_jax.Parameter`; ``DesignVariable``
+            is an alias), in design-vector order.
+        scenarios: one or more :class:`~ride_jax.Condition` (tuple; ``Scenario`` builds one),
+            averaged with their weights: ISO 8608 roads in the frequency domain, any road in the
+            time domain.
+        vehicle: the base vehicle; fields that are not design variables keep its values.
+        objective: ``"comfort"``, ``"target_band"`` or ``"minimise"`` (minimise ``minimise``
+            under the limits alone).
+        target_aw: comfort limit for ``"target_band"``, m/s^2 (0.63: upper edge of "a little
+            uncomfortable", ISO 2631-1 Annex C).
+        minimise: what ``"target_band"`` and ``"minimise"`` minimise: a :data:`MINIMISE` name
+            (``"tyre_load"``, ``"susp_travel"``; time domain also ``"seat_vdv"``,
+            ``"seat_peak_acc"``, ``"bump_stop_force"``, ``"lift_off"``).
+        frequency_band_hz: ``(low, high)`` band, Hz, the mode ``frequency_band_mode`` must avoid,
+            or None (off).
+        frequency_band_mode: what that constraint targets: a mode label (``ride_jax.MODE_LABELS``,
+            undamped modes) or ``"seat_resonance"`` (the occupied-seat resonance, the peak of the
+            floor-to-seat transmissibility; :data:`FREQUENCY_TARGETS`).
+        susp_travel: suspension working space each way from static, m (default 0.06).
+        domain: ``"frequency"`` (stationary response of the linear model on ISO 8608 roads) or
+            ``"time"`` (the nonlinear simulation on each scenario; module docstring).
+        max_susp_defl_rms, max_tyre_load_ratio, max_lift_off_probability, max_travel_probability,
+            and in the time domain max_bump_stop_force, max_rebound_stop_force,
+            max_lift_off_fraction, max_susp_defl_peak, max_seat_vdv, max_seat_peak_acc: upper
+            limits on the quantities of :data:`LIMITS` (per corner where they have four values),
+            in its units, or None (off; the default but for 0.020 m and 1/3 for the first two).
+            Those set are the :class:`Constraint` objects of :attr:`constraints`.
+
+    Raises:
+        ValueError: for an empty or duplicate variable list, no scenario, an unknown objective,
+            a limit <= 0, or a band with low >= high.
+    """
+
+    variables: tuple[Parameter, ...]
+    scenarios: tuple[Condition, ...] = (Scenario(),)
+    vehicle: Vehicle = dataclasses.field(default_factory=paper_vehicle)
+    objective_kind: str = "comfort"
+    target_aw: float = 0.63
+    minimise: str = "tyre_load"
+    max_susp_defl_rms: float | None = 0.020
+    max_tyre_load_ratio: float | None = 1.0 / 3.0
+    frequency_band_hz: tuple[float, float] | None = None
+    frequency_band_mode: str = "seat"
+    max_lift_off_probability: float | None = None
+    max_travel_probability: float | None = None
+    susp_travel: float = 0.06
+    domain: str = "frequency"
+    max_bump_stop_force: float | None = None
+    max_rebound_stop_force: float | None = None
+    max_lift_off_fraction: float | None = None
+    max_susp_defl_peak: float | None = None
+    max_seat_vdv: float | None = None
+    max_seat_peak_acc: float | None = None
+
+    def __post_init__(self):
+        for attr, value in _checked(self).items():
+            object.__setattr__(self, attr, value)
+
+    # -- identity ---------------------------------------------------------------------------------
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, DesignProblem):
+            return NotImplemented
+        return type(self) is type(other) and self.to_dict() == other.to_dict()
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__, json.dumps(self.to_dict(), sort_keys=True)))
+
+    def replace(self, **changes: Any) -> DesignProblem:
+        """A copy with some attributes changed (validated like the constructor)."""
+        return dataclasses.replace(self, **changes)
+
     # -- objective and constraints ----------------------------------------------------------------
 
     @property
@@ -534,11 +678,10 @@ class DesignProblem:
     def scenario_metrics(
         self, vehicle: Vehicle | Model, *, solver: str = "sparse", known: Mapping | None = None
     ) -> tuple[Any, ...]:
-        """Metrics of ``vehicle`` in every scenario (a tuple): :func:`ride_jax.ride_metrics`, or
-        in the time domain :func:`ride_jax.time_metrics` (each scenario's road realisation is
-        fixed by its ``seed``: common random numbers across designs and iterations). In the
-        frequency domain ``vehicle`` may be its :class:`~ride_jax.Model` (what
-        :meth:`evaluate_with_metrics` passes).
+        """Metrics of ``vehicle`` (in the frequency domain, or its :class:`~ride_jax.Model`) in
+        every scenario (a tuple): :attr:`frequency_metrics`, or in the time domain
+        :func:`ride_jax.time_metrics` (each scenario's road realisation fixed by its ``seed``:
+        common random numbers across designs and iterations).
 
         ``solver``: the frequency domain's linear solve (:func:`ride_jax.ride_metrics`; static),
         unused in the time domain. ``known``: scenario index -> its metrics, already computed
@@ -553,28 +696,7 @@ class DesignProblem:
             )
         if known:
             raise ValueError("known scenario metrics are for the frequency domain only")
-        from .._response.nonlinear import time_metrics
-        from .._road.roads import for_vehicle
-
-        out = []
-        for s in self.scenarios:
-            road = s.road
-            if isinstance(road, ISO8608Road):  # isotropic tracks: the base vehicle's, so that
-                road = for_vehicle(road, self.vehicle)  # every design drives one realisation
-            # (a CRG road's tyres follow each design's own half_track, in time_metrics)
-            key = jax.random.key(s.seed) if isinstance(road, ISO8608Road) else None
-            out.append(
-                time_metrics(
-                    vehicle,
-                    road,
-                    speed=s.speed,
-                    duration=s.duration,
-                    dt=s.dt,
-                    key=key,
-                    t_start=s.t_start,
-                )
-            )
-        return tuple(out)
+        return _time_metrics(self, vehicle)
 
     @property
     def weights(self) -> np.ndarray:
@@ -582,61 +704,48 @@ class DesignProblem:
         w = np.array([s.weight for s in self.scenarios])
         return w / np.sum(w)
 
-    def _suffix(self, scenario: Condition) -> str:
-        return f"@{scenario.label}" if len(self.scenarios) > 1 else ""
-
     def objective_term(self, metrics: Sequence[Any]) -> jax.Array:
         """The scalar objective from :meth:`scenario_metrics`: the weighted mean over scenarios
         of J (``"comfort"``) or of :data:`MINIMISE` ``[minimise]`` (``"target_band"``)."""
-        per = comfort_value if self.objective_kind == "comfort" else MINIMISE[self.minimise]
-        if self.objective_kind == "seat_total_value":
-            per = _seat_total_value  # issue 16: the seat's three-axis total value
+        # (issue 16: "seat_total_value", the seat's three-axis total value)
+        per = _PER_SCENARIO.get(self.objective_kind, MINIMISE[self.minimise])
         return jnp.sum(jnp.asarray(self.weights) * jnp.stack([per(m) for m in metrics]))
+
+    @functools.cached_property
+    def constraints(self) -> tuple[Constraint, ...]:
+        """The constraints that are set, in order: every :data:`LIMITS` limit that is not None,
+        ``comfort`` (``J <= target_aw``) for ``"target_band"``, then the mode band."""
+        out = [Constraint(a, LIMITS[a][0], getattr(self, a)) for a in LIMITS]
+        if self.objective_kind == "target_band":
+            out.append(Constraint("target_aw", "comfort", self.target_aw))
+        band = ("frequency_band_hz", self.frequency_band_mode, self.frequency_band_hz)
+        out.append(Constraint(*band, kind="outside_band"))
+        return tuple(c for c in out if c.bound is not None)
 
     def named_constraints(self, vehicle: Vehicle | Model, metrics: Sequence[Any]) -> Named:
         """Every normalised constraint (feasible iff <= 0) with its name, in order.
 
-        Per scenario (suffix ``@label`` when there are several): for each limit of
-        :data:`SCENARIO_LIMITS` that is set, ``<quantity>_<corner> = value / limit - 1`` for corners
-        1-4; for ``"target_band"``, ``comfort = J / target_aw - 1``. Once per vehicle, with
+        Per scenario (suffix ``@label`` when there are several): each ``"upper"``
+        :attr:`constraints` entry, ``<quantity>_<corner> = value / limit - 1`` for corners 1-4
+        (``comfort = J / target_aw - 1`` for ``"target_band"``). Once per vehicle, with
         ``frequency_band_hz``: ``<mode>_frequency`` (:func:`mode_band_margin`).
         """
-        parts: list[Named] = []
-        for scen, m in zip(self.scenarios, metrics, strict=True):
-            suffix = self._suffix(scen)
-            for attr, (prefix, quantity) in SCENARIO_LIMITS.items():
-                limit = getattr(self, attr)
-                if limit is not None:
-                    value = quantity(m)
-                    names = (
-                        [f"{prefix}{suffix}"]
-                        if jnp.ndim(value) == 0
-                        else [f"{prefix}_{c}{suffix}" for c in range(1, 5)]
-                    )
-                    parts.append(Named(names, value / limit - 1.0))
-            if self.max_travel_probability is not None:
-                p = travel_exceedance_probability(m.susp_defl_rms, self.susp_travel)
-                names = [f"travel_probability_{c}{suffix}" for c in range(1, 5)]
-                parts.append(Named(names, p / self.max_travel_probability - 1.0))
-            if self.objective_kind == "target_band":
-                parts.append(Named([f"comfort{suffix}"], comfort_value(m) / self.target_aw - 1.0))
-        if self.frequency_band_hz is not None:
-            f = mode_frequency(vehicle, self.frequency_band_mode)
-            parts.append(
-                Named(
-                    [f"{self.frequency_band_mode}_frequency"],
-                    mode_band_margin(f, self.frequency_band_hz),
-                )
-            )
+        several = len(self.scenarios) > 1
+        parts = [
+            c.named(self, m, f"@{s.label}" if several else "")
+            for s, m in zip(self.scenarios, metrics, strict=True)
+            for c in self.constraints
+            if c.kind == "upper"
+        ]
+        parts += [c.named_band(vehicle) for c in self.constraints if c.kind == "outside_band"]
         return Named.concat(parts)
 
     @functools.cached_property
     def constraint_names(self) -> tuple[str, ...]:
         """Names of the entries of :meth:`constraint_values`, in order (from
         :meth:`named_constraints`, traced abstractly: nothing is computed). The trace takes the
-        dense solve: the names do not depend on the solver, and the unrolled elimination took
-        0.3 s longer to trace, once per process (BENCHMARKS.md, 2026-12-18, eleventh session).
-        With metrics in hand, :meth:`constraint_names_of` skips the model's trace."""
+        dense solve: the names do not depend on the solver, and the sparse one traced 0.3 s
+        longer (BENCHMARKS.md). :meth:`constraint_names_of` skips the model's trace."""
         metrics = jax.eval_shape(lambda: self.scenario_metrics(self.vehicle, solver="dense"))
         return self.constraint_names_of(metrics)
 
@@ -650,12 +759,8 @@ class DesignProblem:
 
     def evaluate(self, vehicle: Vehicle, *, solver: str = "sparse") -> tuple[jax.Array, jax.Array]:
         """Objective and constraint values from one evaluation of the metrics (``solver`` as
-        :meth:`scenario_metrics`).
-
-        Returns:
-            ``(objective (), constraints (n_constraints,))``, as :meth:`objective` and
-            :meth:`constraint_values`.
-        """
+        :meth:`scenario_metrics`): ``(objective (), constraints (n_constraints,))``, as
+        :meth:`objective` and :meth:`constraint_values`."""
         return self.evaluate_with_metrics(vehicle, solver=solver)[:2]
 
     def evaluate_with_metrics(
@@ -682,9 +787,8 @@ class DesignProblem:
         in the frequency domain, its :class:`~ride_jax.Model`)."""
         g = self.named_constraints(vehicle, metrics).values
         # A physically impossible design (negative static tyre load, a 0 Hz mechanism) is never
-        # feasible, whatever its metrics say: NaN constraints
-        # (ride_jax._model.assembly.design_check).
-        # Only its boolean is used: no derivative through it (smaller jacfwd programs).
+        # feasible, whatever its metrics say: NaN constraints (ride_jax._model.assembly.
+        # design_check). Only its boolean is used: no derivative through it (smaller jacfwd).
         g = jnp.where(design_check(jax.lax.stop_gradient(vehicle)).ok, g, jnp.nan)
         return self.objective_term(metrics), g
 
@@ -711,34 +815,7 @@ class DesignProblem:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (str, float, bool, lists, dicts) that :meth:`from_dict` reads back."""
-        return {
-            "objective": self.objective_kind,
-            "target_aw": self.target_aw,
-            "minimise": self.minimise,
-            "max_susp_defl_rms": (
-                False if self.max_susp_defl_rms is None else self.max_susp_defl_rms
-            ),
-            "max_tyre_load_ratio": (
-                False if self.max_tyre_load_ratio is None else self.max_tyre_load_ratio
-            ),
-            "frequency_band_hz": (
-                False if self.frequency_band_hz is None else list(self.frequency_band_hz)
-            ),
-            "frequency_band_mode": self.frequency_band_mode,
-            "max_lift_off_probability": (
-                False if self.max_lift_off_probability is None else self.max_lift_off_probability
-            ),
-            "max_travel_probability": (
-                False if self.max_travel_probability is None else self.max_travel_probability
-            ),
-            "susp_travel": self.susp_travel,
-            # Time-domain settings only where used: files of frequency problems stay as they were.
-            **({"domain": self.domain} if self.domain != "frequency" else {}),
-            **{a: getattr(self, a) for a in TIME_ONLY_LIMITS if getattr(self, a) is not None},
-            "variables": [v.to_dict() for v in self.variables],
-            "scenarios": [s.to_dict() for s in self.scenarios],
-            "vehicle": self.vehicle.to_dict(),
-        }
+        return _problem_to_dict(self)
 
     @classmethod
     def from_dict(
@@ -754,62 +831,7 @@ class DesignProblem:
         Raises:
             ValueError: naming ``source`` for an unknown key or an invalid value.
         """
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{source} must hold a table of problem settings")
-        known = {
-            "objective",
-            "target_aw",
-            "minimise",
-            "max_susp_defl_rms",
-            "max_tyre_load_ratio",
-            "frequency_band_hz",
-            "frequency_band_mode",
-            "max_lift_off_probability",
-            "max_travel_probability",
-            "susp_travel",
-            "domain",
-            *TIME_ONLY_LIMITS,
-            "variables",
-            "scenarios",
-            "vehicle",
-        }
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(
-                f"unknown problem key {unknown[0]!r} in {source}; valid: {', '.join(sorted(known))}"
-            )
-        try:
-            raw_vars = data.get("variables")
-            if not isinstance(raw_vars, list) or not raw_vars:
-                raise ValueError("variables must be a non-empty list of tables")
-            variables = tuple(Parameter.from_dict(v) for v in raw_vars)
-            raw_scen = data.get("scenarios", [{}])
-            if not isinstance(raw_scen, list):
-                raise ValueError("scenarios must be a list of tables")
-            scenarios = tuple(Condition.from_dict(s, folder=folder) for s in raw_scen)
-            vehicle = vehicle_from_mapping(data.get("vehicle", {}), source=f"{source} [vehicle]")
-            kwargs: dict[str, Any] = {}
-            for key, attr in (
-                ("objective", "objective_kind"),
-                ("target_aw", "target_aw"),
-                ("minimise", "minimise"),
-                ("max_susp_defl_rms", "max_susp_defl_rms"),
-                ("max_tyre_load_ratio", "max_tyre_load_ratio"),
-                ("frequency_band_mode", "frequency_band_mode"),
-                ("max_lift_off_probability", "max_lift_off_probability"),
-                ("max_travel_probability", "max_travel_probability"),
-                ("susp_travel", "susp_travel"),
-                ("domain", "domain"),
-                *((a, a) for a in TIME_ONLY_LIMITS),
-            ):
-                if key in data:
-                    kwargs[attr] = data[key]
-            if "frequency_band_hz" in data:
-                band = data["frequency_band_hz"]
-                kwargs["frequency_band_hz"] = None if band in (None, False) else tuple(band)
-            return cls(variables=variables, scenarios=scenarios, vehicle=vehicle, **kwargs)
-        except (ValueError, TypeError) as err:
-            raise ValueError(f"{err} (in {source})") from None
+        return _problem_from_dict(cls, data, source, folder)
 
 
 def mode_frequency(vehicle: Vehicle | Model, label: str) -> jax.Array:
@@ -927,37 +949,7 @@ def problem_with(
 
 # -- files ---------------------------------------------------------------------------------------
 
-
-def _toml_scalar(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, int):  # a scenario's seed stays an integer
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_scalar(v) for v in value) + "]"
-    raise ValueError(f"cannot write {value!r} to TOML")
-
-
-def _to_toml(data: Mapping[str, Any]) -> str:
-    lines = ["# ride_jax design problem (SI units; see ride_jax/_problem.py)"]
-    tables = []
-    for key, value in data.items():
-        if isinstance(value, Mapping):
-            tables.append((key, value, False))
-        elif isinstance(value, list) and value and isinstance(value[0], Mapping):
-            tables.append((key, value, True))
-        else:
-            lines.append(f"{key} = {_toml_scalar(value)}")
-    for key, value, array in tables:
-        for table in value if array else [value]:
-            lines.append("")
-            lines.append(f"[[{key}]]" if array else f"[{key}]")
-            lines.extend(f"{k} = {_toml_scalar(v)}" for k, v in table.items())
-    return "\n".join(lines) + "\n"
+_TOML_HEADER = "# ride_jax design problem (SI units; see ride_jax/_problem.py)"
 
 
 def save_problem(problem: DesignProblem, path: str | os.PathLike) -> None:
@@ -978,7 +970,7 @@ def save_problem(problem: DesignProblem, path: str | os.PathLike) -> None:
     if suffix == ".json":
         text = json.dumps(data, indent=2) + "\n"
     elif suffix == ".toml":
-        text = _to_toml(data)
+        text = to_toml(data, header=_TOML_HEADER)
     else:
         raise ValueError(f"problem file {str(path)!r} must end in .toml or .json")
     write_text_atomic(path, text)
