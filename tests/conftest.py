@@ -68,22 +68,26 @@ def _compilation_cache_per_worker(tmp_path_factory):
 
 @pytest.fixture
 def watch_exported_calls(monkeypatch):
-    """``watch(module)``: switch the compilation cache on (the worker's folder, above) and record
-    each ``exported_call`` that ``module`` makes as (its fingerprint's first item, whether every
-    argument was concrete) in the list it returns."""
+    """``watch()``: switch the compilation cache on (the worker's folder, above), which routes the
+    library's programs through the command line's runner (``ride_jax._programs``), and record
+    each ``exported_call`` the runner makes as (its fingerprint's first item, whether every
+    argument was concrete) in the list it returns. The runner is uninstalled afterwards."""
     import ride_jax as rj
+    from ride_jax import _programs
+    from ride_jax._app import cache
     from ride_jax._checks import is_concrete
 
-    def watch(module) -> list[tuple[str, bool]]:
+    def watch() -> list[tuple[str, bool]]:
         calls = []
-        real = module.exported_call
+        real = cache.exported_call
 
         def spy(jitted, args, static, *, fingerprint, **options):
             name = None if fingerprint is None else fingerprint[0]
             calls.append((name, all(map(is_concrete, jax.tree.leaves(args)))))
             return real(jitted, args, static, fingerprint=fingerprint, **options)
 
-        monkeypatch.setattr(module, "exported_call", spy)
+        monkeypatch.setattr(cache, "exported_call", spy)
+        monkeypatch.setitem(_programs._RUNNER, 0, _programs._RUNNER[0])  # restored after
         rj.enable_compilation_cache()
         return calls
 

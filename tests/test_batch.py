@@ -220,7 +220,7 @@ def test_the_program_traced_once_per_machine_gives_the_same_table(
     metrics = ("seat_aw", "head_aw", "feasible")
     problem = rj.standard_problem()
     jitted = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
-    calls = watch_exported_calls(_batch)  # the cache on: the worker's folder (conftest.py)
+    calls = watch_exported_calls()  # the cache on: the worker's folder (conftest.py)
     exported = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
     assert calls == [("sweep", True)] * 3  # 3 + 3 + 1 (padded), each exported or loaded
     assert list(Path(jax.config.jax_compilation_cache_dir, "exported").glob("*.jax"))

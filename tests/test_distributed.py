@@ -103,7 +103,8 @@ def _sub_chunked(code: str) -> str:
     (``_batch.SUB_CHUNK``): the ``shard_map`` program a large sweep runs, on 2 rows a device."""
     line = "import ride_jax as rj\n"
     assert code.count(line) == 1
-    return code.replace(line, line + "rj._design.batch.SUB_CHUNK = 1\n")
+    patch = "import ride_jax._design.batch\nrj._design.batch.SUB_CHUNK = 1\n"
+    return code.replace(line, line + patch)
 
 
 def test_readme_several_hosts_example_as_two_processes_equals_one(tmp_path):

@@ -435,7 +435,7 @@ def test_the_psd_figures_program_is_traced_once_per_machine(watch_exported_calls
     numpy integral, its |Wk| against weighting()."""
     from pathlib import Path
 
-    calls = watch_exported_calls(F)
+    calls = watch_exported_calls()
     v, road, speed = rj.paper_vehicle(), iso8608_road("C", tracks="independent"), 20.0
     f = np.geomspace(0.5, 40.0, 9)
     raw, wk, a_w, w_k = F.psd_curves(v, road, f, speed=speed, channel="head_acc")

@@ -51,13 +51,13 @@ def test_while_running_is_called_once_the_program_is_dispatched(monkeypatch):
     # The command line loads its figures' program there, beside the optimiser's run: once,
     # after the program is dispatched and before its result is read; the result is still the
     # closed form's.
-    from ride_jax._design import optimise as _optimise
+    from ride_jax import _programs
 
     events = []
-    dispatch = _optimise.exported_call
+    dispatch = _programs.call
     monkeypatch.setattr(
-        _optimise,
-        "exported_call",
+        _programs,
+        "call",
         lambda *a, **k: (events.append("dispatched"), dispatch(*a, **k))[1],
     )
     starts = np.array([[1.0, 1.0], [5.0, 5.0], [0.2, 9.0]])

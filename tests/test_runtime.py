@@ -335,22 +335,6 @@ def test_exported_call_compiles_concrete_arguments_with_its_options(tmp_path, ca
     assert (tmp_path / "exported").exists() == cached
 
 
-def test_an_exportable_class_outside_the_listed_modules_is_refused():
-    """exported_call imports EXPORTABLE_MODULES before it deserialises a program, so a class in
-    any other module could not be rebuilt from a loaded program: the decorator says so."""
-    import dataclasses
-
-    import jax
-
-    @jax.tree_util.register_dataclass
-    @dataclasses.dataclass
-    class Elsewhere:
-        value: jax.Array
-
-    with pytest.raises(RuntimeError, match="EXPORTABLE_MODULES"):
-        _cache.exportable(Elsewhere)
-
-
 def test_batched_lapack_kernels_finish_and_agree_with_numpy():
     # jaxlib 0.10.0-0.11.0 wedged in the parallel batch map of CPU LAPACK kernels once a batch
     # passed ~64 (jax-ml/jax#36927; `optimise --starts 256` hung). The pin excludes them; this

@@ -53,7 +53,7 @@ def test_simulate_matches_lsim(road):
 def test_loaded_program_matches_lsim_and_the_traced_one(watch_exported_calls):
     """A concrete run with the compilation cache on goes through the program traced once per
     machine (ride_jax._app.cache.exported_call): lsim's answer, and the traced program's numbers."""
-    calls = watch_exported_calls(_simulate)
+    calls = watch_exported_calls()
     road = rj.EventRoad(height=0.05, length=0.5, position=1.0)
     resp = rj.simulate(CAR, road, **RUN, channels=ACC)
     traced = jax.jit(lambda v: rj.simulate(v, road, **RUN, channels=ACC).channels)(CAR)

@@ -77,7 +77,7 @@ def test_the_comfort_commands_program_loaded_or_traced(watch_exported_calls):
     traced one; both give the dense reference's seat axes, and the same numbers."""
     from ride_jax._response import whole_body as _whole_body
 
-    calls = watch_exported_calls(_whole_body)
+    calls = watch_exported_calls()
     road = rj.iso8608_road("C", tracks="independent")
     speed = 20.0
     loaded = _whole_body.stationary_comfort(CAR, road, speed=speed)
