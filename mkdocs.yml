@@ -99,6 +99,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The model: model.md
+  - Architecture: architecture.md
   - Validation: validation.md
   - How-to guides:
       - Roads: guides/roads.md

@@ -29,6 +29,19 @@ def _public() -> set[str]:
     }
 
 
+def _without_module(path: str) -> str:
+    """The name a dotted path reaches, without the private modules on the way:
+    ``_road.roads.EventRoad`` -> ``EventRoad``, ``_checks.as_jax_arrays`` -> ``as_jax_arrays``,
+    ``Model.layout`` unchanged."""
+    parts = path.split(".")
+    folder = _STUB.parent
+    while len(parts) > 1 and (
+        (folder / parts[0]).is_dir() or (folder / f"{parts[0]}.py").is_file()
+    ):
+        folder = folder / parts.pop(0)
+    return ".".join(parts)
+
+
 class SphinxRoles(griffe.Extension):
     """Rewrite ``:role:`target``` in every docstring before it is parsed."""
 
@@ -38,12 +51,13 @@ class SphinxRoles(griffe.Extension):
 
     def _replace(self, match: re.Match) -> str:
         target = match.group(2).strip().removesuffix("()")
-        short = target.removeprefix("ride_jax.")
-        short = re.sub(r"^_\w+\.", "", short)  # ride_jax._road.roads.EventRoad -> EventRoad
-        shown = short.rsplit(".", 1)[-1] if match.group(1) else short
+        path = target.removeprefix("ride_jax.")
+        short = _without_module(path)
         if short in self.public:
+            shown = short.rsplit(".", 1)[-1] if match.group(1) else short
             return f"[`{shown}`][ride_jax.{short}]"
-        return f"`{shown}`"
+        # A private name keeps its module, so the reader can find it.
+        return f"`{path.rsplit('.', 1)[-1] if match.group(1) else path}`"
 
     def on_instance(self, *, obj: griffe.Object, **kwargs) -> None:
         if obj.docstring is not None and ":" in obj.docstring.value:
