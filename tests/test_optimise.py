@@ -400,3 +400,46 @@ def test_pareto_front_matches_the_closed_form():
     np.testing.assert_allclose(front.comfort, 0.3 * (front.limit / 0.030) ** -2.5, rtol=1e-4)
     np.testing.assert_allclose(front.measure, front.limit, rtol=1e-4)
     np.testing.assert_allclose(front.x[:, 0], 1e4 * (front.limit / 0.030) ** -5, rtol=1e-4)
+
+
+def test_solve_pieces_model_points_and_selection():
+    """The solve's pieces on their own: the model at a batch of points (values and Jacobian in
+    the unbounded z, against central differences of the same map), and the selection (the
+    feasible start of least f; never a NaN start, even with the least f)."""
+    from ride_jax._design.optimise import Evaluator, _model_points, _solve_result
+    from ride_jax._design.space import to_design
+
+    lower, upper, logs = jnp.array([0.0, 0.0]), jnp.array([5.0, 5.0]), jnp.array([False, False])
+    points = _model_points(Evaluator(quadratic, "quadratic"), lower, upper, logs, 1e-6)
+    z = jnp.array([[0.3, -0.2], [1.1, 0.4]])
+    p = points(z, jnp.zeros(2))
+    h = 1e-6
+    for s in range(2):
+        x = to_design(z[s], lower, upper, logs)
+        f, g = quadratic(x, None)
+        assert float(p.f[s]) == pytest.approx(float(f), rel=1e-12)
+        np.testing.assert_allclose(p.g[s], np.asarray(g) + 1e-6, rtol=1e-12)
+        for i in range(2):
+            e = jnp.zeros(2).at[i].set(h)
+            up = quadratic(to_design(z[s] + e, lower, upper, logs), None)
+            down = quadratic(to_design(z[s] - e, lower, upper, logs), None)
+            assert float(p.jf[s, i]) == pytest.approx(float(up[0] - down[0]) / (2 * h), rel=1e-6)
+            np.testing.assert_allclose(p.jg[s, :, i], (up[1] - down[1]) / (2 * h), rtol=1e-6)
+    # Selection: start 0 infeasible, 1 NaN with the least f, 2 and 3 feasible (3 the lesser f).
+    n = 4
+    out = {
+        "f": np.array([0.1, -5.0, 2.0, 1.5]),
+        "g": np.array([[0.2], [np.nan], [-0.1], [-0.3]]),
+        "nan": np.array([False, True, False, False]),
+        "outer": np.array([3, 1, 4, 2]),
+        "steps": np.zeros(n, int),
+        "hist_f": np.zeros((n, 1)),
+        "hist_g": np.zeros((n, 1, 1)),
+        "hist_x": np.zeros((n, 1, 2)),
+        "hist_outer": np.zeros((n, 1)),
+    }
+    out |= {k: np.zeros((n, 2)) for k in ("x", "lam")} | {"converged": np.ones(n, bool)}
+    out |= {"extras": None, "extras0": None, "f0": out["f"], "g0": out["g"]}
+    r = _solve_result(out, 0.0, None)
+    assert r.best == 3 and r.feasible.tolist() == [False, False, True, True]
+    assert r.nan.tolist() == [False, True, False, False] and r.outer_iterations == 4

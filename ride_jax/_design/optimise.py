@@ -443,6 +443,8 @@ def trial_point(inner: InnerState) -> jax.Array:
 
 
 class _Carry(NamedTuple):
+    """The state of :func:`_solve_program`'s loop, every start at once (leading axis S)."""
+
     it: jax.Array
     scale: jax.Array
     al: ALState
@@ -453,6 +455,136 @@ class _Carry(NamedTuple):
     hist_g: jax.Array
     hist_z: jax.Array
     hist_outer: jax.Array
+
+
+class _Loop(NamedTuple):
+    """What every iteration of :func:`_solve_program`'s loop uses, fixed at trace time: the
+    vmapped model ``evaluate(z, aux) -> Point``, the starts ``z0`` (S, n) in ``z``, and the
+    vmapped inner and outer updates (``begin``, ``judge``, ``outer``)."""
+
+    evaluate: Callable
+    aux: Any
+    z0: jax.Array
+    rho0: Any
+    begin: Callable
+    judge: Callable
+    outer: Callable
+    rows: int
+
+
+def _model_points(evaluator, lower, upper, log_scale, feasibility_tol) -> Callable:
+    """The model at a batch of points ``z`` (S, n), jitted and vmapped: a :class:`Point` each,
+    with values and (forward-mode, or the evaluator's) Jacobian in ``z``."""
+
+    def point_at(z, a):
+        def values(zz):
+            f, g, extras = _split(evaluator(to_design(zz, lower, upper, log_scale), a))
+            g = jnp.reshape(g, (-1,)) + feasibility_tol  # aim inside: g <= 0 exactly at the end
+            return (f, g), (f, g, extras)
+
+        (jf, jg), (f, g, extras) = evaluator.jacobian(values, has_aux=True)(z)
+        return Point(z, f, g, jf, jg, extras)
+
+    return jax.jit(jax.vmap(point_at))
+
+
+def _nans(tree):
+    """A PyTree of the shapes of ``tree`` filled with NaN (0 for integers and booleans)."""
+
+    def fill(s):
+        return jnp.full(s.shape, jnp.nan if jnp.issubdtype(s.dtype, jnp.inexact) else 0, s.dtype)
+
+    return jax.tree.map(fill, tree)
+
+
+def _initial_carry(loop: _Loop, shape: Point) -> _Carry:
+    """The loop's state before its first iteration, from the model's output ``shape``: only the
+    structure (the first iteration evaluates the starts and begins from them)."""
+    blank = _nans(shape)
+    n_starts, n = loop.z0.shape
+    m = shape.g.shape[1]
+    al0 = jax.vmap(lambda f, g: initial_state(f, g, loop.rho0))(blank.f, blank.g)
+    scale0 = jnp.ones((), dtype=blank.f.dtype)
+    return _Carry(
+        it=jnp.asarray(0),
+        scale=scale0,
+        al=al0,
+        inner=_nans(jax.eval_shape(loop.begin, blank, al0, scale0)),
+        first=blank,
+        steps_total=jnp.zeros(n_starts, int),
+        hist_f=jnp.full((n_starts, loop.rows), jnp.nan),
+        hist_g=jnp.full((n_starts, loop.rows, m), jnp.nan),
+        hist_z=jnp.full((n_starts, loop.rows, n), jnp.nan),
+        hist_outer=jnp.zeros((n_starts, loop.rows), int),
+    )
+
+
+def _loop_step(loop: _Loop, c: _Carry) -> _Carry:
+    """One iteration of the loop: the model once at every start's next point, then each start's
+    state machine (trial judged, step accepted, inner run ended and outer update)."""
+    n_starts = loop.z0.shape[0]
+    first = c.it == 0
+    z = jnp.where(first, loop.z0, jax.vmap(trial_point)(c.inner))
+    point = loop.evaluate(z, loop.aux)
+    # The first iteration: the starts' scale and state (one code path with the later ones,
+    # so the optimiser's update appears twice in the program, not three times).
+    finite = jax.vmap(lambda p: p.finite)(point)
+    typical = jnp.nanmedian(jnp.where(finite, jnp.abs(point.f), jnp.nan))
+    scale = jnp.where(
+        first, jnp.where(jnp.isfinite(typical) & (typical > 0), typical, 1.0), c.scale
+    )
+    al_first = jax.vmap(lambda f, g: initial_state(f, g, loop.rho0))(point.f, point.g)
+    al_first = al_first._replace(nan=~finite, active=finite)
+    # Later iterations: judge the trial, then an outer update where an inner run ended.
+    inner, accepted, finished = loop.judge(c.inner, point, c.al, scale)
+    accepted = accepted & c.al.active & ~first
+    finished = finished & c.al.active & ~first
+    inner = jax.tree.map(lambda a, b: _where_rows(c.al.active, a, b), inner, c.inner)
+    al = loop.outer(c.al, inner.point, finished)
+    al = jax.tree.map(lambda a, b: jnp.where(first, a, b), al_first, al)
+    base = jax.tree.map(lambda a, b: jnp.where(first, a, b), point, inner.point)
+    restarted = loop.begin(base, al, scale)
+    inner = jax.tree.map(lambda a, b: _where_rows(finished | first, a, b), restarted, inner)
+    row = jnp.minimum(c.steps_total, loop.rows - 1)
+    put = lambda h, v: h.at[jnp.arange(n_starts), row].set(  # noqa: E731
+        _where_rows(accepted, v, h[jnp.arange(n_starts), row])
+    )
+    return c._replace(
+        it=c.it + 1,
+        scale=scale,
+        al=al,
+        inner=inner,
+        first=jax.tree.map(lambda a, b: jnp.where(first, a, b), point, c.first),
+        steps_total=c.steps_total + accepted,
+        hist_f=put(c.hist_f, point.f),
+        hist_g=put(c.hist_g, point.g),
+        hist_z=put(c.hist_z, point.z),
+        hist_outer=put(c.hist_outer, c.al.outer + 1),
+    )
+
+
+def _program_output(c: _Carry, lower, upper, log_scale, feasibility_tol) -> dict[str, Any]:
+    """The loop's final state as :func:`solve` reads it: designs in physical units,
+    constraints without the ``feasibility_tol`` shift."""
+    to_x = jax.vmap(lambda z: to_design(z, lower, upper, log_scale))
+    return dict(
+        x=to_x(c.inner.point.z),
+        f=c.inner.point.f,
+        g=c.inner.point.g - feasibility_tol,
+        extras=c.inner.point.extras,
+        f0=c.first.f,
+        g0=c.first.g - feasibility_tol,
+        extras0=c.first.extras,
+        lam=c.al.lam,
+        nan=c.al.nan,
+        converged=c.al.converged,
+        outer=c.al.outer,
+        steps=c.steps_total,
+        hist_f=c.hist_f,
+        hist_g=c.hist_g - feasibility_tol,
+        hist_x=jax.vmap(to_x)(c.hist_z),
+        hist_outer=c.hist_outer,
+    )
 
 
 @functools.partial(
@@ -480,28 +612,18 @@ def _solve_program(
     """Every start's whole augmented-Lagrangian optimisation in one ``lax.while_loop``.
 
     Each iteration evaluates the model once for every start (values and forward-mode Jacobian,
-    vmapped): the first iteration at the starts, later ones at each start's line-search trial.
-    The model is traced once, so the program compiles about as fast as the model's Jacobian.
+    vmapped): the first iteration at the starts, later ones at each start's line-search trial
+    (:func:`_loop_step`). The model is traced once, so the program compiles about as fast as the
+    model's Jacobian.
     """
-
-    def point_at(z, a):
-        def values(zz):
-            f, g, extras = _split(evaluator(to_design(zz, lower, upper, log_scale), a))
-            g = jnp.reshape(g, (-1,)) + feasibility_tol  # aim inside: g <= 0 exactly at the end
-            return (f, g), (f, g, extras)
-
-        (jf, jg), (f, g, extras) = evaluator.jacobian(values, has_aux=True)(z)
-        return Point(z, f, g, jf, jg, extras)
-
     # The model is traced once, by eval_shape, whose output shapes size the loop's carry; the
     # loop body calls the same jit, which finds that trace in jit's cache and adds one call to
     # the program (not the model's thousands of operations a second time).
     z_shape = jax.ShapeDtypeStruct(x0.shape, jnp.result_type(float))
-    evaluate = jax.jit(jax.vmap(point_at))
+    evaluate = _model_points(evaluator, lower, upper, log_scale, feasibility_tol)
     shape = jax.eval_shape(evaluate, z_shape, aux)
 
     z0 = jax.vmap(lambda x: from_design(x, lower, upper, log_scale))(x0)
-    n_starts, n = z0.shape
     opts = dict(method=method, learning_rate=learning_rate)
     step_opts = dict(
         **opts, max_inner=max_inner, grad_tol=grad_tol, max_linesearch_steps=max_linesearch_steps
@@ -526,97 +648,14 @@ def _solve_program(
         )(al, point.f, point.g)
         return jax.tree.map(lambda a, b: _where_rows(finished, a, b), upd, al)
 
-    def nans(tree):
-        def fill(s):
-            return jnp.full(
-                s.shape, jnp.nan if jnp.issubdtype(s.dtype, jnp.inexact) else 0, s.dtype
-            )
-
-        return jax.tree.map(fill, tree)
-
-    blank = nans(shape)
-    m = shape.g.shape[1]
-    al0 = jax.vmap(lambda f, g: initial_state(f, g, rho0))(blank.f, blank.g)
-    scale0 = jnp.ones((), dtype=blank.f.dtype)
-    rows = max_outer * max_inner
-    carry = _Carry(
-        it=jnp.asarray(0),
-        scale=scale0,
-        al=al0,
-        # Only the structure: the first iteration evaluates the starts and begins from them.
-        inner=nans(jax.eval_shape(begin, blank, al0, scale0)),
-        first=blank,
-        steps_total=jnp.zeros(n_starts, int),
-        hist_f=jnp.full((n_starts, rows), jnp.nan),
-        hist_g=jnp.full((n_starts, rows, m), jnp.nan),
-        hist_z=jnp.full((n_starts, rows, n), jnp.nan),
-        hist_outer=jnp.zeros((n_starts, rows), int),
-    )
+    loop = _Loop(evaluate, aux, z0, rho0, begin, judge, outer, rows=max_outer * max_inner)
     max_it = 1 + max_outer * max_inner * max_linesearch_steps
 
     def cond(c):
         return (c.it == 0) | ((c.it < max_it) & jnp.any(c.al.active))
 
-    def body(c):
-        first = c.it == 0
-        z = jnp.where(first, z0, jax.vmap(trial_point)(c.inner))
-        point = evaluate(z, aux)
-        # The first iteration: the starts' scale and state (one code path with the later ones,
-        # so the optimiser's update appears twice in the program, not three times).
-        finite = jax.vmap(lambda p: p.finite)(point)
-        typical = jnp.nanmedian(jnp.where(finite, jnp.abs(point.f), jnp.nan))
-        scale = jnp.where(
-            first, jnp.where(jnp.isfinite(typical) & (typical > 0), typical, 1.0), c.scale
-        )
-        al_first = jax.vmap(lambda f, g: initial_state(f, g, rho0))(point.f, point.g)
-        al_first = al_first._replace(nan=~finite, active=finite)
-        # Later iterations: judge the trial, then an outer update where an inner run ended.
-        inner, accepted, finished = judge(c.inner, point, c.al, scale)
-        accepted = accepted & c.al.active & ~first
-        finished = finished & c.al.active & ~first
-        inner = jax.tree.map(lambda a, b: _where_rows(c.al.active, a, b), inner, c.inner)
-        al = outer(c.al, inner.point, finished)
-        al = jax.tree.map(lambda a, b: jnp.where(first, a, b), al_first, al)
-        base = jax.tree.map(lambda a, b: jnp.where(first, a, b), point, inner.point)
-        restarted = begin(base, al, scale)
-        inner = jax.tree.map(lambda a, b: _where_rows(finished | first, a, b), restarted, inner)
-        row = jnp.minimum(c.steps_total, rows - 1)
-        put = lambda h, v: h.at[jnp.arange(n_starts), row].set(  # noqa: E731
-            _where_rows(accepted, v, h[jnp.arange(n_starts), row])
-        )
-        return c._replace(
-            it=c.it + 1,
-            scale=scale,
-            al=al,
-            inner=inner,
-            first=jax.tree.map(lambda a, b: jnp.where(first, a, b), point, c.first),
-            steps_total=c.steps_total + accepted,
-            hist_f=put(c.hist_f, point.f),
-            hist_g=put(c.hist_g, point.g),
-            hist_z=put(c.hist_z, point.z),
-            hist_outer=put(c.hist_outer, c.al.outer + 1),
-        )
-
-    c = jax.lax.while_loop(cond, body, carry)
-    to_x = jax.vmap(lambda z: to_design(z, lower, upper, log_scale))
-    return dict(
-        x=to_x(c.inner.point.z),
-        f=c.inner.point.f,
-        g=c.inner.point.g - feasibility_tol,
-        extras=c.inner.point.extras,
-        f0=c.first.f,
-        g0=c.first.g - feasibility_tol,
-        extras0=c.first.extras,
-        lam=c.al.lam,
-        nan=c.al.nan,
-        converged=c.al.converged,
-        outer=c.al.outer,
-        steps=c.steps_total,
-        hist_f=c.hist_f,
-        hist_g=c.hist_g - feasibility_tol,
-        hist_x=jax.vmap(to_x)(c.hist_z),
-        hist_outer=c.hist_outer,
-    )
+    c = jax.lax.while_loop(cond, functools.partial(_loop_step, loop), _initial_carry(loop, shape))
+    return _program_output(c, lower, upper, log_scale, feasibility_tol)
 
 
 def _where_rows(mask, a, b):
@@ -736,6 +775,59 @@ def _check_solve_arguments(lower, upper, x0, log_scale, method, max_outer):
     return lower, upper, x0, log_scale
 
 
+def _evaluator_with_aux(evaluate: Callable, aux: Any, n_starts: int) -> tuple[Evaluator, Any]:
+    """``evaluate`` as an :class:`Evaluator` of ``(x, aux)`` and the per-start ``aux`` (S, ...)
+    it takes (zeros, ignored, where ``aux`` is None)."""
+    evaluator = evaluate if isinstance(evaluate, Evaluator) else Evaluator(evaluate, evaluate)
+    if aux is not None:
+        return evaluator, _batched_aux(aux, n_starts)
+    wrapped = Evaluator(
+        lambda x, _a: evaluator(x, None),
+        ("no aux", evaluator),
+        forward=evaluator.jacobian is jax.jacfwd,
+        fingerprint=(None if evaluator.fingerprint is None else ["no aux", evaluator.fingerprint]),
+    )
+    return wrapped, as_jax_arrays(np.zeros(n_starts))
+
+
+def _solve_result(
+    out: dict[str, np.ndarray], t_start: float, progress: Callable[[str], None] | None
+) -> SolveResult:
+    """The selection: :func:`_solve_program`'s output (as numpy) read into a
+    :class:`SolveResult`, with the best start (:func:`best_start`) and a summary line."""
+    n_starts = out["f"].shape[0]
+    f = out["f"].astype(float)
+    g = out["g"].astype(float).reshape(n_starts, -1)
+    nan = out["nan"] | ~(np.isfinite(f) & np.all(np.isfinite(g), axis=-1))
+    feasible = ~nan & (max_violation(g) <= 0.0)
+    outer_iterations = int(np.max(out["outer"], initial=1))
+    if progress is not None:
+        best = float(np.min(f[feasible])) if np.any(feasible) else None
+        progress(
+            f"[{time.perf_counter() - t_start:6.1f} s] {outer_iterations} outer iterations: "
+            f"{int(np.sum(feasible))}/{n_starts} starts feasible, "
+            + (f"best objective {best:.6g}" if best is not None else "none feasible")
+        )
+    return SolveResult(
+        x=out["x"],
+        objective=f,
+        constraints=g,
+        multipliers=out["lam"],
+        feasible=feasible,
+        nan=nan,
+        converged=out["converged"],
+        outer_iterations=max(outer_iterations, 1),
+        inner_iterations=out["steps"].astype(int),
+        best=best_start(f, g, nan),
+        history=[_history(out, s) for s in range(n_starts)],
+        wall_time_s=time.perf_counter() - t_start,
+        extras=out["extras"],
+        extras_initial=out["extras0"],
+        objective_initial=out["f0"].astype(float),
+        constraints_initial=out["g0"].astype(float).reshape(n_starts, -1),
+    )
+
+
 def solve(
     evaluate: Callable[[jax.Array, Any], tuple[jax.Array, jax.Array]],
     lower: Sequence[float],
@@ -812,19 +904,7 @@ def solve(
     if max_inner is None:
         max_inner = 60 if method == "lbfgs" else 400
     n_starts = x0.shape[0]
-    evaluator = evaluate if isinstance(evaluate, Evaluator) else Evaluator(evaluate, evaluate)
-    if aux is None:
-        wrapped = Evaluator(
-            lambda x, _a: evaluator(x, None),
-            ("no aux", evaluator),
-            forward=evaluator.jacobian is jax.jacfwd,
-            fingerprint=(
-                None if evaluator.fingerprint is None else ["no aux", evaluator.fingerprint]
-            ),
-        )
-        aux_b = as_jax_arrays(np.zeros(n_starts))
-    else:
-        wrapped, aux_b = evaluator, _batched_aux(aux, n_starts)
+    wrapped, aux_b = _evaluator_with_aux(evaluate, aux, n_starts)
     if progress is not None:
         # The whole optimisation is one program: nothing can be reported from inside it (a host
         # callback would keep it out of the persistent compilation cache), so say what is coming.
@@ -864,37 +944,7 @@ def solve(
         # 4.90 against 5.46 s median with its figures' preparation in a background thread
         # started with the command; BENCHMARKS.md, 2026-12-18, eleventh session).
         while_running()
-    out = jax.tree.map(np.asarray, out)
-    f = out["f"].astype(float)
-    g = out["g"].astype(float).reshape(n_starts, -1)
-    nan = out["nan"] | ~(np.isfinite(f) & np.all(np.isfinite(g), axis=-1))
-    feasible = ~nan & (max_violation(g) <= 0.0)
-    outer_iterations = int(np.max(out["outer"], initial=1))
-    if progress is not None:
-        best = float(np.min(f[feasible])) if np.any(feasible) else None
-        progress(
-            f"[{time.perf_counter() - t_start:6.1f} s] {outer_iterations} outer iterations: "
-            f"{int(np.sum(feasible))}/{n_starts} starts feasible, "
-            + (f"best objective {best:.6g}" if best is not None else "none feasible")
-        )
-    return SolveResult(
-        x=out["x"],
-        objective=f,
-        constraints=g,
-        multipliers=out["lam"],
-        feasible=feasible,
-        nan=nan,
-        converged=out["converged"],
-        outer_iterations=max(outer_iterations, 1),
-        inner_iterations=out["steps"].astype(int),
-        best=best_start(f, g, nan),
-        history=[_history(out, s) for s in range(n_starts)],
-        wall_time_s=time.perf_counter() - t_start,
-        extras=out["extras"],
-        extras_initial=out["extras0"],
-        objective_initial=out["f0"].astype(float),
-        constraints_initial=out["g0"].astype(float).reshape(n_starts, -1),
-    )
+    return _solve_result(jax.tree.map(np.asarray, out), t_start, progress)
 
 
 # -- design optimisation ---------------------------------------------------------------------------
