@@ -2,6 +2,8 @@
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -117,3 +119,101 @@ def test_bad_input():
         C.comfort_band(-0.1)
     with pytest.raises(ValueError, match="exposure_h"):
         C.health_caution_zone(30.0)
+
+
+# --- jit, vmap and grad give the eager values ---------------------------------------------------
+
+DT = 2e-3
+
+
+def _batch(n=2500, batch=3, seed=3):
+    """Random signals with a shock each (so that MTVV, crest factor and VDV see a peak)."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(batch, n)) * np.array([0.3, 1.0, 2.5])[:batch, None]
+    x[:, n // 2 : n // 2 + 20] += 4.0
+    return x
+
+
+SCALAR_METRICS = {
+    "weighted_rms": lambda s, w="Wk": C.weighted_rms(s, DT, w),
+    "vdv": lambda s, w="Wk": C.vdv(s, DT, w),
+    "mtvv": lambda s, w="Wk": C.mtvv(s, DT, weighting=w),
+    "crest_factor": lambda s, w="Wk": C.crest_factor(s, DT, w),
+}
+
+
+@pytest.mark.parametrize("weighting", ["Wk", "Wd", None])
+@pytest.mark.parametrize("name", sorted(SCALAR_METRICS))
+def test_jit_and_vmap_equal_eager(name, weighting):
+    f = SCALAR_METRICS[name]
+    x = _batch()
+    loop = np.array([float(f(s, weighting)) for s in x])  # eager, one signal at a time
+    batched = np.asarray(f(x, weighting))
+    jitted = np.asarray(jax.jit(lambda s: f(s, weighting))(x))
+    vmapped = np.asarray(jax.vmap(lambda s: f(s, weighting))(x))
+    np.testing.assert_allclose(batched, loop, rtol=1e-12)
+    np.testing.assert_allclose(jitted, loop, rtol=1e-12)
+    np.testing.assert_allclose(vmapped, loop, rtol=1e-12)
+
+
+def test_running_rms_and_comfort_metrics_under_jit_and_vmap():
+    x = _batch()
+    run = lambda s: C.running_rms(s, DT, tau=1.0)  # noqa: E731
+    loop = np.stack([np.asarray(run(s)) for s in x])
+    np.testing.assert_allclose(np.asarray(jax.jit(run)(x)), loop, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(jax.vmap(run)(x)), loop, rtol=1e-12)
+    eager = [C.comfort_metrics(s, DT).to_dict() for s in x]
+    batched = jax.vmap(jax.jit(lambda s: C.comfort_metrics(s, DT)))(x).to_dict()
+    for key in eager[0]:
+        want = [e[key] for e in eager]
+        if key == "duration":
+            assert batched[key] == want[0] == x.shape[1] * DT
+        elif key == "basic_method_adequate":
+            assert batched[key] == want
+        else:
+            np.testing.assert_allclose(batched[key], want, rtol=1e-12, err_msg=key)
+
+
+def _central_difference(f, x, direction):
+    """Directional derivative by central differences, step sqrt(eps) times the signal's scale,
+    and the round-off bound of the difference (about eps |f| / h)."""
+    eps = np.finfo(float).eps
+    h = math.sqrt(eps) * float(np.max(np.abs(x)))
+    fd = (float(f(x + h * direction)) - float(f(x - h * direction))) / (2 * h)
+    return fd, 10 * eps * abs(float(f(x))) / h
+
+
+@pytest.mark.parametrize("name", ["weighted_rms", "vdv", "mtvv", "crest_factor"])
+def test_grad_against_central_differences(name):
+    f = lambda s: SCALAR_METRICS[name](s)  # noqa: E731
+    x = _batch(n=1500)[1]
+    rng = np.random.default_rng(7)
+    g = np.asarray(jax.grad(f)(jnp.asarray(x)))
+    for _ in range(3):
+        v = rng.normal(size=x.shape)
+        fd, round_off = _central_difference(f, x, v)
+        # Truncation (h^2 times the third derivative, about 1e-8 relative) and round-off.
+        np.testing.assert_allclose(g @ v, fd, rtol=1e-6, atol=round_off)
+    # and the gradient of the jitted function is the same
+    np.testing.assert_allclose(np.asarray(jax.jit(jax.grad(f))(x)), g, rtol=1e-12, atol=1e-15)
+
+
+def test_a_metric_compiles_once_for_repeated_shapes():
+    x = _batch()
+    f = jax.jit(lambda s: C.vdv(s, DT))
+    f(x)
+    f(x + 1.0)
+    assert f._cache_size() == 1
+
+
+def test_bad_input_under_jit():
+    # A traced step cannot set the FFT length; a traced signal is not checked for NaN (it cannot
+    # be), but its shape is.
+    with pytest.raises(ValueError, match="dt must be a concrete number"):
+        jax.jit(C.weighted_rms)(np.ones(50), 0.01)
+    with pytest.raises(ValueError, match="tau must be a concrete number"):
+        jax.jit(lambda s, t: C.mtvv(s, 0.01, tau=t))(np.ones(500), 1.0)
+    with pytest.raises(ValueError, match="at least 2 samples"):
+        jax.jit(lambda s: C.vdv(s, 0.01))(np.ones(1))
+    with pytest.raises(ValueError, match="one signal"):
+        jax.jit(lambda s: C.comfort_metrics(s, 0.01))(np.ones((2, 500)))

@@ -5,6 +5,8 @@ evaluated by quadrature and against the tone-burst responses derived analyticall
 import json
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from scipy import integrate
@@ -270,8 +272,8 @@ def test_signal_assessment_of_sines():
     assert r.vdv_source == "measured"
     # MTVV of each axis's own weighting (the integrators themselves are checked above; here the
     # Wd start-up overshoot lifts both MTVVs 4 % above the steady r.m.s. in the first second).
-    assert r.mtvv_linear["x"] == pytest.approx(rj.mtvv(x, dt, weighting="Wd"), rel=1e-14)
-    assert r.mtvv_exponential["z"] == pytest.approx(rj.exponential_mtvv(z, dt), rel=1e-14)
+    assert r.mtvv_linear["x"] == pytest.approx(float(rj.mtvv(x, dt, weighting="Wd")), rel=1e-14)
+    assert r.mtvv_exponential["z"] == pytest.approx(float(rj.exponential_mtvv(z, dt)), rel=1e-14)
     assert 1 <= r.mtvv_linear["x"] / (wd / math.sqrt(2)) < 1.05
     # MSDV: Wf of both components over the whole 8 h day.
     aw_wf = math.hypot(wf_magnitude(4.0) * 0.8, wf_magnitude(0.2) * 1.2) / math.sqrt(2)
@@ -318,3 +320,31 @@ def test_signal_assessment_of_sines():
 def test_bad_input(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+# --- jit, vmap and grad -------------------------------------------------------------------------
+
+
+def test_signal_functions_under_jit_and_vmap_equal_eager():
+    dt = 0.01
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(3, 4000)) * np.array([0.5, 1.0, 2.0])[:, None]
+    calls = {
+        "exponential_running_rms": lambda s: rj.exponential_running_rms(s, dt, tau=0.5),
+        "exponential_mtvv": lambda s: rj.exponential_mtvv(s, dt),
+        "motion_sickness_dose": lambda s: rj.motion_sickness_dose(s, dt),
+    }
+    for name, f in calls.items():
+        loop = np.stack([np.asarray(f(s)) for s in x])
+        np.testing.assert_allclose(np.asarray(jax.jit(f)(x)), loop, rtol=1e-12, err_msg=name)
+        np.testing.assert_allclose(np.asarray(jax.vmap(f)(x)), loop, rtol=1e-12, err_msg=name)
+
+
+def test_exposure_formulas_take_traced_values():
+    # d A(8) / d a_w = k sqrt(T / 8 h); d MSDV / d a_wf = sqrt(T); the clip at 100 % has slope 0.
+    g = jax.grad(lambda a: rj.daily_exposure(a, 2.0, axis="x"))(0.3)
+    np.testing.assert_allclose(g, 1.4 * math.sqrt(2.0 / 8.0), rtol=1e-15)
+    g = jax.grad(lambda a: rj.motion_sickness_dose_stationary(a, 100.0))(0.2)
+    np.testing.assert_allclose(g, 10.0, rtol=1e-15)
+    f = jax.jit(rj.illness_percentage)
+    np.testing.assert_allclose(f(jnp.array([30.0, 600.0])), [10.0, 100.0], rtol=1e-15)

@@ -42,8 +42,12 @@ first-order-hold recursion), so a sine's steady mean square is exact and the rip
 ``(2 pi f dt)^2 / 12`` of the ripple. The maximum is the MTVV with exponential averaging, beside the
 linear-window MTVV of :func:`ride_jax.mtvv`.
 
-Everything here takes concrete numbers or sampled signals and evaluates with numpy: these are
-reporting tools, not traced code.
+The signal functions (the exponential running r.m.s. and its MTVV, the MSDV of a signal) run the
+jnp kernels of :mod:`ride_jax._comfort.metrics` and work under ``jax.jit``, ``jax.vmap`` and
+``jax.grad`` of the signal (``dt`` and ``tau`` static); the exposure formulas are plain arithmetic
+on their value arguments (a_w, VDV, MSDV), so those may be traced too. Concrete values are
+validated at the boundary; the assessments (:func:`exposure_assessment`) are reports of concrete
+numbers.
 """
 
 from __future__ import annotations
@@ -52,9 +56,20 @@ import dataclasses
 import math
 from collections.abc import Mapping
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from .metrics import health_assessment, health_caution_zone, mtvv, vdv, weighted_rms
+from .._checks import check_rule, is_concrete
+from .metrics import (
+    aw_kernel,
+    health_assessment,
+    health_caution_zone,
+    mtvv_kernel,
+    signal_metric,
+    vdv_kernel,
+    window_samples,
+)
 from .weighting import check_signal, weight_signal
 
 __all__ = [
@@ -102,20 +117,11 @@ _ANNEX_B_RANGE_H = (1.0 / 6.0, 24.0)
 # --- argument checks ---------------------------------------------------------------------------
 
 
-def _number(name: str, value, unit: str, *, positive: bool) -> np.ndarray:
-    """Array of a finite value >= 0 (or > 0); ValueError naming ``name`` otherwise."""
-    if isinstance(value, str | bytes):
-        raise ValueError(f"{name} must be a number of {unit}, got {value!r}")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number of {unit}, got {value!r}") from None
-    ok = np.isfinite(arr) & ((arr > 0) if positive else (arr >= 0))
-    if not np.all(ok):
-        bad = float(arr[~ok].ravel()[0]) if arr.ndim else float(arr)
-        rule = "> 0" if positive else ">= 0"
-        raise ValueError(f"{name} must be {rule} {unit} and finite, got {bad!r}")
-    return arr
+def _number(name: str, value, unit: str, *, positive: bool):
+    """A concrete value checked finite and >= 0 (or > 0), as a float array; a traced value as it
+    is (ValueError naming ``name`` otherwise)."""
+    check_rule(name, value, "pos" if positive else "nonneg", unit)
+    return np.asarray(value, dtype=float) if is_concrete(value) else value
 
 
 def _exposure_hours(exposure_h) -> float:
@@ -222,9 +228,13 @@ def exposure_time_to_reach(aw, a8=EU_A8_ACTION, *, axis: str = "z") -> np.ndarra
     """
     k = _axis(axis)
     a = _number("aw", aw, "m/s^2", positive=False)
-    target = float(_number("a8", a8, "m/s^2", positive=True))
+    return _time_to_reach(REFERENCE_H, _number("a8", a8, "m/s^2", positive=True), k * a, 2)
+
+
+def _time_to_reach(scale_h: float, target, value, power: int):
+    """``scale_h (target / value)^power``, h: ``inf`` where ``value`` is 0."""
     with np.errstate(divide="ignore"):
-        return REFERENCE_H * (target / (k * a)) ** 2
+        return scale_h * (float(target) / value) ** power
 
 
 def vdv_exposure_time_to_reach(
@@ -241,18 +251,13 @@ def vdv_exposure_time_to_reach(
         vdv_target: daily VDV to reach, m/s^1.75 (> 0); default the action value 9.1 (limit: 21).
         axis: ``"x"``, ``"y"`` (k = 1.4) or ``"z"`` (k = 1).
 
-    Returns:
-        hours, the shape of ``vdv_measured``.
-
-    Raises:
-        ValueError: for a negative or non-finite value or an unknown axis.
+    Returns hours, the shape of ``vdv_measured``; errors as :func:`exposure_time_to_reach`.
     """
     k = _axis(axis)
     v = _number("vdv", vdv_measured, "m/s^1.75", positive=False)
     t_meas = float(_number("measured_s", measured_s, "s", positive=True))
-    target = float(_number("vdv_target", vdv_target, "m/s^1.75", positive=True))
-    with np.errstate(divide="ignore"):
-        return t_meas / 3600.0 * (target / (k * v)) ** 4
+    target = _number("vdv_target", vdv_target, "m/s^1.75", positive=True)
+    return _time_to_reach(t_meas / 3600.0, target, k * v, 4)
 
 
 def _verdict(value: float, action: float, limit: float) -> str:
@@ -274,43 +279,47 @@ def _hold_coefficients(h: float) -> tuple[float, float, float]:
     return alpha, c_new, -math.expm1(-h) - c_new
 
 
-def _exponential_mean_square(u: np.ndarray, h: float) -> np.ndarray:
-    """First-order recursion of the mean square, vectorised by blocks.
+def exponential_kernel(a, dt: float, tau: float) -> jax.Array:
+    """Exponential running r.m.s. of a weighted signal (time constant ``tau`` s, static).
 
-    Within a block starting after sample ``s``, ``y_{s+j} = exp(-h j) (y_s + sum_i exp(h i)
-    v_{s+i})``: a cumulative sum of positive terms (no cancellation), with blocks short enough
-    (``h j <= 300``) that ``exp(h j)`` cannot overflow.
+    The mean square obeys ``y_k = exp(-h) y_{k-1} + c_new u_k + c_old u_{k-1}`` (``u = a^2``,
+    ``h = dt / tau``, ``y_0 = 0``: nothing integrated yet); the linear recursion runs as an
+    associative scan of ``(decay, input)`` pairs: log-depth, and no growing factor to overflow.
     """
-    _, c_new, c_old = _hold_coefficients(h)  # alpha = exp(-h) enters as the growth factor
-    v = np.zeros_like(u)  # v_0 = 0: y_0 = 0, nothing has been integrated yet
-    v[..., 1:] = c_new * u[..., 1:] + c_old * u[..., :-1]
-    n = u.shape[-1]
-    block = max(1, int(300.0 / h))
-    y = np.empty_like(u)
-    state = np.zeros(u.shape[:-1])  # y before the first sample: at rest
-    for start in range(0, n, block):
-        stop = min(n, start + block)
-        grow = np.exp(h * np.arange(1, stop - start + 1))
-        y[..., start:stop] = (state[..., None] + np.cumsum(v[..., start:stop] * grow, axis=-1)) / (
-            grow
-        )
-        state = y[..., stop - 1]
-    return y
+    alpha, c_new, c_old = _hold_coefficients(dt / tau)
+    u = a**2
+    v = jnp.concatenate([jnp.zeros_like(u[..., :1]), c_new * u[..., 1:] + c_old * u[..., :-1]], -1)
+
+    def combine(left, right):
+        return left[0] * right[0], right[0] * left[1] + right[1]
+
+    _, y = jax.lax.associative_scan(combine, (jnp.full_like(v, alpha), v), axis=-1)
+    return jnp.sqrt(jnp.maximum(y, 0.0))
+
+
+def exponential_mtvv_kernel(a, dt: float, tau: float) -> jax.Array:
+    """The largest exponential running r.m.s."""
+    return jnp.max(exponential_kernel(a, dt, tau), axis=-1)
+
+
+def msdv_kernel(a, dt: float, _) -> jax.Array:
+    """MSDV ``(sum a^2 dt)^(1/2)``, as ``a_w T^(1/2)``."""
+    return aw_kernel(a, dt, 0) * math.sqrt(a.shape[-1] * dt)
 
 
 def exponential_running_rms(
     signal, dt: float, *, tau: float = 1.0, weighting: str | None = "Wk"
-) -> np.ndarray:
+) -> jax.Array:
     """Running r.m.s. with exponential averaging (ISO 2631-1 clause 6.3.1, ISO 8041), m/s^2.
 
     ``a_w(t0) = [1/tau int_{-inf}^{t0} a_w^2(t) exp((t - t0)/tau) dt]^(1/2)``, the signal being
     zero before its first sample (so the first value is 0); exact for ``a_w^2`` linear between
-    samples (module docstring).
+    samples (module docstring). Traceable in ``signal``.
 
     Arguments:
         signal: acceleration samples, m/s^2, time along the last axis.
-        dt: sampling interval, s (> 0).
-        tau: time constant, s (ISO 2631-1 recommends 1 s; >= dt).
+        dt: sampling interval, s (> 0; concrete, static under ``jax.jit``).
+        tau: time constant, s (ISO 2631-1 recommends 1 s; >= dt; concrete).
         weighting: ISO 2631-1 weighting name, or ``None`` if ``signal`` is already weighted.
 
     Returns:
@@ -319,24 +328,26 @@ def exponential_running_rms(
     Raises:
         ValueError: dt <= 0, tau < dt, NaN/inf samples, fewer than 2 samples, unknown weighting.
     """
-    x = check_signal(signal, dt)
-    t = _tau(tau, dt)
-    a = x if weighting is None else weight_signal(x, float(dt), weighting)
-    return np.sqrt(np.clip(_exponential_mean_square(a**2, float(dt) / t), 0.0, None))
+    return signal_metric(exponential_kernel, signal, dt, weighting, static=_tau_of(tau))
 
 
 def exponential_mtvv(
     signal, dt: float, *, tau: float = 1.0, weighting: str | None = "Wk"
-) -> np.ndarray:
+) -> jax.Array:
     """Maximum transient vibration value with exponential averaging: the largest
     :func:`exponential_running_rms`, m/s^2 (leading shape of ``signal``)."""
-    return np.max(exponential_running_rms(signal, dt, tau=tau, weighting=weighting), axis=-1)
+    return signal_metric(exponential_mtvv_kernel, signal, dt, weighting, static=_tau_of(tau))
+
+
+def _tau_of(tau):
+    """The static argument of the exponential kernels: ``tau`` checked (>= dt), s."""
+    return lambda dt, n: _tau(tau, dt)
 
 
 # --- motion sickness (ISO 2631-1 clause 9, Annex D) ---------------------------------------------
 
 
-def motion_sickness_dose(signal, dt: float, *, weighting: str | None = "Wf") -> np.ndarray:
+def motion_sickness_dose(signal, dt: float, *, weighting: str | None = "Wf") -> jax.Array:
     """Motion sickness dose value ``MSDV_z = (int a_wf^2 dt)^(1/2)`` of a vertical signal, m/s^1.5.
 
     Arguments:
@@ -350,9 +361,7 @@ def motion_sickness_dose(signal, dt: float, *, weighting: str | None = "Wf") -> 
     Raises:
         ValueError: as :func:`ride_jax.weighted_rms`.
     """
-    a = weighted_rms(signal, dt, weighting)
-    n = np.shape(signal)[-1]
-    return a * math.sqrt(n * float(dt))
+    return signal_metric(msdv_kernel, signal, dt, weighting)
 
 
 def motion_sickness_dose_stationary(aw_wf, duration_s) -> np.ndarray:
@@ -390,7 +399,7 @@ def illness_percentage(msdv, *, k_m: float = K_M_MIXED_POPULATION) -> np.ndarray
     """
     m = _number("msdv", msdv, "m/s^1.5", positive=False)
     k = float(_number("k_m", k_m, "% per m/s^1.5", positive=True))
-    return np.minimum(k * m, 100.0)
+    return (k * m).clip(max=100.0)  # an array method: numpy's or jax's, traced or not
 
 
 # --- one assessment -----------------------------------------------------------------------------
@@ -515,89 +524,89 @@ def exposure_assessment(
     """
     t_h = _exposure_hours(exposure_h)
     a = _per_axis("aw", aw, "m/s^2")
-    a8_axes = {ax: float(daily_exposure(v, t_h, axis=ax)) for ax, v in a.items()}
-    a8_axis = max(a8_axes, key=a8_axes.get)
-    a8 = a8_axes[a8_axis]
-    to_action = min(float(exposure_time_to_reach(v, EU_A8_ACTION, axis=ax)) for ax, v in a.items())
-    to_limit = min(float(exposure_time_to_reach(v, EU_A8_LIMIT, axis=ax)) for ax, v in a.items())
-
     if vdv is None:
         if measured_s is not None:
             raise ValueError("measured_s is the duration behind vdv; give vdv as well")
-        source = "estimated"
         # eVDV over the exposure is a VDV "measured" over T itself.
         v_meas = {ax: float(estimated_vdv(v, t_h * 3600.0)) for ax, v in a.items()}
-        t_meas = t_h * 3600.0
+        parts = _vdv_part(v_meas, t_h * 3600.0, t_h, "estimated")
     else:
         if measured_s is None:
             raise ValueError("vdv needs measured_s, the duration of the measurement in s")
-        source = "measured"
         v_meas = _per_axis("vdv", vdv, "m/s^1.75")
         if set(v_meas) != set(a):
             raise ValueError(
                 f"vdv must have the axes of aw ({', '.join(a)}), got {', '.join(v_meas)}"
             )
         t_meas = float(_number("measured_s", measured_s, "s", positive=True))
-    vdv_axes = {ax: float(daily_vdv(v, t_meas, t_h, axis=ax)) for ax, v in v_meas.items()}
-    vdv_day = max(vdv_axes.values())
-    vdv_to_action = min(
-        float(vdv_exposure_time_to_reach(v, t_meas, EU_VDV_ACTION, axis=ax))
-        for ax, v in v_meas.items()
-    )
-    vdv_to_limit = min(
-        float(vdv_exposure_time_to_reach(v, t_meas, EU_VDV_LIMIT, axis=ax))
-        for ax, v in v_meas.items()
-    )
-
-    health_aw = max(AXIS_FACTORS[ax] * v for ax, v in a.items())
-    lo, hi = _ANNEX_B_RANGE_H
-    if lo - 1e-12 <= t_h <= hi:
-        zone_b1 = health_caution_zone(t_h, equation="B.1")
-        zone_b2 = health_caution_zone(t_h, equation="B.2")
-        health_b1 = health_assessment(health_aw, t_h, equation="B.1")
-        health_b2 = health_assessment(health_aw, t_h, equation="B.2")
-    else:
-        zone_b1 = zone_b2 = health_b1 = health_b2 = None
-
-    msdv = illness = None
+        parts = _vdv_part(v_meas, t_meas, t_h, "measured")
+    parts.update(_a8_part(a, t_h), **_annex_b_part(a, t_h))
     if aw_wf is not None:
         aw_wf = float(_number("aw_wf", aw_wf, "m/s^2", positive=False))
         msdv = float(motion_sickness_dose_stationary(aw_wf, t_h * 3600.0))
-        illness = float(illness_percentage(msdv))
-    return ExposureAssessment(
-        exposure_h=t_h,
-        aw=a,
-        a8_axes=a8_axes,
-        a8=a8,
-        a8_axis=a8_axis,
-        a8_verdict=_verdict(a8, EU_A8_ACTION, EU_A8_LIMIT),
-        time_to_action_h=to_action,
-        time_to_limit_h=to_limit,
-        vdv_axes=vdv_axes,
-        vdv=vdv_day,
-        vdv_source=source,
-        vdv_verdict=_verdict(vdv_day, EU_VDV_ACTION, EU_VDV_LIMIT),
-        vdv_time_to_action_h=vdv_to_action,
-        vdv_time_to_limit_h=vdv_to_limit,
-        health_aw=health_aw,
-        caution_zone_b1=zone_b1,
-        caution_zone_b2=zone_b2,
-        health_b1=health_b1,
-        health_b2=health_b2,
-        aw_wf=aw_wf,
-        msdv=msdv,
-        illness_percent=illness,
+        parts.update(aw_wf=aw_wf, msdv=msdv, illness_percent=float(illness_percentage(msdv)))
+    return ExposureAssessment(exposure_h=t_h, aw=a, **parts)
+
+
+_A8_KEYS = ("a8_axes", "a8", "a8_axis", "a8_verdict", "time_to_action_h", "time_to_limit_h")
+_VDV_KEYS = (
+    "vdv_axes",
+    "vdv",
+    "vdv_axis",
+    "vdv_verdict",
+    "vdv_time_to_action_h",
+    "vdv_time_to_limit_h",
+)
+
+
+def _a8_part(a: dict[str, float], t_h: float) -> dict:
+    """The A(8) fields of :class:`ExposureAssessment`."""
+    daily = {ax: float(daily_exposure(v, t_h, axis=ax)) for ax, v in a.items()}
+    reach = lambda ax, target: exposure_time_to_reach(a[ax], target, axis=ax)  # noqa: E731
+    return dict(zip(_A8_KEYS, _against(daily, reach, EU_A8_ACTION, EU_A8_LIMIT), strict=True))
+
+
+def _vdv_part(v_meas: dict[str, float], t_meas: float, t_h: float, source: str) -> dict:
+    """The daily VDV fields of :class:`ExposureAssessment` from per-axis VDVs over ``t_meas`` s."""
+    daily = {ax: float(daily_vdv(v, t_meas, t_h, axis=ax)) for ax, v in v_meas.items()}
+    reach = lambda ax, target: vdv_exposure_time_to_reach(  # noqa: E731
+        v_meas[ax], t_meas, target, axis=ax
     )
+    out = dict(zip(_VDV_KEYS, _against(daily, reach, EU_VDV_ACTION, EU_VDV_LIMIT), strict=True))
+    del out["vdv_axis"]
+    return {**out, "vdv_source": source}
+
+
+def _against(daily: dict[str, float], reach, action: float, limit: float) -> tuple:
+    """``(daily, worst, worst axis, verdict, time to action, time to limit)`` of per-axis daily
+    values; ``reach(axis, target)`` is the exposure time at which an axis reaches ``target``."""
+    axis = max(daily, key=daily.get)
+    times = [min(float(reach(ax, target)) for ax in daily) for target in (action, limit)]
+    return daily, daily[axis], axis, _verdict(daily[axis], action, limit), *times
+
+
+def _annex_b_part(a: dict[str, float], t_h: float) -> dict:
+    """The Annex B fields of :class:`ExposureAssessment` (zones ``None`` outside 10 min-24 h)."""
+    health_aw = max(AXIS_FACTORS[ax] * v for ax, v in a.items())
+    out = {"health_aw": health_aw}
+    lo, hi = _ANNEX_B_RANGE_H
+    for eq in ("B.1", "B.2"):
+        inside = lo - 1e-12 <= t_h <= hi
+        key = eq.replace(".", "").lower()  # b1, b2
+        out[f"caution_zone_{key}"] = health_caution_zone(t_h, equation=eq) if inside else None
+        out[f"health_{key}"] = health_assessment(health_aw, t_h, equation=eq) if inside else None
+    return out
 
 
 def signal_exposure_assessment(
-    signals, dt: float, exposure_h: float, *, tau: float = 1.0
+    signals, dt: float, exposure_h: float, *, tau: float = 1.0, keep=None
 ) -> ExposureAssessment:
     """:func:`exposure_assessment` of measured (or simulated) seat accelerations.
 
-    Each axis is weighted (x, y Wd; z Wk) for a_w, the measured VDV and the linear and
-    exponential MTVV; the vertical axis is also weighted with Wf for the motion sickness dose. The
-    measurement is taken as representative of the whole exposure: VDV scales as
+    Each axis is weighted (x, y Wd; z Wk) over its whole history (the filter starting from rest)
+    and evaluated on the samples ``keep`` for a_w, the measured VDV and the linear and exponential
+    MTVV; the vertical axis is also weighted with Wf for the motion sickness dose. The evaluated
+    samples are taken as representative of the whole exposure: VDV scales as
     ``(T / T_meas)^(1/4)``, MSDV as ``(T / T_meas)^(1/2)``.
 
     Arguments:
@@ -606,6 +615,7 @@ def signal_exposure_assessment(
         dt: sampling interval, s (> 0).
         exposure_h: daily exposure time T, h (0-24).
         tau: running r.m.s. time (linear window and exponential time constant), s.
+        keep: boolean mask (n,) of the samples evaluated (default all), e.g. ``t >= t_start``.
 
     Returns:
         :class:`ExposureAssessment` with the MTVV fields (and the MSDV when z is given).
@@ -621,25 +631,38 @@ def signal_exposure_assessment(
     xs = {}
     for axis, s in signals.items():
         _axis(axis)
-        x = check_signal(s, dt)
+        x, _ = check_signal(s, dt)
         if x.ndim != 1:
             raise ValueError(f"signals[{axis!r}] must be one signal (n,), got shape {x.shape}")
         xs[axis] = x
     lengths = {x.shape[0] for x in xs.values()}
     if len(lengths) > 1:
         raise ValueError(f"signals must all have the same length, got {sorted(lengths)} samples")
-    n = lengths.pop()
+    mask = slice(None) if keep is None else np.asarray(keep, dtype=bool)
     xs = {a: xs[a] for a in AXIS_FACTORS if a in xs}
-    weighted = {a: weight_signal(x, float(dt), AXIS_WEIGHTINGS[a]) for a, x in xs.items()}
-    aw = {a: float(weighted_rms(w, dt, None)) for a, w in weighted.items()}
-    vdvs = {a: float(vdv(w, dt, None)) for a, w in weighted.items()}
+    weighted = {a: weight_signal(x, dt, AXIS_WEIGHTINGS[a])[mask] for a, x in xs.items()}
+    n = next(iter(weighted.values())).shape[0]
     t_tau = _tau(tau, dt)
-    lin, expo = {}, {}
-    for a, w in weighted.items():
-        lin[a] = float(mtvv(w, dt, tau=t_tau, weighting=None))
-        expo[a] = float(exponential_mtvv(w, dt, tau=t_tau, weighting=None))
+    static = (window_samples(t_tau, float(dt), n), t_tau)
+    per_axis = {  # one program per axis signal: a_w, VDV, linear and exponential MTVV
+        a: [float(v) for v in signal_metric(_axis_kernel, w, dt, None, static=lambda *_: static)]
+        for a, w in weighted.items()
+    }
+    aw, vdvs, lin, expo = ({a: v[i] for a, v in per_axis.items()} for i in range(4))
     aw_wf = None
     if "z" in xs:
-        aw_wf = float(weighted_rms(xs["z"], dt, MOTION_SICKNESS_WEIGHTING))
+        wf = weight_signal(xs["z"], dt, MOTION_SICKNESS_WEIGHTING)[mask]
+        aw_wf = float(signal_metric(aw_kernel, wf, dt, None))
     result = exposure_assessment(aw, exposure_h, vdv=vdvs, measured_s=n * float(dt), aw_wf=aw_wf)
     return dataclasses.replace(result, mtvv_linear=lin, mtvv_exponential=expo)
+
+
+def _axis_kernel(a, dt: float, window: tuple[int, float]) -> tuple[jax.Array, ...]:
+    """a_w, VDV, linear MTVV (``w`` samples) and exponential MTVV (``tau`` s) of one axis."""
+    w, tau = window
+    return (
+        aw_kernel(a, dt, w),
+        vdv_kernel(a, dt, w),
+        mtvv_kernel(a, dt, w),
+        exponential_mtvv_kernel(a, dt, tau),
+    )

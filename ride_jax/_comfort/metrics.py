@@ -3,8 +3,11 @@ factor, the clause 6.3 rule, total values, comfort reactions (Annex C), the heal
 zone (Annex B) and the two Griffin bands the paper cites.
 
 Time-domain metrics take a sampled acceleration (m/s^2), weight it with :func:`weight_signal`
-(unless told it is already weighted) and evaluate it with numpy: they are reporting tools for
-concrete signals, not traced code. The frequency-domain a_w of a design on a random road is
+(unless told it is already weighted) and evaluate it in jnp: each works under ``jax.jit``,
+``jax.vmap`` and ``jax.grad`` of the signal and gives the eager value. The step ``dt``, the
+weighting name and the running r.m.s. time ``tau`` are static (concrete Python values: they set
+array lengths); a concrete signal is validated at the boundary (NaN, infinity, too few samples)
+before anything is traced. The frequency-domain a_w of a design on a random road is
 :func:`ride_jax.stationary_rms`.
 
 Comfort bands (Annex C) overlap on purpose; :func:`comfort_band` returns every reaction whose range
@@ -16,11 +19,15 @@ geometric means of the overlaps: 0.315, 0.561, 0.894, 1.414 and 2.236 m/s^2.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from .weighting import WEIGHTINGS, check_signal, weight_signal
+from .._checks import is_concrete
+from .weighting import apply_weighting, check_signal, check_weighting, weight_signal
 
 __all__ = [
     "ANNEX_C_BANDS",
@@ -37,6 +44,8 @@ __all__ = [
     "health_assessment",
     "mtvv",
     "running_rms",
+    "signal_metric",
+    "signal_report",
     "total_value",
     "vdv",
     "weighted_rms",
@@ -78,43 +87,119 @@ K_FACTORS = {"comfort": (1.0, 1.0, 1.0), "health": (1.4, 1.4, 1.0)}
 _CAUTION_8H = (0.43, 0.86)
 
 
-def _as_signal(signal, dt) -> np.ndarray:
+def _checked(signal, dt, weighting: str | None):
+    """The validated signal and ``dt`` as a float (boundary checks, before any tracing)."""
+    check_weighting(weighting)
     return check_signal(signal, dt)
 
 
-def _weighted(signal, dt, weighting: str | None) -> np.ndarray:
-    x = _as_signal(signal, dt)
-    if weighting is None:
-        return x
-    if weighting not in WEIGHTINGS:
-        raise ValueError(f"unknown weighting {weighting!r}; valid: {', '.join(WEIGHTINGS)} or None")
-    return weight_signal(x, float(dt), weighting)
+def _weight(x, dt: float, weighting: str | None) -> jax.Array:
+    return jnp.asarray(x) if weighting is None else apply_weighting(x, dt, weighting)
 
 
-def weighted_rms(signal, dt: float, weighting: str | None = "Wk") -> np.ndarray:
+def window_samples(tau, dt: float, n: int) -> int:
+    """Samples in a running r.m.s. window of ``tau`` s (concrete), checked against ``n``."""
+    if not is_concrete(tau):
+        raise ValueError("tau must be a concrete number > 0 s (static under jax.jit)")
+    if not (math.isfinite(tau) and tau > 0):
+        raise ValueError(f"tau must be > 0 s and finite, got {tau!r}")
+    w = max(1, int(round(tau / dt)))
+    if n < w:
+        raise ValueError(
+            f"signal of {n} samples ({n * dt:.3g} s) is shorter than the running r.m.s. window "
+            f"tau = {tau} s ({w} samples)"
+        )
+    return w
+
+
+def _rms(a) -> jax.Array:
+    return jnp.sqrt(jnp.mean(a**2, axis=-1))
+
+
+def _running_mean_square(a, w: int) -> jax.Array:
+    """Mean square over each full window of ``w`` samples (a cumulative sum, clipped at 0)."""
+    c = jnp.cumsum(jnp.concatenate([jnp.zeros_like(a[..., :1]), a**2], axis=-1), axis=-1)
+    return jnp.maximum((c[..., w:] - c[..., :-w]) / w, 0.0)
+
+
+# Kernels ``(weighted signal, dt, window samples) -> value``: each formula once.
+def aw_kernel(a, dt: float, w: int) -> jax.Array:
+    """a_w: the r.m.s. of the weighted signal (ISO 2631-1 eq. 1)."""
+    return _rms(a)
+
+
+def vdv_kernel(a, dt: float, w: int) -> jax.Array:
+    """VDV: ``(sum a^4 dt)^(1/4)`` (ISO 2631-1 eq. 3)."""
+    return (jnp.sum(a**4, axis=-1) * dt) ** 0.25
+
+
+def running_rms_kernel(a, dt: float, w: int) -> jax.Array:
+    """Running r.m.s. over full windows of ``w`` samples (ISO 2631-1 eq. 2)."""
+    return jnp.sqrt(_running_mean_square(a, w))
+
+
+def mtvv_kernel(a, dt: float, w: int) -> jax.Array:
+    """MTVV: the root of the largest windowed mean square (the same value as the largest running
+    r.m.s.; ``jax.grad`` then never meets the root of a silent window)."""
+    return jnp.sqrt(jnp.max(_running_mean_square(a, w), axis=-1))
+
+
+def crest_kernel(a, dt: float, w: int) -> jax.Array:
+    """Crest factor: peak |a| over the r.m.s."""
+    return jnp.max(jnp.abs(a), axis=-1) / _rms(a)
+
+
+@functools.partial(jax.jit, static_argnames=("kernel", "dt", "weighting", "w"))
+def _program(x, kernel, dt: float, weighting: str | None, w: int):
+    return kernel(_weight(x, dt, weighting), dt, w)
+
+
+def signal_metric(kernel, signal, dt, weighting: str | None, *, static=None, one_signal=False):
+    """Validate at the boundary, then run ``kernel`` on the weighted signal as one jitted program.
+
+    Arguments:
+        kernel: a module-level function ``(a, dt, w) -> value`` (static: it keys the program).
+        signal: samples, time along the last axis (concrete or traced).
+        dt: s (concrete). weighting: name or ``None``.
+        static: ``(dt, n) -> w``, the kernel's static argument from the validated step and the
+            signal's length (it validates its own input); ``None`` for ``w = 0``.
+        one_signal: require a single (n,) signal.
+    """
+    x, dt = _checked(signal, dt, weighting)
+    if one_signal and jnp.ndim(x) != 1:
+        raise ValueError(f"comfort_metrics takes one signal (n,), got shape {jnp.shape(x)}")
+    w = 0 if static is None else static(dt, jnp.shape(x)[-1])
+    return _program(x, kernel=kernel, dt=dt, weighting=weighting, w=w)
+
+
+def _window_of(tau):
+    """The static argument of the running r.m.s. kernels: samples per ``tau`` s window."""
+    return lambda dt, n: window_samples(tau, dt, n)
+
+
+def weighted_rms(signal, dt: float, weighting: str | None = "Wk") -> jax.Array:
     """Frequency-weighted r.m.s. acceleration a_w (ISO 2631-1 eq. 1).
 
     Arguments:
-        signal: acceleration samples, m/s^2, time along the last axis.
-        dt: sampling interval, s (> 0).
+        signal: acceleration samples, m/s^2, time along the last axis (traceable).
+        dt: sampling interval, s (> 0; concrete, static under ``jax.jit``).
         weighting: ISO 2631-1 weighting name, or ``None`` if ``signal`` is already weighted.
 
     Returns:
         a_w, m/s^2, the leading shape of ``signal``.
 
     Raises:
-        ValueError: dt <= 0, NaN/inf samples, fewer than 2 samples, unknown weighting.
+        ValueError: dt traced or <= 0, NaN/inf samples, fewer than 2 samples, unknown weighting.
     """
-    a = _weighted(signal, dt, weighting)
-    return np.sqrt(np.mean(a**2, axis=-1))
+    return signal_metric(aw_kernel, signal, dt, weighting)
 
 
-def running_rms(signal, dt: float, *, tau: float = 1.0, weighting: str | None = "Wk") -> np.ndarray:
+def running_rms(signal, dt: float, *, tau: float = 1.0, weighting: str | None = "Wk") -> jax.Array:
     """Running r.m.s. with linear integration over the last ``tau`` seconds (ISO 2631-1 eq. 2).
 
     Arguments:
         signal, dt, weighting: as :func:`weighted_rms`.
-        tau: integration time, s (ISO 2631-1 recommends 1 s).
+        tau: integration time, s (ISO 2631-1 recommends 1 s; concrete, static under jit).
 
     Returns:
         running r.m.s., m/s^2, shape ``signal.shape[:-1] + (n - w + 1,)`` with ``w = round(tau /
@@ -123,70 +208,76 @@ def running_rms(signal, dt: float, *, tau: float = 1.0, weighting: str | None = 
     Raises:
         ValueError: as :func:`weighted_rms`, tau <= 0, or a signal shorter than the window.
     """
-    if not (math.isfinite(tau) and tau > 0):
-        raise ValueError(f"tau must be > 0 s and finite, got {tau!r}")
-    a = _weighted(signal, dt, weighting)
-    w = max(1, int(round(tau / float(dt))))
-    if a.shape[-1] < w:
-        raise ValueError(
-            f"signal of {a.shape[-1]} samples ({a.shape[-1] * float(dt):.3g} s) is shorter than "
-            f"the running r.m.s. window tau = {tau} s ({w} samples)"
-        )
-    c = np.cumsum(np.concatenate([np.zeros((*a.shape[:-1], 1)), a**2], axis=-1), axis=-1)
-    return np.sqrt(np.clip((c[..., w:] - c[..., :-w]) / w, 0.0, None))
+    return signal_metric(running_rms_kernel, signal, dt, weighting, static=_window_of(tau))
 
 
-def mtvv(signal, dt: float, *, tau: float = 1.0, weighting: str | None = "Wk") -> np.ndarray:
+def mtvv(signal, dt: float, *, tau: float = 1.0, weighting: str | None = "Wk") -> jax.Array:
     """Maximum transient vibration value: the largest running r.m.s. (m/s^2); see
     :func:`running_rms`."""
-    return np.max(running_rms(signal, dt, tau=tau, weighting=weighting), axis=-1)
+    return signal_metric(mtvv_kernel, signal, dt, weighting, static=_window_of(tau))
 
 
-def vdv(signal, dt: float, weighting: str | None = "Wk") -> np.ndarray:
+def vdv(signal, dt: float, weighting: str | None = "Wk") -> jax.Array:
     """Fourth-power vibration dose value ``(int a_w^4 dt)^(1/4)``, m/s^1.75 (ISO 2631-1 eq. 3).
 
     Arguments and errors as :func:`weighted_rms`.
     """
-    a = _weighted(signal, dt, weighting)
-    return (np.sum(a**4, axis=-1) * float(dt)) ** 0.25
+    return signal_metric(vdv_kernel, signal, dt, weighting)
 
 
-def crest_factor(signal, dt: float, weighting: str | None = "Wk") -> np.ndarray:
+def crest_factor(signal, dt: float, weighting: str | None = "Wk") -> jax.Array:
     """Crest factor: peak |a_w| over the r.m.s. a_w of the weighted signal (dimensionless).
 
     Arguments and errors as :func:`weighted_rms`.
     """
-    a = _weighted(signal, dt, weighting)
-    return np.max(np.abs(a), axis=-1) / np.sqrt(np.mean(a**2, axis=-1))
+    return signal_metric(crest_kernel, signal, dt, weighting)
 
 
+@functools.partial(
+    jax.tree_util.register_dataclass,
+    data_fields=[
+        "aw",
+        "mtvv",
+        "vdv",
+        "crest_factor",
+        "mtvv_ratio",
+        "vdv_ratio",
+        "basic_method_adequate",
+    ],
+    meta_fields=["duration"],
+)
 @dataclasses.dataclass(frozen=True)
 class ComfortMetrics:
-    """ISO 2631-1 evaluation of one weighted acceleration signal.
+    """ISO 2631-1 evaluation of one weighted acceleration signal (a PyTree: under ``jax.vmap``
+    each entry but ``duration`` has the batch's shape).
 
     Attributes:
         aw: weighted r.m.s., m/s^2.
         mtvv: maximum running r.m.s. (tau = 1 s), m/s^2.
         vdv: vibration dose value, m/s^1.75.
         crest_factor: peak / r.m.s. of the weighted signal.
-        duration: signal duration T, s.
+        duration: signal duration T, s (a Python float: static).
         mtvv_ratio: MTVV / a_w (clause 6.3: > 1.5 means a_w underestimates).
         vdv_ratio: VDV / (a_w T^(1/4)) (clause 6.3: > 1.75 means a_w underestimates).
         basic_method_adequate: crest factor <= 9 and both ratios below their limits.
     """
 
-    aw: float
-    mtvv: float
-    vdv: float
-    crest_factor: float
+    aw: jax.Array
+    mtvv: jax.Array
+    vdv: jax.Array
+    crest_factor: jax.Array
     duration: float
-    mtvv_ratio: float
-    vdv_ratio: float
-    basic_method_adequate: bool
+    mtvv_ratio: jax.Array
+    vdv_ratio: jax.Array
+    basic_method_adequate: jax.Array
 
     def to_dict(self) -> dict:
-        """Plain Python values."""
-        return dataclasses.asdict(self)
+        """Plain Python values (floats and a bool; nested lists for a batch)."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def _plain(value):
+    return value if isinstance(value, float) else np.asarray(value).tolist()
 
 
 def comfort_metrics(
@@ -195,8 +286,8 @@ def comfort_metrics(
     """a_w, MTVV, VDV, crest factor and the clause 6.3 rule for one signal.
 
     Arguments:
-        signal: (n,) acceleration samples, m/s^2 (one signal).
-        dt: s (> 0); weighting as :func:`weighted_rms`; tau: running r.m.s. time, s.
+        signal: (n,) acceleration samples, m/s^2 (one signal; ``jax.vmap`` for a batch).
+        dt: s (> 0, static); weighting as :func:`weighted_rms`; tau: running r.m.s. time, s.
 
     Returns:
         :class:`ComfortMetrics`.
@@ -204,19 +295,37 @@ def comfort_metrics(
     Raises:
         ValueError: as :func:`running_rms`, or a signal that is not one-dimensional.
     """
-    x = _as_signal(signal, dt)
-    if x.ndim != 1:
-        raise ValueError(f"comfort_metrics takes one signal (n,), got shape {x.shape}")
-    a = _weighted(x, dt, weighting)
-    dur = a.shape[-1] * float(dt)
-    aw = float(weighted_rms(a, dt, None))
-    m = float(mtvv(a, dt, tau=tau, weighting=None))
-    v = float(vdv(a, dt, None))
-    cf = float(crest_factor(a, dt, None))
-    mr = m / aw if aw > 0 else 0.0
-    vr = v / (aw * dur**0.25) if aw > 0 else 0.0
-    ok = cf <= CREST_FACTOR_LIMIT and mr <= MTVV_RATIO_LIMIT and vr <= VDV_RATIO_LIMIT
-    return ComfortMetrics(aw, m, v, cf, dur, mr, vr, bool(ok))
+    static = _window_of(tau)
+    return signal_metric(comfort_kernel, signal, dt, weighting, static=static, one_signal=True)
+
+
+def comfort_kernel(a, dt: float, w: int) -> ComfortMetrics:
+    """:class:`ComfortMetrics` of one weighted signal (window ``w`` samples)."""
+    dur = a.shape[-1] * dt
+    aw, m, v = aw_kernel(a, dt, w), mtvv_kernel(a, dt, w), vdv_kernel(a, dt, w)
+    cf = crest_kernel(a, dt, w)
+    positive = aw > 0
+    safe = jnp.where(positive, aw, 1.0)  # a silent signal: ratios 0, finite gradients
+    mr = jnp.where(positive, m / safe, 0.0)
+    vr = jnp.where(positive, v / (safe * dur**0.25), 0.0)
+    ok = (cf <= CREST_FACTOR_LIMIT) & (mr <= MTVV_RATIO_LIMIT) & (vr <= VDV_RATIO_LIMIT)
+    return ComfortMetrics(aw, m, v, cf, dur, mr, vr, ok)
+
+
+def signal_report(signal, dt: float, weighting: str, keep=None) -> dict:
+    """:func:`comfort_metrics` of one concrete signal as plain values, without ``duration``:
+    weighted over its whole history (the filter starting from rest) and evaluated on the samples
+    ``keep`` (boolean mask (n,), default all), as the command line reports a simulation.
+
+    Raises:
+        ValueError: as :func:`comfort_metrics`.
+    """
+    a = weight_signal(signal, dt, weighting)
+    if keep is not None:
+        a = a[np.asarray(keep, dtype=bool)]
+    metrics = comfort_metrics(a, dt, weighting=None).to_dict()
+    metrics.pop("duration")
+    return metrics
 
 
 def total_value(a_x, a_y, a_z, *, kind: str = "comfort") -> np.ndarray:

@@ -1,5 +1,5 @@
-"""ISO 2631-1 (1997) Annex A frequency weightings Wk, Wd, Wc, We, Wf, in the frequency domain and
-as a filter for sampled signals.
+"""ISO 2631-1 (1997) Annex A frequency weightings Wk, Wd, Wc, We, Wf and Wj, in the frequency
+domain and as a filter for sampled signals.
 
 Each weighting is the product of four analog filters (``s = j 2 pi f``, ``w_i = 2 pi f_i``,
 ``Q1 = Q2 = 1/sqrt(2)``)::
@@ -21,10 +21,16 @@ error is the tail of the impulse response beyond the padding, which the padding 
 leakage of a non-integer number of periods. :func:`weighting_state_space` gives the same filter as
 a first-order-hold exact discretisation for streaming use; its magnitude error for a sine is about
 ``(pi f dt)^2 / 3`` (1.6 % at 80 Hz with dt = 1 ms), which is why it is not the default.
+
+:func:`weight_signal` is jnp and traceable in the signal (``jax.jit``, ``jax.vmap``,
+``jax.grad``); the step ``dt`` and the weighting name are static (they set the FFT length and the
+response), so they must be concrete Python values. A concrete signal is validated at the boundary
+(NaN, infinity, too few samples) before anything is traced.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -40,6 +46,10 @@ __all__ = [
     "weighting",
     "weighting_response",
     "weighting_squared",
+    "apply_weighting",
+    "check_signal",
+    "check_step",
+    "check_weighting",
     "weight_signal",
     "weighting_state_space",
 ]
@@ -69,6 +79,8 @@ WEIGHTINGS: dict[str, WeightingParameters] = {
     "Wc": WeightingParameters(0.4, 100.0, 8.0, 8.0, 0.63, _INF, 1.0, _INF, 1.0, 1.0),
     "We": WeightingParameters(0.4, 100.0, 1.0, 1.0, 0.63, _INF, 1.0, _INF, 1.0, 1.0),
     "Wf": WeightingParameters(0.08, 0.63, _INF, 0.25, 0.86, 0.0625, 0.80, 0.10, 0.80, 1.0),
+    # Head of a recumbent person (x): no transition stage (f3 = f4 = inf), an upward step only.
+    "Wj": WeightingParameters(0.4, 100.0, _INF, _INF, 0.63, 3.75, 0.91, 5.32, 0.91, 1.0),
 }
 _Q12 = 1.0 / math.sqrt(2.0)
 
@@ -157,6 +169,7 @@ def weighting_squared(name: str, freq_hz) -> jax.Array:
     return out
 
 
+@functools.cache
 def _min_decay_rate(name: str) -> float:
     """Slowest pole decay rate of the weighting, 1/s (sets the zero padding)."""
     _, dens = _polynomials(name)
@@ -164,53 +177,82 @@ def _min_decay_rate(name: str) -> float:
     return float(min(rates))
 
 
-def check_signal(signal, dt) -> np.ndarray:
+def check_step(dt) -> float:
+    """``dt`` (s) as a float: concrete, finite and > 0 (static under ``jax.jit``)."""
+    if not is_concrete(dt):
+        raise ValueError(
+            "dt must be a concrete number > 0 s (it sets the filter's FFT length, so it is static "
+            "under jax.jit: close over it or mark it static), got a traced value"
+        )
+    return check_scalar("dt", dt, "pos", "s")
+
+
+def check_signal(signal, dt) -> tuple[np.ndarray | jax.Array, float]:
     """Validate a sampled signal (samples along the last axis) and its step ``dt`` (s).
 
-    Returns the signal as a float numpy array.
+    A concrete signal is checked for NaN and infinite samples and returned as a float numpy
+    array; a traced one (inside ``jax.jit``/``vmap``/``grad``) has only its shape checked.
+
+    Returns:
+        ``(signal, dt)``, ``dt`` as a float.
 
     Raises:
-        ValueError: for a traced signal or step, ``dt`` not finite and > 0, fewer than 2
-            samples, or a NaN or infinite sample.
+        ValueError: for ``dt`` traced, not finite or not > 0, fewer than 2 samples, or a NaN or
+            infinite sample.
     """
-    if not (is_concrete(dt) and is_concrete(signal)):
-        raise ValueError("weight_signal needs concrete (not traced) signal and dt")
-    check_scalar("dt", dt, "pos", "s")
-    x = np.asarray(signal, dtype=float)
-    if x.ndim == 0 or x.shape[-1] < 2:
-        raise ValueError(f"signal needs at least 2 samples along its last axis, got {x.shape}")
-    if not np.all(np.isfinite(x)):
+    dt = check_step(dt)
+    x = np.asarray(signal, dtype=float) if is_concrete(signal) else signal
+    if jnp.ndim(x) == 0 or jnp.shape(x)[-1] < 2:
+        raise ValueError(f"signal needs at least 2 samples along its last axis, got {jnp.shape(x)}")
+    if isinstance(x, np.ndarray) and not np.all(np.isfinite(x)):
         raise ValueError("signal contains NaN or infinite values")
-    return x
+    return x, dt
 
 
-def weight_signal(signal, dt: float, name: str = "Wk") -> np.ndarray:
+def check_weighting(name: str | None) -> None:
+    """Raise ValueError unless ``name`` is a weighting of :data:`WEIGHTINGS` or ``None``."""
+    if name is not None and name not in WEIGHTINGS:
+        raise ValueError(f"unknown weighting {name!r}; valid: {', '.join(WEIGHTINGS)} or None")
+
+
+def _fft_length(name: str, n: int, dt: float) -> int:
+    """Power-of-two FFT length: the impulse response decays below exp(-30) before it wraps."""
+    n_pad = n + int(math.ceil(30.0 / (_min_decay_rate(name) * dt)))
+    return 1 << (n_pad - 1).bit_length()
+
+
+def apply_weighting(x, dt: float, name: str) -> jax.Array:
+    """The FFT-domain weighting of an already validated signal (traceable; ``dt`` static)."""
+    n = x.shape[-1]
+    n_fft = _fft_length(name, n, dt)
+    h = weighting_response(name, jnp.fft.rfftfreq(n_fft, dt))
+    return jnp.fft.irfft(jnp.fft.rfft(x, n_fft, axis=-1) * h, n_fft, axis=-1)[..., :n]
+
+
+_apply_jit = jax.jit(apply_weighting, static_argnames=("dt", "name"))
+
+
+def weight_signal(signal, dt: float, name: str = "Wk") -> jax.Array:
     """Apply an ISO 2631-1 weighting to a sampled signal (FFT-domain, exact analog response).
 
     The filter starts from rest at the first sample (zero history), as a causal analog filter
-    would. See the module docstring for the error.
+    would. See the module docstring for the error. Traceable in ``signal`` (jit, vmap, grad).
 
     Arguments:
         signal: samples, any leading shape, time along the last axis (e.g. m/s^2).
-        dt: sampling interval, s (> 0).
-        name: weighting name.
+        dt: sampling interval, s (> 0; a concrete number, static under ``jax.jit``).
+        name: weighting name (static).
 
     Returns:
-        numpy array of the shape of ``signal``, the weighted signal (same unit).
+        array of the shape of ``signal``, the weighted signal (same unit).
 
     Raises:
-        ValueError: for an unknown weighting, dt <= 0, fewer than 2 samples, or NaN/inf samples.
+        ValueError: for an unknown weighting, dt traced or <= 0, fewer than 2 samples, or NaN/inf
+            samples of a concrete signal.
     """
     _parameters(name)
-    x = check_signal(signal, dt)
-    n = x.shape[-1]
-    # Pad so that the impulse response has decayed below exp(-30) before it wraps around.
-    n_pad = n + int(math.ceil(30.0 / (_min_decay_rate(name) * dt)))
-    n_fft = 1 << (n_pad - 1).bit_length()
-    freq = np.fft.rfftfreq(n_fft, dt)
-    h = np.asarray(weighting_response(name, freq))
-    y = np.fft.irfft(np.fft.rfft(x, n_fft, axis=-1) * h, n_fft, axis=-1)
-    return y[..., :n]
+    x, dt = check_signal(signal, dt)
+    return _apply_jit(x, dt=dt, name=name)
 
 
 def weighting_state_space(name: str, dt: float) -> tuple[np.ndarray, ...]:
