@@ -1,4 +1,6 @@
-"""Atomic file output: a result file is either complete or absent, never half-written.
+"""File input and output: atomic writes, TOML/JSON reading and the one TOML writer.
+
+Atomic output: a result file is either complete or absent, never half-written.
 
 A command that writes several files (a table and its figure, an optimisation folder) runs its
 work inside :func:`output_transaction`: every atomic write then stays in a hidden temporary
@@ -15,9 +17,9 @@ import shutil
 import tempfile
 import threading
 import tomllib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 __all__ = [
     "write_text_atomic",
@@ -25,6 +27,8 @@ __all__ = [
     "atomic_path",
     "check_writable_dir",
     "read_toml_or_json",
+    "toml_value",
+    "to_toml",
     "output_transaction",
     "staged_dir",
     "commit_outputs",
@@ -234,3 +238,48 @@ def read_toml_or_json(path: str | os.PathLike, *, what: str) -> object:
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
         raise ValueError(f"{what} {str(path)!r} does not parse: {err}") from None
     raise ValueError(f"{what} {str(path)!r} must end in .toml or .json")
+
+
+def toml_value(value: Any) -> str:
+    """One TOML value: a bool, a string (JSON quoting is valid TOML), an int, a float
+    (``repr``: the shortest digits that read back equal), or a list of those.
+
+    Raises:
+        ValueError: for anything else (a table belongs in :func:`to_toml`'s tables).
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, int):  # a scenario's seed stays an integer
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise ValueError(f"cannot write {value!r} to TOML")
+
+
+def to_toml(
+    data: Mapping[str, Any], *, header: str, comments: Mapping[str, str] | None = None
+) -> str:
+    """A TOML document: ``header`` (a ``#`` comment line), the plain keys of ``data`` in order
+    (each with its ``comments`` entry, if any, after ``#``), then its tables: a mapping as
+    ``[key]``, a list of mappings as ``[[key]]``, each after a blank line.
+    """
+    comments = comments or {}
+    lines = [header]
+    tables = []
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            tables.append((key, [value], f"[{key}]"))
+        elif isinstance(value, list) and value and isinstance(value[0], Mapping):
+            tables.append((key, value, f"[[{key}]]"))
+        else:
+            note = f"  # {comments[key]}" if key in comments else ""
+            lines.append(f"{key} = {toml_value(value)}{note}")
+    for _, rows, title in tables:
+        for row in rows:
+            lines.extend(["", title])
+            lines.extend(f"{k} = {toml_value(v)}" for k, v in row.items())
+    return "\n".join(lines) + "\n"
