@@ -548,13 +548,8 @@ def _comfort_seat_axes(
     """
     import numpy as np
 
-    from .._comfort.exposure import (
-        AXIS_WEIGHTINGS,
-        MOTION_SICKNESS_WEIGHTING,
-        exponential_mtvv,
-        exposure_assessment,
-    )
-    from .._response.whole_body import SEAT_AXIS_CHANNELS, seat_axes_time_report
+    from .._comfort.exposure import exposure_assessment, signal_exposure_assessment
+    from .._response.whole_body import SEAT_AXES, SEAT_AXIS_CHANNELS, seat_axes_time_report
 
     hours = args.exposure_h
     if resp is None:
@@ -582,27 +577,11 @@ def _comfort_seat_axes(
         signals = {c: np.asarray(resp[c]) for c in SEAT_AXIS_CHANNELS}
         report = seat_axes_time_report(signals, args.dt, keep)
         seat.update(report)
-        aw = {"x": report["aw_x"], "y": report["aw_y"], "z": report["aw_z"]}
         measured_s = float(np.count_nonzero(keep)) * args.dt
-        from .._comfort.weighting import weight_signal
-
-        z = np.asarray(resp["seat_acc"], dtype=float)
-        aw_wf = float(
-            np.sqrt(np.mean(weight_signal(z, args.dt, MOTION_SICKNESS_WEIGHTING)[keep] ** 2))
-        )
-        vdv = {"x": report["x"]["vdv"], "y": report["y"]["vdv"], "z": seat["vdv"]}
-        weighted = {
-            a: weight_signal(signals[c], args.dt, AXIS_WEIGHTINGS[a])[keep]
-            for a, c in zip(("x", "y", "z"), SEAT_AXIS_CHANNELS, strict=True)
-        }
-        assessment = exposure_assessment(
-            aw, hours, vdv=vdv, measured_s=measured_s, aw_wf=aw_wf
-        ).to_dict()
-        assessment["mtvv_linear"] = {"x": report["x"]["mtvv"], "y": report["y"]["mtvv"]}
-        assessment["mtvv_linear"]["z"] = seat["mtvv"]
-        assessment["mtvv_exponential"] = {
-            a: float(exponential_mtvv(w, args.dt, weighting=None)) for a, w in weighted.items()
-        }
+        # Each axis weighted over the whole history, evaluated after --t-start (measured VDV,
+        # linear and exponential MTVV, the Wf dose of the vertical axis).
+        axes = {a: signals[c] for a, c in zip(SEAT_AXES, SEAT_AXIS_CHANNELS, strict=True)}
+        assessment = signal_exposure_assessment(axes, args.dt, hours, keep=keep).to_dict()
         band_hz = None
         wf_note = (
             f"a_wf from {measured_s:.4g} s of simulated seat acceleration; Wf reaches 0.08 Hz "
@@ -705,7 +684,7 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from .._comfort.metrics import comfort_band, comfort_metrics, griffin_assessment
+    from .._comfort.metrics import comfort_band, griffin_assessment, signal_report
     from .._model.modes import modes
     from .._response.lift_off import (
         lift_off_fraction,
@@ -824,13 +803,8 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
         t = np.asarray(resp.t)
         keep = t >= args.t_start
         # Weight the whole history (the filter starts from rest), evaluate after t_start.
-        from .._comfort.weighting import weight_signal
-
-        seat, head, floor = {}, {}, {}
-        for name, target in (("seat_acc", seat), ("head_acc", head), ("floor_acc", floor)):
-            a = weight_signal(np.asarray(resp[name]), args.dt, "Wk")[keep]
-            target.update(comfort_metrics(a, args.dt, weighting=None).to_dict())
-            target.pop("duration")
+        wk = ("seat_acc", "head_acc", "floor_acc")
+        seat, head, floor = (signal_report(resp[c], args.dt, "Wk", keep) for c in wk)
         defl = np.array(
             [np.sqrt(np.mean(np.asarray(resp[f"susp_defl_{i}"])[keep] ** 2)) for i in range(1, 5)]
         )

@@ -32,8 +32,7 @@ import numpy as np
 
 from .. import _programs
 from .._checks import check_positive, is_concrete
-from .._comfort.metrics import comfort_band, comfort_metrics, total_value
-from .._comfort.weighting import weight_signal
+from .._comfort.metrics import comfort_band, signal_report, total_value
 from .._model.assembly import as_model
 from .._road.roads import ISO8608Road
 from .frequency import (
@@ -315,11 +314,7 @@ def seat_axes_time_report(signals: Mapping[str, np.ndarray], dt: float, keep=Non
     ):
         if channel not in signals:
             raise ValueError(f"signals needs the channel {channel!r}")
-        a = weight_signal(np.asarray(signals[channel], dtype=float), float(dt), wname)
-        if keep is not None:
-            a = a[np.asarray(keep, dtype=bool)]
-        metrics = comfort_metrics(a, dt, weighting=None).to_dict()
-        metrics.pop("duration")
+        metrics = signal_report(signals[channel], dt, wname, keep)
         aw[axis] = float(metrics["aw"])
         if axis != "z":  # z is the seat's own entry (seat.aw, seat.vdv, ...)
             out[axis] = metrics
@@ -429,11 +424,7 @@ def occupant_comfort_time(vehicle, signals: Mapping[str, np.ndarray], dt: float,
         rep = seat_axes_time_report(axes, dt, keep)
         parts = {}
         for what in ("seat_acc", "head_acc"):
-            a = weight_signal(np.asarray(signals[what + sfx], dtype=float), float(dt), "Wk")
-            if keep is not None:
-                a = a[np.asarray(keep, dtype=bool)]
-            parts[what] = comfort_metrics(a, dt, weighting=None).to_dict()
-            parts[what].pop("duration")
+            parts[what] = signal_report(signals[what + sfx], dt, "Wk", keep)
         aw = {"x": rep["aw_x"], "y": rep["aw_y"], "z": rep["aw_z"]}
         entry = _occupant_entry(vehicle, o.name, aw, parts["head_acc"])
         entry["seat"].update({k: v for k, v in parts["seat_acc"].items() if k != "aw"})
