@@ -11,7 +11,9 @@ Two kinds of check live here:
 - **Traceable predicates** (:func:`holds`) that return a boolean array, used to build that NaN
   mask inside compiled code.
 
-Rules are named by short strings: ``"pos"`` (> 0), ``"nonneg"`` (>= 0), ``"real"`` (finite).
+Rules are named by short strings: ``"pos"`` (> 0), ``"nonneg"`` (>= 0), ``"real"`` (finite),
+each written once (:data:`RULE_TEST`) and applied to numpy values at the boundary and to jnp
+values inside compiled code.
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ import jax.numpy as jnp
 import numpy as np
 
 __all__ = [
+    "RULE_TEST",
     "RULE_TEXT",
-    "array_module",
     "as_jax_arrays",
     "check_finite",
     "check_nonnegative",
@@ -34,11 +36,19 @@ __all__ = [
     "MAX_HISTORY_BYTES",
     "check_rule",
     "check_scalar",
+    "float_array",
     "holds",
+    "number_array",
     "is_concrete",
 ]
 
 RULE_TEXT: dict[str, str] = {"pos": "> 0", "nonneg": ">= 0", "real": "finite"}
+# What each rule asks of a finite value; the operators work on numpy and jnp arrays alike.
+RULE_TEST: dict[str, Any] = {
+    "pos": lambda a: a > 0,
+    "nonneg": lambda a: a >= 0,
+    "real": lambda a: True,
+}
 
 
 def is_concrete(x: Any) -> bool:
@@ -52,22 +62,8 @@ def is_concrete(x: Any) -> bool:
     )
 
 
-def array_module(*trees: Any):
-    """``numpy`` when every array leaf of ``trees`` is concrete, else ``jax.numpy``.
-
-    A single small design evaluated outside ``jit`` (the command line, a notebook cell) runs
-    faster as plain numpy than as dozens of one-operation XLA programs, each compiled on first
-    use; under ``jit``/``vmap``/``grad`` the leaves are tracers and the same code runs as jnp.
-    Functions that use it return the same values either way (to round-off).
-    """
-    for leaf in jax.tree.leaves(trees):
-        if isinstance(leaf, jax.core.Tracer):
-            return jnp
-    return np
-
-
 def as_jax_arrays(tree: Any) -> Any:
-    """``tree`` with every leaf a jax array: the way back from :func:`array_module`'s numpy.
+    """``tree`` with every leaf a jax array: concrete input, checked in numpy, handed over.
 
     A device transfer only (``jax.device_put``, the same dtype as ``jnp.asarray``): an eager
     ``jnp.asarray`` compiles a program, of a Python scalar a ``convert_element_type`` and, on
@@ -84,9 +80,9 @@ def float_array(value: Any) -> np.ndarray | jax.Array:
     ``jnp.asarray`` compiles a program), ``jnp.asarray`` for a traced one. Raises numpy's
     TypeError or ValueError for what is not a number."""
     dtype = jnp.result_type(float)
-    if array_module(value) is np:
-        return np.asarray(value, dtype=dtype)
-    return jnp.asarray(value, dtype=dtype)
+    if isinstance(value, jax.core.Tracer):
+        return jnp.asarray(value, dtype=dtype)
+    return np.asarray(value, dtype=dtype)
 
 
 def _message(name: str, rule: str, unit: str, shown: Any) -> str:
@@ -96,15 +92,26 @@ def _message(name: str, rule: str, unit: str, shown: Any) -> str:
     return f"{name} must be {RULE_TEXT[rule]}{unit} and finite, got {shown!r}"
 
 
-def _ok(arr: np.ndarray, rule: str) -> np.ndarray:
-    ok = np.isfinite(arr)
-    if rule == "pos":
-        ok &= arr > 0
-    elif rule == "nonneg":
-        ok &= arr >= 0
-    elif rule != "real":
+def _ok(arr, rule: str, isfinite):
+    """Elementwise ``rule`` of ``arr`` (numpy or jnp, with that module's ``isfinite``)."""
+    if rule not in RULE_TEST:
         raise ValueError(f"unknown rule {rule!r}; valid: {', '.join(RULE_TEXT)}")
-    return ok
+    return isfinite(arr) & RULE_TEST[rule](arr)
+
+
+def number_array(name: str, value: Any, unit: str = "") -> np.ndarray:
+    """A concrete value as a float numpy array; ValueError naming ``name`` for a non-number.
+
+    Raises:
+        ValueError: ``"travel must be a number of m, got 'x'"`` (``unit`` may be empty).
+    """
+    what = f"{name} must be a number" + (f" of {unit}" if unit else "")
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{what}, got {value!r}")
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}, got {value!r}") from None
 
 
 def check_rule(name: str, value: Any, rule: str, unit: str = "") -> None:
@@ -122,13 +129,8 @@ def check_rule(name: str, value: Any, rule: str, unit: str = "") -> None:
     """
     if not is_concrete(value):
         return
-    if isinstance(value, str | bytes):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    ok = _ok(arr, rule)
+    arr = number_array(name, value)
+    ok = _ok(arr, rule, np.isfinite)
     if not np.all(ok):
         raise ValueError(_message(name, rule, unit, float(arr[~ok].ravel()[0])))
 
@@ -168,17 +170,9 @@ def check_scalar(name: str, value: Any, rule: str = "pos", unit: str = "") -> fl
 
 
 def holds(value: jax.Array, rule: str) -> jax.Array:
-    """Traceable elementwise test of ``rule`` (``"pos"``, ``"nonneg"``, ``"real"``): bool array."""
-    xp = array_module(value)
-    value = xp.asarray(value)
-    ok = xp.isfinite(value)
-    if rule == "pos":
-        ok &= value > 0
-    elif rule == "nonneg":
-        ok &= value >= 0
-    elif rule != "real":
-        raise ValueError(f"unknown rule {rule!r}; valid: {', '.join(RULE_TEXT)}")
-    return ok
+    """Traceable elementwise test of ``rule`` (``"pos"``, ``"nonneg"``, ``"real"``): bool array
+    (jnp; the compiled model's validity mask, :func:`ride_jax._vehicle.vehicle.is_valid`)."""
+    return _ok(jnp.asarray(value), rule, jnp.isfinite)
 
 
 def check_channels(channels, valid: tuple[str, ...]) -> tuple[str, ...]:

@@ -190,3 +190,35 @@ def test_plot_modes_places_each_mode_at_its_frequency_with_its_label():
     np.testing.assert_allclose(
         np.sort(np.asarray(marks[0])[:, 0]), np.sort([r[1] for r in _paper.TABLE3])
     )
+
+
+def test_modes_of_a_concrete_design_are_one_program_that_matches_scipy():
+    # One implementation (jnp), compiled once per vehicle structure: a second design of the same
+    # structure reuses the program. Frequencies against scipy's generalised symmetric eigenvalue
+    # problem K v = w^2 M v, damped frequencies and damping ratios against scipy's eigenvalues of
+    # the state matrix A (each complex pair once: |Im| / 2 pi and -Re / |lambda|).
+    from ride_jax._model.modes import _modes
+
+    vehicle = rj.paper_vehicle()
+    m = rj.modes(vehicle)
+    compiled = _modes._cache_size()
+    other = rj.modes(vehicle.replace(c_seat=500.0, k_susp=[15e3, 15.5e3, 16e3, 16.5e3]))
+    assert _modes._cache_size() == compiled
+    assert not np.allclose(other.damping_ratio, m.damping_ratio)
+    mats = rj.matrices(vehicle)
+    w2 = scipy.linalg.eigh(np.asarray(mats.K), np.asarray(mats.M), eigvals_only=True)
+    np.testing.assert_allclose(m.frequency_hz, np.sqrt(w2) / (2 * np.pi), rtol=1e-12)
+    lam = scipy.linalg.eigvals(np.asarray(rj.state_space(vehicle).A))
+    up = lam[lam.imag > 0]  # the paper's car has no overdamped mode
+    order = np.argsort(np.abs(up.imag))
+    got = np.argsort(np.asarray(m.damped_frequency_hz))
+    np.testing.assert_allclose(
+        np.asarray(m.damped_frequency_hz)[got], np.abs(up.imag)[order] / (2 * np.pi), rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        np.asarray(m.damping_ratio)[got], (-up.real / np.abs(up))[order], rtol=1e-10
+    )
+    # The eager entry point and the same function under jit give one answer.
+    jitted = jax.jit(rj.modes)(vehicle)
+    np.testing.assert_allclose(jitted.frequency_hz, m.frequency_hz, rtol=1e-14)
+    np.testing.assert_allclose(jitted.damping_ratio, m.damping_ratio, rtol=1e-12)

@@ -113,7 +113,7 @@ def test_public_names_all_resolve():
 def test_repeated_command_loads_its_programs_from_the_cache(tmp_path):
     cache = tmp_path / "cache"
     env = _env(tmp_path, str(cache))
-    first, out1 = _run(["comfort", "--json"], env)  # modes compiles nothing (numpy)
+    first, out1 = _run(["comfort", "--json"], env)
     entries = _files(cache)
     assert first["status"] == 0 and first["misses"] > 0 and len(entries) > 0
     second, out2 = _run(["comfort", "--json"], env)
@@ -127,11 +127,12 @@ def test_repeated_command_loads_its_programs_from_the_cache(tmp_path):
     assert not (tmp_path / "xdg").exists() and not (tmp_path / "home").exists()
 
 
-def test_a_concrete_vehicle_and_its_model_compile_no_program():
-    # A vehicle from Python numbers and its assembled model are numpy work and device transfers:
-    # no XLA program (jnp.asarray of a numpy array compiles a "stage" program per shape on jax
-    # 0.12: 13 here before as_jax_arrays transferred). A fresh interpreter, as programs compiled
-    # earlier in this process would hide one.
+def test_a_concrete_vehicle_compiles_no_program_and_its_model_one():
+    # A vehicle from Python numbers is numpy checks and device transfers: no XLA program
+    # (jnp.asarray of a numpy array compiles a "stage" program per shape on jax 0.12). Its model
+    # is one program (the jit of assemble, not ~130 one-operation programs), compiled once per
+    # vehicle structure: another design of the same structure compiles nothing. A fresh
+    # interpreter, as programs compiled earlier in this process would hide one.
     script = textwrap.dedent(
         """
         import jax
@@ -143,11 +144,16 @@ def test_a_concrete_vehicle_and_its_model_compile_no_program():
         jax.monitoring.register_event_duration_secs_listener(listen)
         import ride_jax as rj
         vehicle = rj.paper_vehicle().replace(k_susp=[15e3, 15.5e3, 16e3, 16.5e3], c_seat=480.0)
-        model = rj.assemble(vehicle)
-        # And with an extra occupant (5 programs before its fields and validity went by numpy).
         rear = rj.Occupant(name="rear", x=-0.9, y=0.35, body="boileau-rakheja", k_seat=2.0e4)
-        rj.assemble(vehicle.replace(occupants=(rear,)))
-        print(len(compiled), model.matrices.M.dtype, type(model.matrices.K).__module__)
+        with_rear = vehicle.replace(occupants=(rear,))
+        counts = [len(compiled)]
+        model = rj.assemble(vehicle)
+        counts.append(len(compiled))
+        rj.assemble(vehicle.replace(c_seat=500.0, m_sprung=900.0))
+        rj.assemble(with_rear)
+        rj.assemble(with_rear.replace(k_seat=2.2e3))
+        counts.append(len(compiled))
+        print(*counts, model.matrices.M.dtype, type(model.matrices.K).__module__)
         """
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT), RIDE_JAX_CACHE_DIR="")
@@ -155,8 +161,8 @@ def test_a_concrete_vehicle_and_its_model_compile_no_program():
         [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120
     )
     assert run.returncode == 0, run.stderr[-2000:]
-    count, dtype, module = run.stdout.split()
-    assert (count, dtype) == ("0", "float64") and module.startswith("jax")
+    before, one, two, dtype, module = run.stdout.split()
+    assert (before, one, two, dtype) == ("0", "1", "2", "float64") and module.startswith("jax")
 
 
 def test_empty_cache_variable_switches_the_cache_off(tmp_path):

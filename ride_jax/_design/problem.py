@@ -67,7 +67,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import array_module, as_jax_arrays
 from .._io import read_toml_or_json, to_toml, write_text_atomic
 from .._model.assembly import Model, as_model, design_check
 from .._model.modes import MODE_LABELS, labelled_frequencies
@@ -138,8 +137,7 @@ class Named:
 
 def comfort_value(metrics: Any) -> jax.Array:
     """``J = sqrt((a_w,seat^2 + a_w,head^2) / 2)``, m/s^2, from :func:`ride_jax.ride_metrics`."""
-    xp = array_module(metrics.seat_aw, metrics.head_aw)  # numpy values: no XLA program
-    return xp.sqrt(0.5 * (metrics.seat_aw**2 + metrics.head_aw**2))
+    return jnp.sqrt(0.5 * (metrics.seat_aw**2 + metrics.head_aw**2))
 
 
 def _seat_total_value(metrics: Any) -> jax.Array:
@@ -444,8 +442,7 @@ class _DesignVector:
         Returns:
             a :class:`~ride_jax.Vehicle`.
         """
-        xp = array_module(x)  # numpy for a concrete design: no one-op XLA programs
-        x = xp.asarray(x, dtype=jnp.result_type(float))
+        x = jnp.asarray(x, dtype=jnp.result_type(float))
         if x.shape != (len(self.variables),):
             raise ValueError(
                 f"design vector must have shape ({len(self.variables)},) for "
@@ -454,28 +451,21 @@ class _DesignVector:
         values: dict[str, jax.Array] = {}
         for i, var in enumerate(self.variables):
             if var.corner_index is not None:
-                current = values.get(var.field, xp.asarray(getattr(self.vehicle, var.field)))
-                if xp is np:
-                    current = current.copy()
-                    current[np.array(var.corner_index)] = x[i]
-                    values[var.field] = current
-                else:
-                    values[var.field] = current.at[jnp.array(var.corner_index)].set(x[i])
+                current = values.get(var.field, jnp.asarray(getattr(self.vehicle, var.field)))
+                values[var.field] = current.at[jnp.array(var.corner_index)].set(x[i])
             else:
                 values[var.field] = x[i]
         return self.vehicle.replace(**values)
 
     def design_from_vehicle(self, vehicle: Vehicle) -> jax.Array:
         """The design vector of ``vehicle`` (mean over the variable's corners), (n_variables,)."""
-        xp = array_module(vehicle)  # numpy for a concrete vehicle: no one-op XLA programs
         out = []
         for var in self.variables:
-            value = xp.asarray(getattr(vehicle, var.field))
+            value = jnp.asarray(getattr(vehicle, var.field))
             if var.corner_index is not None:
-                value = xp.mean(value[..., xp.array(var.corner_index)], axis=-1)
+                value = jnp.mean(value[..., jnp.array(var.corner_index)], axis=-1)
             out.append(value)
-        stacked = xp.stack(out, axis=-1)
-        return stacked if xp is jnp else as_jax_arrays(stacked)
+        return jnp.stack(out, axis=-1)
 
     def initial_design(self) -> np.ndarray:
         """The base vehicle's design vector, clipped into the bounds, (n_variables,)."""

@@ -30,7 +30,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import array_module
 from .._road.crg import CRGRoad
 from .._road.roads import (
     ISO8608_CLASSES,
@@ -383,23 +382,21 @@ def parameters(items: Any) -> tuple[Parameter, ...]:
 # -- the bounded transform ------------------------------------------------------------------------
 
 
-def _ends(lower, upper, log_scale, xp=jnp):
-    lower = xp.asarray(lower, dtype=jnp.result_type(float))
-    upper = xp.asarray(upper, dtype=jnp.result_type(float))
-    log_scale = xp.asarray(log_scale, dtype=bool)
-    a = xp.where(log_scale, xp.log(xp.where(log_scale, lower, 1.0)), lower)
-    b = xp.where(log_scale, xp.log(xp.where(log_scale, upper, 1.0)), upper)
+def _ends(lower, upper, log_scale):
+    lower = jnp.asarray(lower, dtype=jnp.result_type(float))
+    upper = jnp.asarray(upper, dtype=jnp.result_type(float))
+    log_scale = jnp.asarray(log_scale, dtype=bool)
+    a = jnp.where(log_scale, jnp.log(jnp.where(log_scale, lower, 1.0)), lower)
+    b = jnp.where(log_scale, jnp.log(jnp.where(log_scale, upper, 1.0)), upper)
     return a, b, log_scale
 
 
 def unit_to_value(u: jax.Array, lower, upper, log_scale) -> jax.Array:
     """``u`` in [0, 1] (any shape broadcasting with the bounds) to ``[lower, upper]``, uniform in
-    ``log`` where ``log_scale`` and linear elsewhere (numpy in, numpy out: no XLA program)."""
-    xp = array_module(u, lower, upper, log_scale)
-    a, b, log_scale = _ends(lower, upper, log_scale, xp)
+    ``log`` where ``log_scale`` and linear elsewhere (an overflow is inf, checked later)."""
+    a, b, log_scale = _ends(lower, upper, log_scale)
     t = a + (b - a) * u
-    with np.errstate(over="ignore"):  # numpy: an overflow is inf, as in jnp, and is checked later
-        return xp.where(log_scale, xp.exp(t), t)
+    return jnp.where(log_scale, jnp.exp(t), t)
 
 
 def value_to_unit(x: jax.Array, lower, upper, log_scale) -> jax.Array:

@@ -41,9 +41,9 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from .._checks import array_module, as_jax_arrays, is_concrete
+from .. import _programs
+from .._checks import is_concrete
 from .._vehicle.occupants import BODY_MODELS, OCCUPANT_CHANNELS
 from .._vehicle.vehicle import FIELD_NAMES, Vehicle, check_field, check_occupants, is_valid
 
@@ -384,18 +384,16 @@ class Model(NamedTuple):
 
 def _corner_geometry(v: Vehicle) -> tuple[jax.Array, jax.Array]:
     """Paper-frame coordinates (x rearward, y right) of the four suspension attachment points."""
-    xp = array_module(v)
-    l_f = xp.asarray(v.l_front)
-    l_r = xp.asarray(v.l_rear)
-    x = xp.stack([-l_f, -l_f, l_r, l_r], axis=-1)
-    sign = xp.array([-1.0, 1.0, 1.0, -1.0])
+    l_f = jnp.asarray(v.l_front)
+    l_r = jnp.asarray(v.l_rear)
+    x = jnp.stack([-l_f, -l_f, l_r, l_r], axis=-1)
+    sign = jnp.array([-1.0, 1.0, 1.0, -1.0])
     y = sign * v.half_track
     return x, y
 
 
 def _elements(v: Vehicle, x: jax.Array, y: jax.Array, lay: Layout) -> Elements:
-    xp = array_module(v, x, y)
-    eye = xp.eye(lay.n_dof)
+    eye = jnp.eye(lay.n_dof)
     wheel = eye[6:10]
     # Body point above each corner: z_s + x theta + y phi (docs/model.md, "Sign conventions").
     corner = eye[3][None, :] + x[:, None] * eye[4][None, :] + y[:, None] * eye[5][None, :]
@@ -417,7 +415,7 @@ def _elements(v: Vehicle, x: jax.Array, y: jax.Array, lay: Layout) -> Elements:
         head_kc, body_kc, extra_kc = (v.k_head, v.c_head), (v.k_body, v.c_body), []
     else:  # a biodynamic driver: the published chain replaces the paper's body fields
         bm = BODY_MODELS[driver.body]
-        like = xp.zeros_like(v.k_seat)
+        like = jnp.zeros_like(v.k_seat)
         kc = [(like + k_, like + c_) for k_, c_ in zip(bm.stiffness, bm.damping, strict=True)]
         head_kc, body_kc, extra_kc = kc[0], kc[-1], kc[1:-1]
         # Elements below the middle segments (segment i to i + 1), appended after the 13.
@@ -426,8 +424,8 @@ def _elements(v: Vehicle, x: jax.Array, y: jax.Array, lay: Layout) -> Elements:
         head_kc[0],
         body_kc[0],
         v.k_seat,
-        *xp.moveaxis(v.k_susp, -1, 0),
-        *xp.moveaxis(v.k_tyre, -1, 0),
+        *jnp.moveaxis(v.k_susp, -1, 0),
+        *jnp.moveaxis(v.k_tyre, -1, 0),
         v.k_arb_front,
         v.k_arb_rear,
         *(kc_[0] for kc_ in extra_kc),
@@ -436,10 +434,10 @@ def _elements(v: Vehicle, x: jax.Array, y: jax.Array, lay: Layout) -> Elements:
         head_kc[1],
         body_kc[1],
         v.c_seat,
-        *xp.moveaxis(v.c_susp, -1, 0),
-        *xp.moveaxis(v.c_tyre, -1, 0),
-        xp.zeros_like(v.k_arb_front),
-        xp.zeros_like(v.k_arb_rear),
+        *jnp.moveaxis(v.c_susp, -1, 0),
+        *jnp.moveaxis(v.c_tyre, -1, 0),
+        jnp.zeros_like(v.k_arb_front),
+        jnp.zeros_like(v.k_arb_rear),
         *(kc_[1] for kc_ in extra_kc),
     ]
     for chain in lay.chains[1:]:
@@ -448,21 +446,20 @@ def _elements(v: Vehicle, x: jax.Array, y: jax.Array, lay: Layout) -> Elements:
         point = eye[3] - o.x * eye[4] + o.y * eye[5]  # x positive forward, as x_seat
         rows += [eye[d[i]] - eye[d[i + 1]] for i in range(len(d) - 1)]
         rows.append(eye[d[-1]] - point)
-        k += [*xp.moveaxis(o.k_body, -1, 0), o.k_seat]
-        c += [*xp.moveaxis(o.c_body, -1, 0), o.c_seat]
-    zeros4 = xp.zeros((N_ROAD,))
-    road = [*([zeros4] * 7), *xp.eye(N_ROAD), *([zeros4] * (len(rows) - 11))]
-    return Elements(xp.stack(rows), xp.stack(road), xp.stack(k), xp.stack(c))
+        k += [*jnp.moveaxis(o.k_body, -1, 0), o.k_seat]
+        c += [*jnp.moveaxis(o.c_body, -1, 0), o.c_seat]
+    zeros4 = jnp.zeros((N_ROAD,))
+    road = [*([zeros4] * 7), *jnp.eye(N_ROAD), *([zeros4] * (len(rows) - 11))]
+    return Elements(jnp.stack(rows), jnp.stack(road), jnp.stack(k), jnp.stack(c))
 
 
 def _masses(v: Vehicle, lay: Layout) -> list[jax.Array]:
     """The diagonal of M in DOF order (kg, kg m^2 for pitch and roll)."""
-    xp = array_module(v)
     driver = lay.chains[0]
     if driver.body == "paper":
         head, body, mid = v.m_head, v.m_body, []
     else:
-        like = xp.zeros_like(v.m_seat)
+        like = jnp.zeros_like(v.m_seat)
         bm = [like + m_ for m_ in BODY_MODELS[driver.body].mass]
         head, body, mid = bm[0], bm[-1], bm[1:-1]
     m = [
@@ -472,33 +469,31 @@ def _masses(v: Vehicle, lay: Layout) -> list[jax.Array]:
         v.m_sprung,
         v.I_pitch,
         v.I_roll,
-        *xp.moveaxis(v.m_unsprung, -1, 0),
+        *jnp.moveaxis(v.m_unsprung, -1, 0),
         *mid,
     ]
     for chain in lay.chains[1:]:
         o = v.occupants[chain.index]
-        m += [*xp.moveaxis(o.m_body, -1, 0), o.m_seat]
+        m += [*jnp.moveaxis(o.m_body, -1, 0), o.m_seat]
     return m
 
 
 def _sum_elements(e: Elements, v: Vehicle, lay: Layout) -> Matrices:
-    xp = array_module(e, v)
     K = e.r.T @ (e.k[:, None] * e.r)
     C = e.r.T @ (e.c[:, None] * e.r)
     K_road = e.r.T @ (e.k[:, None] * e.s)
     C_road = e.r.T @ (e.c[:, None] * e.s)
-    return Matrices(xp.diag(xp.stack(_masses(v, lay))), C, K, K_road, C_road)
+    return Matrices(jnp.diag(jnp.stack(_masses(v, lay))), C, K, K_road, C_road)
 
 
 def state_matrix(mats: Matrices) -> jax.Array:
     """The (2n, 2n) state matrix ``A`` of ``x = [q, q']`` from assembled matrices (n = 10 DOF
     for the paper's car)."""
-    xp = array_module(mats)
     M, C, K, _, _ = mats
     n = M.shape[-1]
-    m_inv = (1.0 / xp.diag(M))[:, None]
-    zeros = xp.zeros((n, n), dtype=K.dtype)
-    return xp.block([[zeros, xp.eye(n, dtype=K.dtype)], [-m_inv * K, -m_inv * C]])
+    m_inv = (1.0 / jnp.diag(M))[:, None]
+    zeros = jnp.zeros((n, n), dtype=K.dtype)
+    return jnp.block([[zeros, jnp.eye(n, dtype=K.dtype)], [-m_inv * K, -m_inv * C]])
 
 
 def _channel_rows(
@@ -509,20 +504,19 @@ def _channel_rows(
     ``h_seat`` (m) is the seat surface's height above the CG for ``seat_acc_x``/``seat_acc_y``;
     ``occupants`` are the vehicle's extra occupants (their own heights ``h``).
     """
-    xp = array_module(mats, e, h_seat)
     M, C, K, K_road, C_road = mats
-    m_inv = 1.0 / xp.diag(M)
+    m_inv = 1.0 / jnp.diag(M)
     # q'' = M^-1 (-K q - C q' + K_road u + C_road u').
-    acc_x = xp.concatenate([-m_inv[:, None] * K, -m_inv[:, None] * C], axis=1)
-    acc_w = xp.concatenate([m_inv[:, None] * K_road, m_inv[:, None] * C_road], axis=1)
-    eye = xp.eye(2 * M.shape[-1])
-    none = lambda n: xp.zeros((n, 2 * N_ROAD))  # noqa: E731
-    susp = e.r[xp.array(SUSP_ELEMENTS)]
-    tyre = xp.array(TYRE_ELEMENTS)
+    acc_x = jnp.concatenate([-m_inv[:, None] * K, -m_inv[:, None] * C], axis=1)
+    acc_w = jnp.concatenate([m_inv[:, None] * K_road, m_inv[:, None] * C_road], axis=1)
+    eye = jnp.eye(2 * M.shape[-1])
+    none = lambda n: jnp.zeros((n, 2 * N_ROAD))  # noqa: E731
+    susp = e.r[jnp.array(SUSP_ELEMENTS)]
+    tyre = jnp.array(TYRE_ELEMENTS)
     kt, ct = e.k[tyre][:, None], e.c[tyre][:, None]
     # Dynamic tyre force (compression positive) = -(k e + c e'), e = r q - s u.
-    tyre_x = xp.concatenate([-kt * e.r[tyre], -ct * e.r[tyre]], axis=1)
-    tyre_w = xp.concatenate([kt * e.s[tyre], ct * e.s[tyre]], axis=1)
+    tyre_x = jnp.concatenate([-kt * e.r[tyre], -ct * e.r[tyre]], axis=1)
+    tyre_w = jnp.concatenate([kt * e.s[tyre], ct * e.s[tyre]], axis=1)
     # The seat attachment point ("floor") is minus the body part of the seat element's row
     # (e_seat = z_seat - floor point): its acceleration mixes bounce, pitch and roll.
     floor = -e.r[2, 3:6]
@@ -534,7 +528,7 @@ def _channel_rows(
         (eye[6:10], none(4)),  # z_wheel_1..4
         (acc_x[3:6], acc_w[3:6]),  # bounce_acc, pitch_acc, roll_acc
         (acc_x[6:10], acc_w[6:10]),  # wheel_acc_1..4
-        (xp.concatenate([susp, xp.zeros_like(susp)], axis=1), none(4)),  # susp_defl_1..4
+        (jnp.concatenate([susp, jnp.zeros_like(susp)], axis=1), none(4)),  # susp_defl_1..4
         (tyre_x, tyre_w),  # tyre_force_1..4
         (floor_x[None], floor_w[None]),  # floor_acc
         *_seat_axis_rows(acc_x, acc_w, eye, h_seat),  # seat_acc_x, seat_acc_y
@@ -542,7 +536,7 @@ def _channel_rows(
     for chain in lay.chains[1:] if lay is not None else ():
         # OCCUPANT_CHANNELS: head_acc, body_acc, seat_acc, floor_acc, seat_acc_x, seat_acc_y,
         # z_head, z_body, z_seat of this occupant.
-        pick = xp.array(chain.measured_dofs)
+        pick = jnp.array(chain.measured_dofs)
         fl = -e.r[chain.elements[-1], 3:6]  # its seat attachment point, as for the driver
         rows += [
             (acc_x[pick], acc_w[pick]),
@@ -550,7 +544,7 @@ def _channel_rows(
             *_seat_axis_rows(acc_x, acc_w, eye, occupants[chain.index].h),
             (eye[pick], none(3)),
         ]
-    return xp.concatenate([r[0] for r in rows]), xp.concatenate([r[1] for r in rows])
+    return jnp.concatenate([r[0] for r in rows]), jnp.concatenate([r[1] for r in rows])
 
 
 def _seat_axis_rows(acc_x, acc_w, eye, h):
@@ -570,20 +564,38 @@ def _seat_axis_rows(acc_x, acc_w, eye, h):
 
 
 def _static(mats: Matrices, e: Elements) -> tuple[StaticEquilibrium, jax.Array]:
-    xp = array_module(mats, e)
     # Gravity acts on the translational DOFs only (pitch and roll rows carry no weight); every
     # DOF after the paper's ten is a vertical translation.
-    dof = xp.arange(mats.M.shape[-1])
-    on = xp.where((dof >= 4) & (dof < 6), 0.0, 1.0)
-    weight = -xp.diag(mats.M) * on * GRAVITY
-    try:
-        q = xp.linalg.solve(mats.K, weight)
-    except np.linalg.LinAlgError:  # numpy only (a concrete, exactly singular K): NaN as in jnp
-        q = xp.full_like(weight, xp.nan)
+    dof = jnp.arange(mats.M.shape[-1])
+    on = jnp.where((dof >= 4) & (dof < 6), 0.0, 1.0)
+    weight = -jnp.diag(mats.M) * on * GRAVITY
+    q = jnp.linalg.solve(mats.K, weight)  # a singular K gives non-finite q, as for invalid
     elongation = e.r @ q
-    tyre_load = -e.k[xp.array(TYRE_ELEMENTS)] * elongation[xp.array(TYRE_ELEMENTS)]
-    susp_load = -e.k[xp.array(SUSP_ELEMENTS)] * elongation[xp.array(SUSP_ELEMENTS)]
+    tyre_load = -e.k[jnp.array(TYRE_ELEMENTS)] * elongation[jnp.array(TYRE_ELEMENTS)]
+    susp_load = -e.k[jnp.array(SUSP_ELEMENTS)] * elongation[jnp.array(SUSP_ELEMENTS)]
     return StaticEquilibrium(q, tyre_load, susp_load), elongation
+
+
+def check_vehicle(vehicle: Vehicle, what: str = "assemble") -> Vehicle:
+    """The boundary check of every entry point that takes one vehicle: ``vehicle`` as is.
+
+    Raises:
+        ValueError: for something that is not a Vehicle, a batch of vehicles (vmap instead), or
+            (for concrete values) an invalid field, named as the constructor names it. A vehicle
+            built around the constructor (``jax.tree.map``) meets this check here.
+    """
+    v = vehicle
+    if not isinstance(v, Vehicle):
+        raise ValueError(f"{what}() takes a ride_jax.Vehicle, got {type(v).__name__}")
+    if v.batch_shape:
+        raise ValueError(
+            f"{what}() takes a single vehicle, got batch shape {v.batch_shape}; use jax.vmap"
+        )
+    if all(map(is_concrete, jax.tree.leaves(v))):
+        for name in FIELD_NAMES:
+            check_field(name, getattr(v, name))
+        check_occupants(v)
+    return v
 
 
 def assemble(vehicle: Vehicle) -> Model:
@@ -601,36 +613,27 @@ def assemble(vehicle: Vehicle) -> Model:
         ValueError: for a batch of vehicles (vmap instead), something that is not a Vehicle, or
             (outside tracing) an invalid field value, named.
     """
-    v = vehicle
-    if not isinstance(v, Vehicle):
-        raise ValueError(f"assemble() takes a ride_jax.Vehicle, got {type(v).__name__}")
-    if v.batch_shape:
-        raise ValueError(
-            f"assemble() takes a single vehicle, got batch shape {v.batch_shape}; use jax.vmap"
-        )
-    # A concrete vehicle is assembled in numpy (then handed back as jax arrays): eagerly in jnp,
-    # each of its ~130 small operations would be a separate XLA program compiled on first use.
-    xp = array_module(v)
-    if xp is np:
-        v = jax.tree.map(np.asarray, v)
+    # One compiled program: eagerly, each of its ~130 small operations would be a separate XLA
+    # program compiled on first use.
+    return _programs.call(_assemble, (check_vehicle(vehicle),), one_design=True)
+
+
+@jax.jit
+def _assemble(v: Vehicle) -> Model:
     valid = is_valid(v)
-    if is_concrete(valid) and not bool(valid):
-        # Outside tracing an invalid vehicle (built around the constructor, e.g. by
-        # jax.tree.map) gets the constructor's error, naming the field.
-        for name in FIELD_NAMES:
-            check_field(name, getattr(v, name))
-        check_occupants(v)
-    nan_if_invalid = lambda a: xp.where(valid, a, xp.nan)  # noqa: E731
+    nan_if_invalid = lambda a: jnp.where(valid, a, jnp.nan)  # noqa: E731
     lay = layout(v)
     x, y = _corner_geometry(v)
     e = jax.tree.map(nan_if_invalid, _elements(v, x, y, lay))
     mats = jax.tree.map(nan_if_invalid, _sum_elements(e, v, lay))
-    m_inv = (1.0 / xp.diag(mats.M))[:, None]
+    m_inv = (1.0 / jnp.diag(mats.M))[:, None]
     A = state_matrix(mats)
-    B = xp.block([[xp.zeros((lay.n_dof, 2 * N_ROAD))], [m_inv * mats.K_road, m_inv * mats.C_road]])
+    B = jnp.block(
+        [[jnp.zeros((lay.n_dof, 2 * N_ROAD))], [m_inv * mats.K_road, m_inv * mats.C_road]]
+    )
     C_out, D_out = _channel_rows(mats, e, v.h_seat, lay, v.occupants)
     static, elongation = _static(mats, e)
-    model = Model(
+    return Model(
         matrices=mats,
         elements=e,
         # Poisoned too: the identity and selection rows would otherwise stay finite.
@@ -640,11 +643,10 @@ def assemble(vehicle: Vehicle) -> Model:
         corner_x=nan_if_invalid(x),
         corner_y=nan_if_invalid(y),
         wheelbase=nan_if_invalid(v.l_front + v.l_rear),
-        track_width=nan_if_invalid(2 * xp.mean(v.half_track)),
+        track_width=nan_if_invalid(2 * jnp.mean(v.half_track)),
         valid=valid,
         layout=lay,
     )
-    return model if xp is jnp else as_jax_arrays(model)
 
 
 def as_model(vehicle_or_model: Vehicle | Model) -> Model:
@@ -720,22 +722,35 @@ def design_check(vehicle: Vehicle | Model) -> DesignCheck:
     Returns:
         :class:`DesignCheck`; ``ok`` is what an optimiser or sweep should count as feasible.
     """
+    args = (checked(vehicle, "design_check"),)
+    # A tuple out: the command line keeps the traced program on disk (jax.export), which needs
+    # output classes registered for serialisation; plain tuples need none.
+    fields = _programs.call(_design_check, args, fingerprint="design_check", one_design=True)
+    return DesignCheck(*fields)
+
+
+def checked(vehicle_or_model: Vehicle | Model, what: str) -> Vehicle | Model:
+    """A :class:`Model` as is, a :class:`Vehicle` through :func:`check_vehicle`: the boundary
+    check of the entry points that take either."""
+    if isinstance(vehicle_or_model, Model):
+        return vehicle_or_model
+    return check_vehicle(vehicle_or_model, what)
+
+
+@jax.jit
+def _design_check(vehicle: Vehicle | Model) -> tuple[jax.Array, ...]:
     model = as_model(vehicle)
-    xp = array_module(model)  # numpy for one concrete design: no eager XLA programs
-    if xp is np:
-        model = jax.tree.map(np.asarray, model)
     M, K = model.matrices.M, model.matrices.K
     # M is diagonal for this model; M^-1/2 K M^-1/2 is symmetric with eigenvalues omega^2.
-    inv_sqrt_m = 1.0 / xp.sqrt(xp.diagonal(M))
+    inv_sqrt_m = 1.0 / jnp.sqrt(jnp.diagonal(M))
     Kn = K * inv_sqrt_m[:, None] * inv_sqrt_m[None, :]
     Kn = 0.5 * (Kn + Kn.T)
-    finite_k = xp.all(xp.isfinite(Kn))
-    omega2 = xp.linalg.eigvalsh(xp.where(finite_k, Kn, xp.eye(Kn.shape[0], dtype=Kn.dtype)))
-    f_min = xp.sqrt(xp.maximum(omega2[0], 0.0)) / (2 * xp.pi)
-    f_min = xp.where(finite_k & (omega2[0] > 0), f_min, 0.0)
-    f_max = xp.where(finite_k, xp.sqrt(xp.maximum(omega2[-1], 0.0)) / (2 * xp.pi), xp.inf)
+    finite_k = jnp.all(jnp.isfinite(Kn))
+    omega2 = jnp.linalg.eigvalsh(jnp.where(finite_k, Kn, jnp.eye(Kn.shape[0], dtype=Kn.dtype)))
+    f_min = jnp.sqrt(jnp.maximum(omega2[0], 0.0)) / (2 * jnp.pi)
+    f_min = jnp.where(finite_k & (omega2[0] > 0), f_min, 0.0)
+    f_max = jnp.where(finite_k, jnp.sqrt(jnp.maximum(omega2[-1], 0.0)) / (2 * jnp.pi), jnp.inf)
     load = model.static.tyre_load
-    ok = model.valid & xp.all(xp.isfinite(load) & (load > 0)) & (f_min >= MIN_NATURAL_FREQUENCY_HZ)
-    ok = ok & (f_max <= MAX_NATURAL_FREQUENCY_HZ)
-    check = DesignCheck(ok=ok, tyre_load=load, min_frequency_hz=f_min, max_frequency_hz=f_max)
-    return check if xp is jnp else as_jax_arrays(check)
+    ok = model.valid & jnp.all(jnp.isfinite(load) & (load > 0))
+    ok = ok & (f_min >= MIN_NATURAL_FREQUENCY_HZ) & (f_max <= MAX_NATURAL_FREQUENCY_HZ)
+    return tuple(DesignCheck(ok, tyre_load=load, min_frequency_hz=f_min, max_frequency_hz=f_max))

@@ -8,9 +8,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import array_module, as_jax_arrays
+from .. import _programs
 from .._vehicle.vehicle import Vehicle
-from .assembly import PAPER_MODE_LABELS, Model, as_model
+from .assembly import PAPER_MODE_LABELS, Model, as_model, checked, layout
 
 __all__ = [
     "MODE_LABELS",
@@ -76,50 +76,46 @@ def natural_frequencies(vehicle: Vehicle | Model) -> jax.Array:
     return undamped_modes(vehicle)[0]
 
 
+def _entry(program, vehicle: Vehicle | Model, what: str):
+    """Run one of this module's programs on a checked vehicle or model: one compiled program
+    for a concrete design (eagerly, its ~200 operations would each be a program of their own).
+    Its outputs are arrays or tuples of arrays, so that the command line can keep the traced
+    program on disk (jax.export serialises those without registered classes)."""
+    args = (checked(vehicle, what),)
+    return _programs.call(program, args, fingerprint=f"modes.{what}", one_design=True)
+
+
 def undamped_modes(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
     """Undamped frequencies (Hz, ascending, (10,)) and mass-normalised shapes (10, 10, columns).
 
     ``shapes^T M shapes = I``. Differentiable for distinct frequencies.
     """
-    mats = _concrete_as_numpy(as_model(vehicle).matrices)
-    xp = array_module(mats)
+    return _entry(_undamped_modes, vehicle, "undamped_modes")
+
+
+@jax.jit
+def _undamped_modes(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
+    mats = as_model(vehicle).matrices
     # M is diagonal by construction (every DOF is a separate mass or a principal rotation).
-    s = 1.0 / xp.sqrt(xp.diag(mats.M))
-    w2, u = xp.linalg.eigh(s[:, None] * mats.K * s[None, :])
-    freq = xp.sqrt(xp.clip(w2, 0.0, None)) / (2 * xp.pi)
+    s = 1.0 / jnp.sqrt(jnp.diag(mats.M))
+    w2, u = jnp.linalg.eigh(s[:, None] * mats.K * s[None, :])
+    freq = jnp.sqrt(jnp.clip(w2, 0.0, None)) / (2 * jnp.pi)
     return freq, s[:, None] * u
-
-
-def _concrete_as_numpy(tree):
-    """``tree`` with numpy leaves when all are concrete (one small design runs eagerly in numpy:
-    each eager jnp operation would be its own XLA program, compiled on first use), else as is."""
-    return jax.tree.map(np.asarray, tree) if array_module(tree) is np else tree
-
-
-def _set(a, index, value):
-    """``a.at[index].set(value)`` for jnp and numpy arrays alike (numpy: on a copy)."""
-    if isinstance(a, np.ndarray):
-        a = a.copy()
-        a[index] = value
-        return a
-    return a.at[index].set(value)
 
 
 def assign_labels(score: jax.Array) -> jax.Array:
     """Assign each column of ``score`` (rows x cols) a distinct row, best score first.
 
-    Returns the row index chosen for each column, (cols,) int. Plain jnp, so it jits and vmaps
-    (numpy for a numpy ``score``).
+    Returns the row index chosen for each column, (cols,) int. Plain jnp, so it jits and vmaps.
     """
-    xp = array_module(score)
     n_rows, n_cols = score.shape
-    assigned = xp.full((n_cols,), -1)
+    assigned = jnp.full((n_cols,), -1)
     s = score
     for _ in range(n_cols):
-        flat = xp.argmax(s)
+        flat = jnp.argmax(s)
         r, c = flat // n_cols, flat % n_cols
-        assigned = _set(assigned, c, r)
-        s = _set(_set(s, (r, slice(None)), -xp.inf), (slice(None), c), -xp.inf)
+        assigned = assigned.at[c].set(r)
+        s = s.at[r, :].set(-jnp.inf).at[:, c].set(-jnp.inf)
     return assigned
 
 
@@ -138,8 +134,6 @@ def label_modes(m: jax.Array, shapes: jax.Array) -> tuple[jax.Array, jax.Array]:
         and (10, 10) kinetic-energy share of each DOF (rows) in each mode (columns).
     """
     energy = m[:, None] * shapes**2  # columns sum to 1 for mass-normalised shapes
-    if array_module(energy) is np:
-        return assign_labels(energy), energy
     return assign_labels(jax.lax.stop_gradient(energy)), energy
 
 
@@ -157,13 +151,16 @@ def labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
     Arguments:
         vehicle: a single :class:`Vehicle` or its :class:`~ride_jax.Model`.
     """
-    model = _concrete_as_numpy(as_model(vehicle))
-    xp = array_module(model)
-    freq, shapes = undamped_modes(model)
-    label_index, _ = label_modes(xp.diag(model.matrices.M), shapes)
+    return _entry(_labelled_frequencies, vehicle, "labelled_frequencies")
+
+
+@jax.jit
+def _labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
+    model = as_model(vehicle)
+    freq, shapes = _undamped_modes(model)
+    label_index, _ = label_modes(jnp.diag(model.matrices.M), shapes)
     # Scatter by label: label_index is a permutation, so each label gets exactly one mode.
-    by_label = _set(xp.zeros_like(freq), label_index, freq)
-    return by_label if xp is jnp else as_jax_arrays(by_label)
+    return jnp.zeros_like(freq).at[label_index].set(freq)
 
 
 @jax.custom_jvp
@@ -201,46 +198,42 @@ def modes(vehicle: Vehicle | Model) -> Modes:
     Returns:
         :class:`Modes` (NaN for an invalid traced design).
     """
-    model = _concrete_as_numpy(as_model(vehicle))
-    xp = array_module(model)  # numpy for one concrete design (see _concrete_as_numpy)
+    fields = _entry(_modes, vehicle, "modes")
+    return Modes(*fields, label_names=layout(vehicle).mode_labels)
+
+
+@jax.jit
+def _modes(vehicle: Vehicle | Model) -> tuple[jax.Array, ...]:
+    model = as_model(vehicle)
     mats = model.matrices
-    freq, shapes = undamped_modes(model)
-    m = xp.diag(mats.M)
+    freq, shapes = _undamped_modes(model)
+    m = jnp.diag(mats.M)
     label_index, energy = label_modes(m, shapes)
 
-    lam, vec = (np.linalg.eig if xp is np else _eig)(model.state_space.A)
+    lam, vec = _eig(model.state_space.A)
     n_dof = m.shape[-1]
     psi = vec[:n_dof, :]  # displacement part of each eigenvector
     # Mass-weighted correlation between undamped shape j and complex shape k.
-    num = xp.abs(shapes.T @ (m[:, None] * psi)) ** 2
-    den = xp.sum(m[:, None] * xp.abs(psi) ** 2, axis=0)
-    overlap = num / den if xp is np else jax.lax.stop_gradient(num / den)  # (10 modes, 20 eigs)
+    num = jnp.abs(shapes.T @ (m[:, None] * psi)) ** 2
+    den = jnp.sum(m[:, None] * jnp.abs(psi) ** 2, axis=0)
+    overlap = jax.lax.stop_gradient(num / den)  # (10 modes, 20 eigs)
     # Prefer the upper half plane: conjugates carry the same information.
-    upper = xp.imag(lam) >= 0
-    score = xp.where(upper[None, :], overlap, -1.0).T  # (20, 10)
+    upper = jnp.imag(lam) >= 0
+    score = jnp.where(upper[None, :], overlap, -1.0).T  # (20, 10)
     pick = assign_labels(score)
     lam1 = lam[pick]
-    is_real = xp.abs(xp.imag(lam1)) <= 1e-9 * xp.abs(lam1)
+    is_real = jnp.abs(jnp.imag(lam1)) <= 1e-9 * jnp.abs(lam1)
     # An overdamped mode has two real eigenvalues: find its partner (next best real overlap).
-    real_mask = (xp.abs(xp.imag(lam)) <= 1e-9 * xp.abs(lam))[:, None]
-    taken = _set(xp.zeros((2 * n_dof, n_dof), bool), (pick, xp.arange(n_dof)), True)
-    partner_score = xp.where(real_mask & ~taken, overlap.T, -1.0)
-    lam2 = lam[xp.argmax(partner_score, axis=0)]
-    wn_pair = xp.abs(lam1)
-    zeta_pair = -xp.real(lam1) / wn_pair
-    wn_real = xp.sqrt(xp.abs(xp.real(lam1) * xp.real(lam2)))
+    real_mask = (jnp.abs(jnp.imag(lam)) <= 1e-9 * jnp.abs(lam))[:, None]
+    taken = jnp.zeros((2 * n_dof, n_dof), bool).at[pick, jnp.arange(n_dof)].set(True)
+    partner_score = jnp.where(real_mask & ~taken, overlap.T, -1.0)
+    lam2 = lam[jnp.argmax(partner_score, axis=0)]
+    wn_pair = jnp.abs(lam1)
+    zeta_pair = -jnp.real(lam1) / wn_pair
+    wn_real = jnp.sqrt(jnp.abs(jnp.real(lam1) * jnp.real(lam2)))
     # Only an overdamped mode's entry is used: a 1 elsewhere keeps an undamped mode's 0 / 0 out
     # (numpy would warn of a division by zero for a value nobody reads).
-    zeta_real = -(xp.real(lam1) + xp.real(lam2)) / (2 * xp.where(is_real, wn_real, 1.0))
-    damping_ratio = xp.where(is_real, zeta_real, zeta_pair)
-    damped = xp.where(is_real, 0.0, xp.abs(xp.imag(lam1)) / (2 * xp.pi))
-    result = Modes(
-        frequency_hz=freq,
-        damped_frequency_hz=damped,
-        damping_ratio=damping_ratio,
-        shapes=shapes,
-        energy_share=energy,
-        label_index=label_index,
-        label_names=model.layout.mode_labels,
-    )
-    return result if xp is jnp else as_jax_arrays(result)
+    zeta_real = -(jnp.real(lam1) + jnp.real(lam2)) / (2 * jnp.where(is_real, wn_real, 1.0))
+    damping_ratio = jnp.where(is_real, zeta_real, zeta_pair)
+    damped = jnp.where(is_real, 0.0, jnp.abs(jnp.imag(lam1)) / (2 * jnp.pi))
+    return freq, damped, damping_ratio, shapes, energy, label_index  # Modes' field order

@@ -20,14 +20,12 @@ A warning threshold of 0.1 % (:data:`LIFT_OFF_WARNING`) is what the command line
 
 from __future__ import annotations
 
-import math
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import ndtr
 
-from .._checks import array_module, as_jax_arrays
+from .._checks import check_positive
 
 __all__ = [
     "LIFT_OFF_WARNING",
@@ -52,10 +50,14 @@ def lift_off_probability(tyre_load_ratio) -> jax.Array:
         probability in [0, 0.5], the shape of ``tyre_load_ratio`` (0 for a ratio of 0). Jit-able,
         vmappable, differentiable.
     """
-    xp = array_module(tyre_load_ratio)
-    r = xp.asarray(tyre_load_ratio, dtype=float)
-    safe = xp.where(r > 0, r, 1.0)
-    return _back(xp, xp.where(r > 0, _ndtr(-1.0 / safe), 0.0))
+    return _lift_off_probability(tyre_load_ratio)
+
+
+@jax.jit  # one program, not the ~10 of an eager ndtr
+def _lift_off_probability(tyre_load_ratio) -> jax.Array:
+    r = jnp.asarray(tyre_load_ratio, dtype=float)
+    safe = jnp.where(r > 0, r, 1.0)
+    return jnp.where(r > 0, ndtr(-1.0 / safe), 0.0)
 
 
 def travel_exceedance_probability(susp_defl_rms, travel) -> jax.Array:
@@ -72,25 +74,15 @@ def travel_exceedance_probability(susp_defl_rms, travel) -> jax.Array:
     Raises:
         ValueError: for a concrete travel that is not > 0 and finite.
     """
-    from .._checks import check_positive
-
     check_positive("travel", travel, "m")
-    xp = array_module(susp_defl_rms, travel)
-    s = xp.asarray(susp_defl_rms, dtype=float)
-    safe = xp.where(s > 0, s, 1.0)
-    return _back(xp, xp.where(s > 0, 2.0 * _ndtr(-xp.asarray(travel) / safe), 0.0))
+    return _travel_exceedance_probability(susp_defl_rms, travel)
 
 
-def _ndtr(x):
-    """The standard normal CDF; plain numpy (``math.erfc``) for a numpy array, as the command
-    line's single design needs no XLA program (``jax.scipy.special.ndtr`` compiles ~10)."""
-    if isinstance(x, np.ndarray):
-        return 0.5 * np.vectorize(math.erfc, otypes=[float])(-x / math.sqrt(2.0))
-    return ndtr(x)
-
-
-def _back(xp, value):
-    return value if xp is jnp else as_jax_arrays(value)
+@jax.jit
+def _travel_exceedance_probability(susp_defl_rms, travel) -> jax.Array:
+    s = jnp.asarray(susp_defl_rms, dtype=float)
+    safe = jnp.where(s > 0, s, 1.0)
+    return jnp.where(s > 0, 2.0 * ndtr(-jnp.asarray(travel, dtype=float) / safe), 0.0)
 
 
 def _forces(tyre_force, static_load) -> tuple[np.ndarray, np.ndarray]:

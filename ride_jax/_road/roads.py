@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import array_module, as_jax_arrays, is_concrete
+from .._checks import is_concrete
 from .crg import CRGRoad, crg_for_vehicle, crg_road
 
 __all__ = [
@@ -244,8 +244,18 @@ def iso8608_psd(road: ISO8608Road, n: jax.Array) -> jax.Array:
 def vehicle_track_width(vehicle) -> jax.Array:
     """Track width of a vehicle, m: the mean of its front and rear tracks
     (``sum(half_track) / 2`` over the four corners); leading batch axes are kept."""
-    xp = array_module(vehicle.half_track)  # numpy for a concrete vehicle: no XLA program
-    return xp.sum(xp.asarray(vehicle.half_track), axis=-1) / 2.0
+    return _track_width(vehicle.half_track)
+
+
+@jax.jit  # one program for a concrete vehicle, not one per eager operation
+def _track_width(half_track) -> jax.Array:
+    return jnp.sum(jnp.asarray(half_track), axis=-1) / 2.0
+
+
+@jax.jit
+def _first_track_width(half_track) -> jax.Array:
+    """The track width of the first design of a batch (of the one design), m."""
+    return jnp.reshape(_track_width(half_track), (-1,))[0]
 
 
 # Trapezoid panels of _bessel_k_scaled: 48 keep 1e-14 from a = 1e-3 up (its docstring). Its
@@ -390,10 +400,7 @@ def for_vehicle(road, vehicle):
     :func:`ride_jax._road.crg.crg_for_vehicle`). Other roads are returned unchanged.
     """
     if isinstance(road, ISO8608Road) and road.tracks == "isotropic" and road.track_width is None:
-        width = vehicle_track_width(vehicle)
-        xp = array_module(width)
-        width = xp.reshape(width, (-1,))[0]
-        return dataclasses.replace(road, track_width=width if xp is jnp else as_jax_arrays(width))
+        return dataclasses.replace(road, track_width=_first_track_width(vehicle.half_track))
     return crg_for_vehicle(road, vehicle)
 
 
