@@ -65,9 +65,7 @@ def designs(n: int, seed: int = 0):
         damper_front_force=forces,
         damper_rear_force=forces,
     )
-    batch = jax.tree_util.tree_map_with_path(
-        lambda p, x: leaves.get(p[0].name, x) if p else x, batch
-    )
+    batch = batch.replace(**leaves)
     return batch, [dict(gb=gap_b[i], kb=k_b[i], gr=gap_r[i], s=scale[i]) for i in range(n)]
 
 

@@ -429,7 +429,8 @@ def test_metrics_stream_the_histories_and_an_invalid_design_is_nan(bump_run):
     v, r = bump_run
     batch = jax.tree.map(lambda x: jnp.stack([x, x]), v)
     batch = jax.tree_util.tree_map_with_path(
-        lambda p, x: x.at[1].set(-0.01) if p[0].name == "bump_stop_gap" else x, batch
+        lambda p, x: x.at[1].set(-0.01) if jax.tree_util.keystr(p) == ".bump_stops.gap" else x,
+        batch,
     )
     chans = ("seat_acc", "bump_stop_force_1", "lift_off_1")
     for t_start in (0.0, 0.5):

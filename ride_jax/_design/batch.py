@@ -104,6 +104,7 @@ from .._vehicle.vehicle import (
     PER_CORNER,
     Vehicle,
     has_nonlinear,
+    leaf_names,
     paper_vehicle,
 )
 from .progress import Progress
@@ -208,7 +209,7 @@ def _leaf_names(vehicle: Vehicle) -> list[str]:
             f"occupants, got occupants {names}; evaluate such designs one at a time with "
             "ride_jax.occupant_comfort"
         )
-    return [path[0].name for path, _ in jax.tree_util.tree_flatten_with_path(vehicle)[0]]
+    return leaf_names(vehicle)
 
 
 def _core_shape(name: str, leaf: Any) -> tuple[int, ...]:

@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import as_jax_arrays, check_rule, float_array, holds, is_concrete
+from .._checks import array_module, as_jax_arrays, check_rule, float_array, holds, is_concrete
 
 __all__ = [
     "BODY_MODELS",
@@ -124,6 +124,14 @@ _LEAVES: tuple[str, ...] = tuple(_FIELDS)
 _SEAT_DEFAULTS = {"h": 0.0, "m_seat": 7.7, "k_seat": 13000.0, "c_seat": 50.0}
 
 
+def given_by_hand(value: Any) -> bool:
+    """True for a value only a person writes (a Python float or list, or None for a default),
+    never a leaf JAX puts back when it rebuilds a tree: those are arrays, tracers, placeholders
+    or what a ``tree.map`` returned. It tells a constructor call that must be checked from a
+    rebuild that must pass untouched (``jax.tree_util.register_dataclass`` calls the class)."""
+    return value is None or isinstance(value, float | list)
+
+
 def check_body_model(name: Any, field: str = "body") -> str:
     """The body model name, or a ValueError naming ``field``, the value and the valid names."""
     if not isinstance(name, str) or name not in BODY_MODELS:
@@ -131,6 +139,7 @@ def check_body_model(name: Any, field: str = "body") -> str:
     return name
 
 
+@jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class Occupant:
     """One extra occupant: a seat on the body and a seated-human body chain on it (SI units).
@@ -156,14 +165,14 @@ class Occupant:
         ValueError: naming the field, the value and the valid range.
     """
 
-    name: str
+    name: str = dataclasses.field(metadata={"static": True})
     x: jax.Array
     y: jax.Array
     h: jax.Array = _SEAT_DEFAULTS["h"]
     m_seat: jax.Array = _SEAT_DEFAULTS["m_seat"]
     k_seat: jax.Array = _SEAT_DEFAULTS["k_seat"]
     c_seat: jax.Array = _SEAT_DEFAULTS["c_seat"]
-    body: str = "paper"
+    body: str = dataclasses.field(default="paper", metadata={"static": True})
     m_body: jax.Array | None = None
     k_body: jax.Array | None = None
     c_body: jax.Array | None = None
@@ -174,7 +183,15 @@ class Occupant:
                 "occupant name must start with a letter and hold only letters, digits, _ and - "
                 f"(not 'driver', the Vehicle's own occupant), got {self.name!r}"
             )
-        model = BODY_MODELS[check_body_model(self.body, f"body of occupant {self.name!r}")]
+        check_body_model(self.body, f"body of occupant {self.name!r}")
+        # A person's call gives a float, a list or a default; JAX's rebuild of the tree (with
+        # tracers, gradients, placeholders) passes untouched, as Vehicle's (given_by_hand).
+        if any(given_by_hand(getattr(self, field)) for field in _LEAVES):
+            self._convert()
+
+    def _convert(self) -> None:
+        """Convert and check every field; a chain field left None takes the body model's."""
+        model = BODY_MODELS[self.body]
         defaults = dict(
             zip(_CHAIN_FIELDS, (model.mass, model.stiffness, model.damping), strict=True)
         )
@@ -217,7 +234,7 @@ class Occupant:
             )
             for f in _LEAVES
         ]
-        return _unflatten((self.name, self.body), leaves)
+        return jax.tree.unflatten(jax.tree.structure(self), leaves)
 
     def replace(self, **changes: Any) -> Occupant:
         """A copy with some fields changed (validated like the constructor).
@@ -234,7 +251,9 @@ class Occupant:
             # A new body model takes its own chain values unless given.
             changes = {**{f: None for f in _CHAIN_FIELDS}, **changes}
         values = {f: getattr(self, f) for f in ("name", "body", *_LEAVES)}
-        return Occupant(**{**values, **changes})
+        occupant = Occupant(**{**values, **changes})
+        occupant._convert()  # always checked: the changes may be arrays, even traced ones
+        return occupant
 
     def to_dict(self) -> dict[str, Any]:
         """Plain Python values (floats; lists for the chain fields), for files."""
@@ -266,34 +285,14 @@ class Occupant:
         return "Occupant(" + ", ".join(f"{k}={v!r}" for k, v in self.to_dict().items()) + ")"
 
 
-def _unflatten(aux, leaves) -> Occupant:
-    # Bypass __init__: JAX rebuilds trees with tracers, batched leaves and placeholders.
-    obj = object.__new__(Occupant)
-    object.__setattr__(obj, "name", aux[0])
-    object.__setattr__(obj, "body", aux[1])
-    for field, leaf in zip(_LEAVES, leaves, strict=True):
-        object.__setattr__(obj, field, leaf)
-    return obj
-
-
-jax.tree_util.register_pytree_with_keys(
-    Occupant,
-    lambda o: (
-        tuple((jax.tree_util.GetAttrKey(f), getattr(o, f)) for f in _LEAVES),
-        (o.name, o.body),
-    ),
-    _unflatten,
-    flatten_func=lambda o: (tuple(getattr(o, f) for f in _LEAVES), (o.name, o.body)),
-)
-
-
 def occupant_is_valid(o: Occupant) -> jax.Array:
     """Traceable validity of an occupant (batch shape of its scalar fields): every field's rule.
-    jnp, as :func:`ride_jax._vehicle.vehicle.is_valid` (the compiled model's NaN mask)."""
-    ok = jnp.asarray(True)
+    numpy for a concrete occupant, as :func:`ride_jax._vehicle.vehicle.is_valid`."""
+    xp = array_module(o)
+    ok = xp.asarray(True)
     for field in _LEAVES:
         good = holds(getattr(o, field), _FIELDS[field][1])
-        ok = ok & (jnp.all(good, axis=-1) if field in _CHAIN_FIELDS else good)
+        ok = ok & (xp.all(good, axis=-1) if field in _CHAIN_FIELDS else good)
     return ok
 
 

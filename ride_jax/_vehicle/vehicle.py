@@ -32,20 +32,34 @@ import numpy as np
 
 from .._checks import (
     RULE_TEXT,
+    array_module,
     as_jax_arrays,
     check_rule,
     float_array,
     holds,
-    is_concrete,
 )
-from .._io import read_toml_or_json, write_text_atomic
+from .._io import read_toml_or_json, to_toml, write_text_atomic
 from .occupants import (
     BODY_MODELS,
     Occupant,
     check_body_model,
     check_occupant_fields,
+    given_by_hand,
     occupant_from_mapping,
     occupant_is_valid,
+)
+from .suspension import (
+    FLAT_KEYS,
+    NONLINEAR_ARRAYS,
+    NONLINEAR_FIELDS,
+    PARTS,
+    SEMI_ACTIVE_LAWS,
+    BumpStops,
+    DamperTable,
+    ReboundStops,
+    SemiActiveControl,
+    check_parts,
+    part_values,
 )
 
 __all__ = [
@@ -57,6 +71,11 @@ __all__ = [
     "check_field",
     "has_nonlinear",
     "has_extra_dofs",
+    "leaf_names",
+    "BumpStops",
+    "ReboundStops",
+    "DamperTable",
+    "SemiActiveControl",
 ]
 
 # name -> (unit, rule, per-corner, description). Rules: "pos" > 0, "nonneg" >= 0, "real" finite.
@@ -161,11 +180,12 @@ def is_valid(vehicle: Vehicle) -> jax.Array:
     Returns:
         bool array of the vehicle's batch shape.
     """
-    ok = jnp.asarray(True)
+    xp = array_module(vehicle)  # numpy for a concrete vehicle: no one-op XLA programs
+    ok = xp.asarray(True)
     for name in FIELD_NAMES:
         field_ok = holds(getattr(vehicle, name), _FIELDS[name][1])
         if name in PER_CORNER:
-            field_ok = jnp.all(field_ok, axis=-1)
+            field_ok = xp.all(field_ok, axis=-1)
         ok = ok & field_ok
     for occupant in getattr(vehicle, "occupants", ()):
         ok = ok & occupant_is_valid(occupant)
@@ -233,193 +253,22 @@ def _as_field(name: str, value: Any) -> jax.Array:
 
 
 # === Nonlinear elements (issue 15) ================================================================
-# Optional fields integrated by ride_jax._response.nonlinear; a vehicle with none of them set (all
-# None,
-# tyre_lift_off False, semi_active None) is the linear model, simulated exactly as before.
-# name -> (unit, kind, description). Kinds: "corner" (1 or 4 values, >= 0), "table" (a piecewise-
-# linear damper table, >= 2 points), "gain" (per corner, >= 0).
-_NONLINEAR_FIELDS: dict[str, tuple[str, str, str]] = {
-    "bump_stop_gap": (
-        "m",
-        "corner",
-        "suspension compression from static equilibrium to bump-stop contact",
-    ),
-    "bump_stop_k": ("N/m", "corner", "bump-stop stiffness beyond its gap"),
-    "rebound_stop_gap": (
-        "m",
-        "corner",
-        "suspension extension from static equilibrium to rebound-stop contact",
-    ),
-    "rebound_stop_k": ("N/m", "corner", "rebound-stop stiffness beyond its gap"),
-    "damper_front_velocity": (
-        "m/s",
-        "table",
-        "front damper table: suspension extension velocity (rebound +)",
-    ),
-    "damper_front_force": (
-        "N",
-        "table",
-        "front damper table: force (tension +, rebound), replaces c_susp",
-    ),
-    "damper_rear_velocity": (
-        "m/s",
-        "table",
-        "rear damper table: suspension extension velocity (rebound +)",
-    ),
-    "damper_rear_force": (
-        "N",
-        "table",
-        "rear damper table: force (tension +, rebound), replaces c_susp",
-    ),
-    "c_sky": ("N s/m", "gain", "semi-active skyhook gain on the body-corner velocity"),
-    "c_ground": ("N s/m", "gain", "semi-active groundhook gain on the wheel velocity"),
-    "c_min": ("N s/m", "gain", "semi-active damper: least damping coefficient"),
-    "c_max": ("N s/m", "gain", "semi-active damper: greatest damping coefficient"),
-    "tyre_lift_off": ("", "bool", "true: the tyre cannot pull (total tyre load >= 0)"),
-    "semi_active": ("", "law", "semi-active damping law: skyhook, groundhook or hybrid"),
-}
+# The parts (BumpStops, ReboundStops, DamperTable, SemiActiveControl) and their checks live in
+# ride_jax._vehicle.suspension; here: the flat keys' file and --set parsing. A vehicle with none of
+# them (all parts None, tyre_lift_off False) is the linear model, simulated exactly as before.
+_NONLINEAR_FIELDS = NONLINEAR_FIELDS
 NONLINEAR_FIELD_NAMES: tuple[str, ...] = tuple(_NONLINEAR_FIELDS)
-_NONLINEAR_ARRAYS: tuple[str, ...] = tuple(
-    n for n, spec in _NONLINEAR_FIELDS.items() if spec[1] in ("corner", "table", "gain")
-)
+_NONLINEAR_ARRAYS = NONLINEAR_ARRAYS
 # Nonlinear fields with one value per corner (a design parameter can name some corners of them).
 NONLINEAR_CORNER_FIELDS: frozenset[str] = frozenset(
     n for n, spec in _NONLINEAR_FIELDS.items() if spec[1] in ("corner", "gain")
 )
-SEMI_ACTIVE_LAWS: tuple[str, ...] = ("skyhook", "groundhook", "hybrid")
-_LAW_GAINS = {"skyhook": ("c_sky",), "groundhook": ("c_ground",), "hybrid": ("c_sky", "c_ground")}
-_PAIRS = (("bump_stop_gap", "bump_stop_k"), ("rebound_stop_gap", "rebound_stop_k"))
-_TABLES = (
-    ("damper_front_velocity", "damper_front_force"),
-    ("damper_rear_velocity", "damper_rear_force"),
-)
-
-
-def _nonlinear_array(name: str, value: Any) -> jax.Array:
-    """Convert and (when concrete) validate one nonlinear array field."""
-    unit, kind, _ = _NONLINEAR_FIELDS[name]
-    if isinstance(value, str | bytes | bool):
-        raise ValueError(f"{name} must be a number or a list of numbers, got {value!r}")
-    try:
-        arr = jnp.asarray(value, dtype=jnp.result_type(float))
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be a number or a list of numbers, got {value!r}") from err
-    if kind in ("corner", "gain"):
-        if arr.ndim == 0 or arr.shape[-1] == 1:
-            arr = jnp.broadcast_to(arr[..., None] if arr.ndim == 0 else arr, (*arr.shape[:-1], 4))
-        elif arr.shape[-1] != 4:
-            raise ValueError(
-                f"{name} is per corner: give 1 or 4 values, got {arr.shape[-1]} values"
-            )
-    elif arr.ndim == 0:
-        raise ValueError(f"{name} is a table: give a list of at least 2 numbers, got {value!r}")
-    if is_concrete(arr):
-        a = np.asarray(arr, dtype=float)
-        if np.any(np.isnan(a)):
-            raise ValueError(f"{name} must not contain NaN, got {a.tolist()!r}")
-        if kind == "table":
-            if a.shape[-1] < 2:
-                raise ValueError(f"{name} needs at least 2 points, got {a.shape[-1]}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite, got {a.tolist()!r}")
-        else:
-            # A gap may be inf (no contact); stiffnesses and gains must be finite.
-            bad = ~(a >= 0) | (~np.isfinite(a) if not name.endswith("_gap") else False)
-            if np.any(bad):
-                raise ValueError(
-                    f"{name} must be >= 0 {unit} and finite (a gap may be inf), got "
-                    f"{float(a[bad].ravel()[0])!r}"
-                )
-    return arr
-
-
-def _check_table(v: Any, vel_name: str, force_name: str) -> None:
-    """A damper table: equal lengths, velocity strictly increasing, force non-decreasing, F(0)=0."""
-    vel, force = getattr(v, vel_name), getattr(v, force_name)
-    if (vel is None) != (force is None):
-        given, missing = (vel_name, force_name) if force is None else (force_name, vel_name)
-        raise ValueError(f"{given} needs {missing} (a damper table has both)")
-    if vel is None:
-        return
-    if vel.shape[-1] != force.shape[-1]:
-        raise ValueError(
-            f"{force_name} must have as many points as {vel_name}: {force.shape[-1]} vs "
-            f"{vel.shape[-1]}"
-        )
-    if not (is_concrete(vel) and is_concrete(force)):
-        return
-    a, f = np.asarray(vel, dtype=float), np.asarray(force, dtype=float)
-    if not np.all(np.diff(a, axis=-1) > 0):
-        raise ValueError(f"{vel_name} must be strictly increasing, got {a.tolist()!r}")
-    if not np.all(np.diff(f, axis=-1) >= 0):
-        raise ValueError(
-            f"{force_name} must be non-decreasing (a damper dissipates), got {f.tolist()!r}"
-        )
-    at_zero = np.array(
-        [
-            np.interp(0.0, ai, fi) if ai[0] <= 0 <= ai[-1] else np.nan
-            for ai, fi in zip(a.reshape(-1, a.shape[-1]), f.reshape(-1, f.shape[-1]), strict=True)
-        ]
-    )
-    scale = np.max(np.abs(f))
-    if np.any(np.isnan(at_zero)) or np.any(np.abs(at_zero) > 1e-9 * scale):
-        raise ValueError(
-            f"{vel_name} must include 0 m/s and {force_name} be 0 N there (the damper is at rest "
-            "in static equilibrium)"
-        )
-
-
-def _nonlinear_post_init(v: Any) -> None:
-    """Convert and validate the nonlinear block of a freshly constructed vehicle."""
-    for name in _NONLINEAR_ARRAYS:
-        value = getattr(v, name)
-        if value is not None:
-            object.__setattr__(v, name, _nonlinear_array(name, value))
-    if not isinstance(v.tyre_lift_off, bool | np.bool_):
-        raise ValueError(f"tyre_lift_off must be true or false, got {v.tyre_lift_off!r}")
-    object.__setattr__(v, "tyre_lift_off", bool(v.tyre_lift_off))
-    for gap, k in _PAIRS:
-        if (getattr(v, gap) is None) != (getattr(v, k) is None):
-            given, missing = (gap, k) if getattr(v, k) is None else (k, gap)
-            raise ValueError(f"{given} needs {missing} (a stop has a gap and a stiffness)")
-    for vel, force in _TABLES:
-        _check_table(v, vel, force)
-    law = v.semi_active
-    gains = ("c_sky", "c_ground", "c_min", "c_max")
-    if law is None:
-        given = [g for g in gains if getattr(v, g) is not None]
-        if given:
-            raise ValueError(f"{given[0]} needs semi_active (one of {', '.join(SEMI_ACTIVE_LAWS)})")
-        return
-    if law not in SEMI_ACTIVE_LAWS:
-        raise ValueError(f"semi_active must be one of {', '.join(SEMI_ACTIVE_LAWS)}, got {law!r}")
-    need = (*_LAW_GAINS[law], "c_min", "c_max")
-    for g in need:
-        if getattr(v, g) is None:
-            raise ValueError(f"semi_active={law!r} needs {g} (N s/m)")
-    for g in set(gains) - set(need):
-        if getattr(v, g) is not None:
-            raise ValueError(f"{g} is not used by semi_active={law!r}; leave it out")
-    if any(getattr(v, t[0]) is not None for t in _TABLES):
-        raise ValueError(
-            "semi_active replaces the dampers: give no damper_*_velocity tables with it"
-        )
-    lo, hi = v.c_min, v.c_max
-    if is_concrete(lo) and is_concrete(hi) and np.any(np.asarray(lo) > np.asarray(hi)):
-        raise ValueError(
-            f"c_min must be <= c_max N s/m, got c_min={np.asarray(lo).tolist()!r}, "
-            f"c_max={np.asarray(hi).tolist()!r}"
-        )
 
 
 def has_nonlinear(v: Any) -> bool:
     """True if a vehicle has any nonlinear element (then ride_jax._response.nonlinear simulates
     it)."""
-    return (
-        any(getattr(v, n) is not None for n in _NONLINEAR_ARRAYS)
-        or bool(v.tyre_lift_off)
-        or v.semi_active is not None
-    )
+    return any(getattr(v, field) is not None for field in PARTS) or bool(v.tyre_lift_off)
 
 
 def _nonlinear_to_dict(v: Any) -> dict[str, Any]:
@@ -504,7 +353,7 @@ def _nonlinear_assignment(name: str, raw: str) -> Any:
 # === end of the nonlinear block ===================================================================
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False, init=False)
 class Vehicle:
     """Parameters of the 10-DOF full-car model with a seated driver (SI units throughout).
 
@@ -558,6 +407,17 @@ class Vehicle:
     - ``semi_active`` (static: ``"skyhook"``, ``"groundhook"``, ``"hybrid"``) with gains
       ``c_sky``, ``c_ground`` and limits ``c_min``, ``c_max`` (N s/m, per corner), replacing
       ``c_susp`` on all corners
+
+    These flat keys are given and read as above; the vehicle holds them as parts, sub-PyTrees
+    of ``ride_jax._vehicle.suspension`` that can also be given whole: ``bump_stops``
+    (:class:`BumpStops`: ``gap``, ``k``), ``rebound_stops``, ``damper_front`` and
+    ``damper_rear`` (:class:`DamperTable`: ``velocity``, ``force``) and ``semi_active_control``
+    (:class:`SemiActiveControl`: static ``law``, ``c_sky``, ``c_ground``, ``c_min``, ``c_max``).
+
+    **PyTree**: registered with :func:`jax.tree_util.register_dataclass`; array fields (and the
+    parts' arrays) are leaves, ``tyre_lift_off``, ``driver_body`` and the semi-active law static.
+    JAX rebuilds a vehicle by calling the class with every field: such a call stores the leaves
+    as given, unchecked (see ``_is_rebuild``).
     """
 
     m_sprung: jax.Array = _PAPER_VALUES["m_sprung"]
@@ -585,49 +445,50 @@ class Vehicle:
     x_seat: jax.Array = _PAPER_VALUES["x_seat"]
     y_seat: jax.Array = _PAPER_VALUES["y_seat"]
     h_seat: jax.Array = _PAPER_VALUES["h_seat"]
-    # Nonlinear elements (issue 15): see the block "Nonlinear elements" below. None = absent.
-    bump_stop_gap: jax.Array | None = None
-    bump_stop_k: jax.Array | None = None
-    rebound_stop_gap: jax.Array | None = None
-    rebound_stop_k: jax.Array | None = None
-    damper_front_velocity: jax.Array | None = None
-    damper_front_force: jax.Array | None = None
-    damper_rear_velocity: jax.Array | None = None
-    damper_rear_force: jax.Array | None = None
-    c_sky: jax.Array | None = None
-    c_ground: jax.Array | None = None
-    c_min: jax.Array | None = None
-    c_max: jax.Array | None = None
-    tyre_lift_off: bool = False
-    semi_active: str | None = None
+    # Nonlinear parts (issue 15), ride_jax._vehicle.suspension; None = absent. Their values are
+    # also read and given by flat keys (bump_stop_gap, ...): see _FlatKey below the class.
+    bump_stops: BumpStops | None = None
+    rebound_stops: ReboundStops | None = None
+    damper_front: DamperTable | None = None
+    damper_rear: DamperTable | None = None
+    semi_active_control: SemiActiveControl | None = None
     # Issue 16 item 3: extra occupants (their DOFs follow the ten paper DOFs) and the driver's
     # body model (static; "paper" keeps the paper's 10 DOF). See ride_jax._vehicle.occupants.
     occupants: tuple[Occupant, ...] = ()
-    driver_body: str = "paper"
+    tyre_lift_off: bool = dataclasses.field(default=False, metadata={"static": True})
+    driver_body: str = dataclasses.field(default="paper", metadata={"static": True})
 
-    def __post_init__(self):
-        for name in FIELD_NAMES:
-            object.__setattr__(self, name, _as_field(name, getattr(self, name)))
-        _nonlinear_post_init(self)
-        _occupants_post_init(self)
+    def __init__(self, **values: Any) -> None:
+        unknown = sorted(set(values) - _INIT_NAMES)
+        if unknown:
+            raise TypeError(f"Vehicle() got an unexpected keyword argument {unknown[0]!r}")
+        if _is_rebuild(values):
+            for name, value in values.items():
+                object.__setattr__(self, name, value)
+        else:
+            _build(self, values)
 
     # -- convenience ------------------------------------------------------------------------------
 
     def replace(self, **changes: Any) -> Vehicle:
         """Return a copy with some fields changed (validated like the constructor).
 
+        ``changes`` may name flat keys (``bump_stop_gap=0.03`` changes the bump stops' gap) or
+        whole parts (``bump_stops=None`` removes them).
+
         Raises:
             ValueError: for an unknown field name or an invalid value.
         """
-        unknown = sorted(
-            set(changes) - set(FIELD_NAMES) - set(NONLINEAR_FIELD_NAMES) - set(_OCCUPANT_FIELDS)
-        )
+        unknown = sorted(set(changes) - _INIT_NAMES)
         if unknown:
             raise ValueError(
                 f"unknown vehicle field {unknown[0]!r}; valid fields: {', '.join(FIELD_NAMES)}, "
                 f"{', '.join(NONLINEAR_FIELD_NAMES)}, {', '.join(_OCCUPANT_FIELDS)}"
             )
-        return dataclasses.replace(self, **changes)
+        current = {f: getattr(self, f) for f in _FIELDS_ALL}
+        new = object.__new__(Vehicle)
+        _build(new, {**current, **changes})  # always checked: changes may be traced arrays
+        return new
 
     def without_occupant(self, name: str) -> Vehicle:
         """This vehicle with the extra occupant ``name`` removed (its DOFs and elements gone).
@@ -692,38 +553,87 @@ class Vehicle:
         return "Vehicle(" + ", ".join(parts) + ")"
 
 
-# The linear fields come first, so code that rebuilds a vehicle from FIELD_NAMES leaves keeps
-# working for vehicles without nonlinear elements (absent ones are None: no leaves).
-# The extra occupants come last (a tuple child: no leaves for the paper's car).
-_CHILDREN = (*FIELD_NAMES, *_NONLINEAR_ARRAYS, "occupants")
+class _FlatKey:
+    """A part's value read by its flat key (``vehicle.bump_stop_gap``: ``bump_stops.gap``, None
+    where the part is absent; ``vehicle.semi_active``: the law)."""
+
+    def __init__(self, field: str, attr: str):
+        self.field, self.attr = field, attr
+
+    def __get__(self, obj: Any, owner: Any = None) -> Any:
+        if obj is None:
+            return self
+        part = getattr(obj, self.field)
+        return None if part is None else getattr(part, self.attr)
+
+
+for _key, (_field, _attr) in FLAT_KEYS.items():
+    setattr(Vehicle, _key, _FlatKey(_field, _attr))
+jax.tree_util.register_dataclass(Vehicle)
+
+# Every dataclass field, in leaf order: the linear fields first (code that rebuilds a linear
+# vehicle from FIELD_NAMES leaves keeps working), then the parts, the extra occupants (a tuple
+# child: no leaves for the paper's car) and the two static fields.
+_FIELDS_ALL: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Vehicle))
 _OCCUPANT_FIELDS = ("occupants", "driver_body")
+_INIT_NAMES: frozenset[str] = frozenset({*_FIELDS_ALL, *FLAT_KEYS})
+_DEFAULTS: dict[str, Any] = {f.name: f.default for f in dataclasses.fields(Vehicle)}
 
 
-def _flatten_with_keys(v: Vehicle):
-    children = tuple((jax.tree_util.GetAttrKey(n), getattr(v, n)) for n in _CHILDREN)
-    return children, (v.tyre_lift_off, v.semi_active, v.driver_body)
+def _is_rebuild(values: Mapping[str, Any]) -> bool:
+    """True for a call that rebuilds a vehicle from the leaves it holds, stored unchecked.
+
+    ``register_dataclass`` rebuilds a tree by calling ``Vehicle(**every field)`` with whatever
+    its leaves now are: tracers, batched or sharded arrays, gradients (which may be negative),
+    ``object()`` placeholders, the ints of a ``tree.map``. Those must pass untouched, as the
+    hand-written unflatten did. A person's call leaves a field out, names a flat key, or gives a
+    Python float or list (also through ``dataclasses.replace``): it is converted and checked.
+    :meth:`Vehicle.replace` always checks.
+    """
+    if len(values) != len(_FIELDS_ALL) or not all(f in values for f in _FIELDS_ALL):
+        return False
+    if any(given_by_hand(values[name]) for name in FIELD_NAMES):
+        return False
+    if isinstance(values["occupants"], list):
+        return False
+    for field in PARTS:
+        part = values[field]
+        if dataclasses.is_dataclass(part) and any(
+            isinstance(getattr(part, f.name), float | list) for f in dataclasses.fields(part)
+        ):
+            return False
+    return True
 
 
-def _unflatten(aux, leaves) -> Vehicle:
-    # Bypass __init__: JAX rebuilds trees with tracers, batched leaves and placeholders.
-    obj = object.__new__(Vehicle)
-    for name, leaf in zip(_CHILDREN, leaves, strict=True):
-        object.__setattr__(obj, name, leaf)
-    object.__setattr__(obj, "tyre_lift_off", aux[0] if aux else False)
-    object.__setattr__(obj, "semi_active", aux[1] if aux else None)
-    object.__setattr__(obj, "driver_body", aux[2] if len(aux) > 2 else "paper")
-    return obj
+def _build(v: Vehicle, values: Mapping[str, Any]) -> None:
+    """Set ``v``'s fields from a person's values: converted, broadcast and checked."""
+    fields = {**_DEFAULTS, **{k: x for k, x in values.items() if k in _DEFAULTS}}
+    for name in FIELD_NAMES:
+        object.__setattr__(v, name, _as_field(name, fields[name]))
+    flat: dict[str, Any] = {}
+    for field in PARTS:  # a part given whole, then the flat keys given over it
+        flat.update(part_values(field, fields[field]))
+    flat.update({k: x for k, x in values.items() if k in FLAT_KEYS})
+    for field, part in check_parts(flat).items():
+        object.__setattr__(v, field, part)
+    lift_off = fields["tyre_lift_off"]
+    if not isinstance(lift_off, bool | np.bool_):
+        raise ValueError(f"tyre_lift_off must be true or false, got {lift_off!r}")
+    object.__setattr__(v, "tyre_lift_off", bool(lift_off))
+    object.__setattr__(v, "occupants", fields["occupants"])
+    object.__setattr__(v, "driver_body", fields["driver_body"])
+    _occupants_post_init(v)
 
 
-jax.tree_util.register_pytree_with_keys(
-    Vehicle,
-    _flatten_with_keys,
-    _unflatten,
-    flatten_func=lambda v: (
-        tuple(getattr(v, n) for n in _CHILDREN),
-        (v.tyre_lift_off, v.semi_active, v.driver_body),
-    ),
-)
+def leaf_names(vehicle: Vehicle) -> list[str]:
+    """The flat field name of each of ``vehicle``'s leaves, in leaf order (``k_susp``,
+    ``bump_stop_gap``, ...; ``occupants`` for an extra occupant's leaves)."""
+    by_attr = {(field, attr): key for key, (field, attr) in FLAT_KEYS.items()}
+    names = []
+    for path, _ in jax.tree_util.tree_flatten_with_path(vehicle)[0]:
+        head = path[0].name
+        names.append(by_attr.get((head, path[1].name), head) if head in PARTS else head)
+    return names
 
 
 def paper_vehicle() -> Vehicle:
@@ -839,14 +749,10 @@ def load_vehicle(path: str | os.PathLike) -> Vehicle:
     return vehicle_from_mapping(dict(data), source=str(path))
 
 
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(repr(float(v)) for v in value) + "]"
-    return repr(float(value))
+_TOML_HEADER = (
+    "# ride_jax vehicle (SI units). Corners: front left, front right, rear right, rear left."
+)
+_TOML_COMMENTED = frozenset({*FIELD_NAMES, *NONLINEAR_FIELD_NAMES})
 
 
 def save_vehicle(vehicle: Vehicle, path: str | os.PathLike) -> None:
@@ -857,22 +763,9 @@ def save_vehicle(vehicle: Vehicle, path: str | os.PathLike) -> None:
     if suffix == ".json":
         text = json.dumps(data, indent=2) + "\n"
     elif suffix == ".toml":
-        lines = [
-            "# ride_jax vehicle (SI units). Corners: front left, front right, rear right, "
-            "rear left."
-        ]
-        occupants = data.pop("occupants", [])
-        for name, value in data.items():
-            if name == "driver_body":
-                lines.append(f"driver_body = {_toml_value(value)}  # {', '.join(BODY_MODELS)}")
-                continue
-            unit, text_ = field_info(name)
-            lines.append(f"{name} = {_toml_value(value)}  # {unit}; {text_}")
-        for occupant in occupants:  # arrays of tables come after every plain key
-            lines.append("")
-            lines.append("[[occupants]]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in occupant.items())
-        text = "\n".join(lines) + "\n"
+        comments = {n: "{}; {}".format(*field_info(n)) for n in data if n in _TOML_COMMENTED}
+        comments["driver_body"] = ", ".join(BODY_MODELS)
+        text = to_toml(data, header=_TOML_HEADER, comments=comments)
     else:
         raise ValueError(f"vehicle file {str(path)!r} must end in .toml or .json")
     write_text_atomic(path, text)
