@@ -48,7 +48,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._checks import MAX_HISTORY_BYTES, check_channels, check_history_bytes, check_scalar
-from .._comfort.weighting import WEIGHTINGS, weighting_response
+from .._comfort.metrics import aw_kernel, vdv_kernel
+from .._comfort.weighting import apply_weighting
 from .._model.assembly import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
 from .._road.crg import crg_for_vehicle
 from .._road.roads import Road
@@ -563,21 +564,6 @@ NONLINEAR_OBJECTIVE_NAMES: tuple[str, ...] = (
 )
 
 
-def _weighted(signal, dt):
-    """ISO 2631-1 Wk weighting by FFT, as ``ride_jax.weight_signal`` but traceable.
-
-    The filter starts from rest; the zero padding lets its slowest pole (the 0.4 Hz
-    Butterworth high-pass, decay rate 2 pi f1 / sqrt 2) decay below exp(-30) before wrapping.
-    """
-    n = signal.shape[-1]
-    decay = 2 * math.pi * WEIGHTINGS["Wk"].f1 / math.sqrt(2.0)
-    n_pad = n + int(math.ceil(30.0 / (decay * dt)))
-    n_fft = 1 << (n_pad - 1).bit_length()
-    freq = jnp.fft.rfftfreq(n_fft, dt)
-    h = weighting_response("Wk", freq)
-    return jnp.fft.irfft(jnp.fft.rfft(signal, n_fft) * h, n_fft)[..., :n]
-
-
 def nonlinear_objectives(
     vehicle: Vehicle,
     road: Road,
@@ -729,16 +715,18 @@ def time_metrics(
     stack = lambda p: jnp.stack([ch[f"{p}_{i}"] for i in _C4], axis=-2)  # noqa: E731 (..., 4, n)
     rms = lambda y: jnp.sqrt(jnp.sum(y**2 * w, axis=-1) / count)  # noqa: E731
     peak = lambda y: jnp.max(jnp.abs(y) * w, axis=-1)  # noqa: E731
-    seat_w = _weighted(ch["seat_acc"], dt) * w
-    head_w = _weighted(ch["head_acc"], dt) * w
+    # ISO 2631-1 Wk over the whole history (the filter starts from rest), evaluated from k_start:
+    # the kernels of ride_jax.weighted_rms / vdv, unchecked (a NaN design stays NaN).
+    seat_w = apply_weighting(ch["seat_acc"], dt, "Wk")[..., k_start:]
+    head_w = apply_weighting(ch["head_acc"], dt, "Wk")[..., k_start:]
     load, would_be = stack("tyre_load"), stack("tyre_load_linear")
     static = load[..., 0] - stack("tyre_force")[..., 0]  # total - dynamic: the static load
     smooth = jax.nn.sigmoid(-would_be / (lift_off_width * static[..., None]))
     force_rms = rms(stack("tyre_force"))
     return TimeMetrics(
-        seat_aw=rms(seat_w),
-        head_aw=rms(head_w),
-        seat_vdv=(jnp.sum(seat_w**4, axis=-1) * dt) ** 0.25,
+        seat_aw=aw_kernel(seat_w, dt, 0),
+        head_aw=aw_kernel(head_w, dt, 0),
+        seat_vdv=vdv_kernel(seat_w, dt, 0),
         seat_peak_acc=peak(ch["seat_acc"]),
         susp_defl_rms=rms(stack("susp_defl")),
         susp_defl_peak=peak(stack("susp_defl")),

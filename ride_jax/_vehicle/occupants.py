@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import array_module, as_jax_arrays, check_rule, float_array, holds, is_concrete
+from .._checks import as_jax_arrays, check_rule, float_array, holds, is_concrete
 
 __all__ = [
     "BODY_MODELS",
@@ -287,12 +287,11 @@ class Occupant:
 
 def occupant_is_valid(o: Occupant) -> jax.Array:
     """Traceable validity of an occupant (batch shape of its scalar fields): every field's rule.
-    numpy for a concrete occupant, as :func:`ride_jax._vehicle.vehicle.is_valid`."""
-    xp = array_module(o)
-    ok = xp.asarray(True)
+    jnp, as :func:`ride_jax._vehicle.vehicle.is_valid` (the compiled model's NaN mask)."""
+    ok = jnp.asarray(True)
     for field in _LEAVES:
         good = holds(getattr(o, field), _FIELDS[field][1])
-        ok = ok & (xp.all(good, axis=-1) if field in _CHAIN_FIELDS else good)
+        ok = ok & (jnp.all(good, axis=-1) if field in _CHAIN_FIELDS else good)
     return ok
 
 

@@ -32,7 +32,6 @@ import numpy as np
 
 from .._checks import (
     RULE_TEXT,
-    array_module,
     as_jax_arrays,
     check_rule,
     float_array,
@@ -180,12 +179,11 @@ def is_valid(vehicle: Vehicle) -> jax.Array:
     Returns:
         bool array of the vehicle's batch shape.
     """
-    xp = array_module(vehicle)  # numpy for a concrete vehicle: no one-op XLA programs
-    ok = xp.asarray(True)
+    ok = jnp.asarray(True)
     for name in FIELD_NAMES:
         field_ok = holds(getattr(vehicle, name), _FIELDS[name][1])
         if name in PER_CORNER:
-            field_ok = xp.all(field_ok, axis=-1)
+            field_ok = jnp.all(field_ok, axis=-1)
         ok = ok & field_ok
     for occupant in getattr(vehicle, "occupants", ()):
         ok = ok & occupant_is_valid(occupant)
