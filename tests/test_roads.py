@@ -1,6 +1,9 @@
 """Roads and wheel inputs: ISO 8608 spectra, coherence, rear delay, events, measured profiles."""
 
+import dataclasses
+
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.integrate
@@ -8,6 +11,7 @@ import scipy.signal
 import scipy.special
 
 import ride_jax as rj
+from ride_jax._road.iso8608 import profile_grid
 
 CAR = rj.paper_vehicle()
 SPEED = 80 / 3.6
@@ -37,7 +41,7 @@ def octave_checks(n, measured, expected, nperseg, n_total, lo=0.05, hi=5.0):
 
 def one_period(road, key):
     """The whole period of a seeded road: (x, z) with N points."""
-    grid = rj._road.wheel_inputs.profile_grid(road)
+    grid = profile_grid(road)
     x, z = rj.iso8608_profile(road, length=grid.n_points * grid.dx * 0.5, key=key)
     return np.asarray(x[: grid.n_points]), np.asarray(z[: grid.n_points]), grid
 
@@ -377,3 +381,81 @@ def test_cli_defaults_to_isotropic_tracks(command, capsys):
     with pytest.raises(SystemExit):
         parser.parse_args([command, "--help"])
     assert "default isotropic" in " ".join(capsys.readouterr().out.split())
+
+
+# -- a road kind of the user's own ------------------------------------------------------------
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class TwoToneRoad(rj.Road):
+    """Two sines under the front wheels from t = 0, the same delayed by wheelbase / speed under
+    the rear ones (flat before), left and right identical: a road kind ride_jax does not have."""
+
+    a1: float = 1e-3
+    f1: float = 1.3
+    a2: float = 4e-4
+    f2: float = 4.1
+
+    def tones(self, s):
+        return self.a1 * jnp.sin(2 * jnp.pi * self.f1 * s) + self.a2 * jnp.sin(
+            2 * jnp.pi * self.f2 * s
+        )
+
+    def corner_heights(self, wheelbase, speed, t):
+        delay = wheelbase / speed
+        front, rear = self.tones(t), jnp.where(t >= delay, self.tones(t - delay), 0.0)
+        return front, front, rear, rear
+
+    @property
+    def paired(self) -> bool:
+        return True
+
+
+def test_a_road_kind_defined_here_drives_simulate():
+    """The steady state of the linear model on two tones is the sum of each tone through the
+    frequency response: y(t) = sum_j a_j Im[G(f_j) e^(i w_j t)], G = H_1 + H_2 + (H_3 + H_4)
+    e^(-i w_j L / v) (rj.frequency_response, complex, per wheel). The car's dampers are raised
+    (every mode's damping ratio >= 0.099, time constants < 0.7 s) so that the start transient
+    has decayed to e^-12 by t = 8 s; what is left is the first-order hold between samples,
+    (w dt)^2 / 12 = 5.5e-5 of the 4.1 Hz tone at dt = 1 ms: tolerance 1.5e-4 of the peak."""
+    road, speed, dt, duration = TwoToneRoad(), 15.0, 0.001, 10.0
+    car = CAR.replace(c_susp=3000.0, c_seat=600.0)
+    assert np.min(np.asarray(rj.modes(car).damping_ratio)) > 0.09
+    channels = ("bounce", "pitch", "seat_acc")
+    resp = rj.simulate(car, road, speed=speed, duration=duration, dt=dt, channels=channels)
+    t = np.asarray(resp.t)
+    delay = float(car.wheelbase) / speed
+    late = t >= 8.0
+    h = np.asarray(rj.frequency_response(car, np.array([road.f1, road.f2]), channels=channels))
+    for i, c in enumerate(channels):
+        ref = np.zeros_like(t)
+        for j, (a, f) in enumerate(((road.a1, road.f1), (road.a2, road.f2))):
+            w = 2 * np.pi * f
+            g = h[j, i, 0] + h[j, i, 1] + (h[j, i, 2] + h[j, i, 3]) * np.exp(-1j * w * delay)
+            ref += a * np.imag(g * np.exp(1j * w * t))
+        y = np.asarray(resp.channels[c])
+        np.testing.assert_allclose(y[late], ref[late], atol=1.5e-4 * np.abs(ref).max())
+    # The r.m.s. accumulated in the scan (dense steps, modal blocks on one input per axle:
+    # Road.paired) is the history's.
+    for method in ("dense", "modal"):
+        m = rj.simulate_metrics(
+            car, road, speed=speed, duration=duration, dt=dt, channels=channels, t_start=8.0,
+            method=method,
+        )  # fmt: skip
+        for c in channels:
+            rms = np.sqrt(np.mean(np.asarray(resp.channels[c])[late] ** 2))
+            np.testing.assert_allclose(float(m.rms[c]), rms, rtol=1e-9)
+    # The wheel inputs are the road's own closed form, the rear one wheelbase / speed later.
+    ts = np.linspace(0.0, 1.0, 101)
+    u = np.asarray(rj.wheel_inputs(road, CAR, speed=speed, t=ts))
+    np.testing.assert_allclose(u[:, 0], np.asarray(road.tones(ts)), atol=1e-15)
+    np.testing.assert_allclose(
+        u[:, 3], np.where(ts >= delay, np.asarray(road.tones(ts - delay)), 0.0), atol=1e-15
+    )
+    # Not stationary, no SPEC: the frequency domain and a problem file say so.
+    with pytest.raises(ValueError, match="needs an ISO8608Road"):
+        rj.stationary_rms(CAR, road, speed=speed, channels=("seat_acc",))
+    with pytest.raises(ValueError, match="cannot hold this TwoToneRoad"):
+        rj.Condition(road=road, speed=speed).to_dict()
+    assert rj.Condition(road=road, speed=speed).label == "TwoToneRoad 54 km/h"

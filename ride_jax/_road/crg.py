@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._checks import is_concrete
+from .base import Road, file_label
 
 __all__ = ["CRGRoad", "crg_road", "crg_for_vehicle"]
 
@@ -29,7 +30,7 @@ _EXTRA = "reading OpenCRG files needs the optional 'crg' extra: pip install 'rid
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class CRGRoad:
+class CRGRoad(Road):
     """An OpenCRG surface as node heights on its grid (see :func:`crg_road`).
 
     Attributes:
@@ -48,6 +49,31 @@ class CRGRoad:
     v: jax.Array
     half_track: jax.Array | None = None
     source: str = dataclasses.field(default="crg", metadata=dict(static=True))
+
+    def corner_heights(self, wheelbase, speed, t):
+        return tuple(crg_wheel_heights(self, wheelbase, speed * t))
+
+    def spec(self) -> str | None:
+        # The spec drives the file at the vehicle's track: a road with its own has none.
+        return f"crg:{self.source}" if self.half_track is None else None
+
+    def spec_error(self) -> str:
+        if self.half_track is None:
+            return super().spec_error()
+        return (
+            f"a design problem file holds crg:FILE driven at the vehicle's half_track; this CRG "
+            f"road ({self.source}) sets its own: build it with crg_road(path) and set the "
+            "vehicle's half_track instead"
+        )
+
+    def label(self) -> str:
+        return file_label(self.source) if self.half_track is None else type(self).__name__
+
+    def for_vehicle(self, vehicle) -> CRGRoad:
+        return crg_for_vehicle(self, vehicle)
+
+    def check_covers(self, wheelbase, speed, t_end: float) -> None:
+        check_crg_covers(self, wheelbase, speed, t_end)
 
 
 def crg_road(path, half_track=None) -> CRGRoad:
