@@ -174,7 +174,7 @@ def test_exponential_running_rms_against_the_integral(tau):
     # a_w(t0)^2 = 1/tau int_0^t0 a^2(t) exp((t - t0)/tau) dt by adaptive quadrature of the
     # continuous signal. The recursion integrates a^2 linear between samples: error about
     # (2 pi f dt)^2 / 12 of the part of a^2 at f <= 6.2 Hz: 1.3e-4 at dt = 1 ms. tau = 0.05 s
-    # runs the block recursion over several blocks (300 / (dt / tau) = 15000 samples each).
+    # forgets the start within 2 s: the later samples check the steady recursion.
     dt = 1e-3
     t = np.arange(0, 40.0, dt)
     y = rj.exponential_running_rms(_analytic_signal(t), dt, tau=tau, weighting=None)
