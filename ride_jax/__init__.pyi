@@ -55,24 +55,22 @@ from ._comfort.weighting import weight_signal as weight_signal
 from ._comfort.weighting import weighting as weighting
 from ._comfort.weighting import weighting_response as weighting_response
 from ._comfort.weighting import weighting_state_space as weighting_state_space
-from ._design.batch import COMFORT_BAND_NAMES as COMFORT_BAND_NAMES
-from ._design.batch import Sensitivities as Sensitivities
 from ._design.batch import evaluate as evaluate
-from ._design.batch import parameter_values as parameter_values
-from ._design.batch import pareto_front as pareto_front
-from ._design.batch import read_table as read_table
-from ._design.batch import sample as sample
-from ._design.batch import sensitivities as sensitivities
-from ._design.batch import write_table as write_table
+from ._design.columns import COMFORT_BAND_NAMES as COMFORT_BAND_NAMES
 from ._design.optimise import OptimisationNaNError as OptimisationNaNError
 from ._design.optimise import OptimiseResult as OptimiseResult
 from ._design.optimise import ParetoFront as ParetoFront
 from ._design.optimise import optimise as optimise
 from ._design.optimise import optimise_pareto_front as optimise_pareto_front
+from ._design.pareto import pareto_front as pareto_front
 from ._design.problem import DesignProblem as DesignProblem
 from ._design.problem import load_problem as load_problem
 from ._design.problem import save_problem as save_problem
 from ._design.problem import standard_problem as standard_problem
+from ._design.sample import parameter_values as parameter_values
+from ._design.sample import sample as sample
+from ._design.sensitivities import Sensitivities as Sensitivities
+from ._design.sensitivities import sensitivities as sensitivities
 from ._design.space import Condition as Condition
 from ._design.space import DesignVariable as DesignVariable  # alias of Parameter
 from ._design.space import Drive as Drive  # alias of Condition
@@ -81,6 +79,8 @@ from ._design.space import ParameterRange as ParameterRange  # alias of Paramete
 from ._design.space import Scenario as Scenario  # builds a Condition on an ISO 8608 road
 from ._design.space import parse_parameter as parse_parameter
 from ._design.space import parse_range as parse_range  # alias of parse_parameter
+from ._design.table import read_table as read_table
+from ._design.table import write_table as write_table
 from ._model.assembly import CHANNELS as CHANNELS
 from ._model.assembly import DOF_NAMES as DOF_NAMES
 from ._model.assembly import ELEMENT_NAMES as ELEMENT_NAMES

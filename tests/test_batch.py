@@ -20,9 +20,11 @@ import pytest
 import ride_jax as rj
 from ride_jax._app.cli import main
 from ride_jax._design import batch as _batch
+from ride_jax._design.columns import DEFAULT_METRICS
+from ride_jax._design.sample import _resolve
 
 RANGES = ("k_susp_front=10000:60000:log", "c_susp=200:6000:log", "k_seat=10000:100000:log")
-SWEEP_METRICS = (*_batch.DEFAULT_METRICS, "feasible")  # what ride-jax sweep evaluates
+SWEEP_METRICS = (*DEFAULT_METRICS, "feasible")  # what ride-jax sweep evaluates
 N = 7
 
 
@@ -271,7 +273,7 @@ def test_sensitivities_match_central_differences(designs):
         v = jax.tree.map(lambda x, i=i: np.array(x[i]), two)
         np.testing.assert_allclose(s.values[i], values(v), rtol=1e-12)
         for j, label in enumerate(params):
-            field, corners = _batch._resolve(label)
+            field, corners = _resolve(label)
             base = np.asarray(getattr(v, field), dtype=float)
             p = float(np.mean(base[list(corners)])) if corners else float(base)
             h = math.sqrt(np.finfo(float).eps) * p

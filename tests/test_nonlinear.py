@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 
 import ride_jax as rj
 from ride_jax._app.cli import main
-from ride_jax._design.batch import metric_columns
+from ride_jax._design.columns import metric_columns
 
 SPEED = 30 / 3.6  # m/s
 BUMP = rj.EventRoad(height=0.06, length=0.5, position=1.0)

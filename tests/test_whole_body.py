@@ -198,7 +198,7 @@ def test_sweep_columns_and_problem_objective():
     speed = 20.0
     designs = rj.sample([rj.Parameter("h_seat", -0.2, 0.4)], 3, method="grid", vehicle=CAR)
     drive = rj.Condition(road=road, speed=speed)
-    table = rj.evaluate(designs, drive, metrics=("seat_aw", *rj._design.batch.SEAT_AXIS_METRICS))
+    table = rj.evaluate(designs, drive, metrics=("seat_aw", *rj._design.columns.SEAT_AXIS_METRICS))
     for i, h in enumerate(np.asarray(designs.h_seat)):
         aw = np.asarray(seat_axes_aw(CAR.replace(h_seat=float(h)), road, speed=speed))
         got = [table[c][i] for c in ("seat_aw_x", "seat_aw_y", "seat_aw_z")]

@@ -314,7 +314,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import jax
     import numpy as np
 
-    from .._design.batch import DEFAULT_METRICS, check_output_path, evaluate, sample
+    from .._design.batch import evaluate
+    from .._design.columns import DEFAULT_METRICS
+    from .._design.sample import sample
+    from .._design.table import check_output_path
     from .._design.problem import load_problem, standard_problem
     from .._design.space import Condition, parse_parameter
     from .._io import check_output_file

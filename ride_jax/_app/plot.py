@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .._comfort.metrics import ANNEX_C_BANDS, MAIN_BAND_EDGES
-from .._design.batch import pareto_front
+from .._design.pareto import pareto_front
 from .._io import atomic_path
 from .._model.modes import modes
 from .._response.frequency import psd_curves, transmissibility

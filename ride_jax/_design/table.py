@@ -1,0 +1,81 @@
+"""Result tables (column name -> (n,) array) in CSV and NPZ files."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_path, check_writable_dir
+
+__all__ = ["check_output_path", "write_table", "read_table"]
+
+
+def check_output_path(out) -> Path | None:
+    if out is None:
+        return None
+    path = Path(out)
+    if path.suffix.lower() not in (".csv", ".npz"):
+        raise ValueError(f"output path {str(out)!r} must end in .csv or .npz")
+    check_writable_dir(path)
+    return path
+
+
+def write_table(table: Mapping[str, Any], path: str | os.PathLike) -> Path:
+    """Write a table (column name -> (n,) array) to ``.csv`` or ``.npz``, atomically.
+
+    CSV: a header line of the column names, then one row per design; floats with 17 significant
+    digits (they read back exactly), integer and boolean columns as integers.
+
+    Raises:
+        ValueError: for another suffix, columns of unequal length, or a missing or read-only
+            folder (no file is left behind on any failure).
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".csv", ".npz"):
+        raise ValueError(f"output path {str(path)!r} must end in .csv or .npz")
+    cols = {k: np.asarray(v) for k, v in table.items()}
+    lengths = {v.shape for v in cols.values()}
+    if len(lengths) > 1 or any(len(s) != 1 for s in lengths):
+        raise ValueError(f"table columns must all be (n,) arrays, got shapes {sorted(lengths)}")
+    for name in cols:
+        if "," in name or "\n" in name:
+            raise ValueError(f"column name {name!r} cannot hold a comma or a newline")
+    with atomic_path(path, what="table") as tmp, open(tmp, "wb") as fh:
+        if suffix == ".npz":
+            np.savez(fh, **cols)
+        else:
+            fh.write((",".join(cols) + "\n").encode())
+            fmt = ["%.17g" if np.issubdtype(v.dtype, np.floating) else "%d" for v in cols.values()]
+            data = (
+                np.column_stack([v.astype(float) if v.dtype == bool else v for v in cols.values()])
+                if cols
+                else np.empty((0, 0))
+            )
+            np.savetxt(fh, data, fmt=fmt, delimiter=",")
+    return path
+
+
+def read_table(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a table written by :func:`write_table` (``.csv`` or ``.npz``).
+
+    Raises:
+        ValueError: if the file cannot be read or has another suffix.
+    """
+    path = Path(path)
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path) as data:
+                return {k: data[k] for k in data.files}
+        if path.suffix.lower() == ".csv":
+            with open(path) as fh:
+                names = fh.readline().strip().split(",")
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+            return {name: data[:, i] for i, name in enumerate(names)}
+    except OSError as err:
+        raise ValueError(f"table {str(path)!r} cannot be read: {err}") from None
+    raise ValueError(f"table {str(path)!r} must end in .csv or .npz")
