@@ -98,6 +98,7 @@ __all__ = [
     "Scenario",
     "Named",
     "Constraint",
+    "Limit",
     "DesignProblem",
     "standard_problem",
     "load_problem",
@@ -187,35 +188,45 @@ LIMITED: dict[str, Callable[[Any, Any], jax.Array]] = {
     # a target-band problem's comfort level
     "comfort": lambda m, p: comfort_value(m),
 }
+
+
+class Limit(NamedTuple):
+    """What a problem attribute limits: ``metric``, a :data:`LIMITED` name, in ``unit``;
+    ``kind`` ``"time"`` for a simulated quantity, ``"probability"`` for one in (0, 1)."""
+
+    metric: str
+    unit: str
+    kind: str = ""
+
+
 # The per-scenario limits, by the problem attribute (and file key) that holds the limit, in
-# constraint order: (the limited quantity, a LIMITED name; its unit; "time" for a simulated
-# quantity, "probability" for one in (0, 1), else "").
-LIMITS: dict[str, tuple[str, str, str]] = {
+# constraint order.
+LIMITS: dict[str, Limit] = {
     # r.m.s. suspension deflection at every corner (working space / 3)
-    "max_susp_defl_rms": ("susp_defl_rms", "m", ""),
+    "max_susp_defl_rms": Limit("susp_defl_rms", "m"),
     # r.m.s. dynamic tyre force / static tyre load at every corner
-    "max_tyre_load_ratio": ("tyre_load_ratio", "", ""),
+    "max_tyre_load_ratio": Limit("tyre_load_ratio", ""),
     # Gaussian probability that a tyre is in tension, Phi(-1 / tyre_load_ratio), at every corner
-    "max_lift_off_probability": ("lift_off_probability", "", "probability"),
+    "max_lift_off_probability": Limit("lift_off_probability", "", "probability"),
     # peak bump and rebound stop forces at every corner
-    "max_bump_stop_force": ("bump_stop_force", "N", "time"),
-    "max_rebound_stop_force": ("rebound_stop_force", "N", "time"),
+    "max_bump_stop_force": Limit("bump_stop_force", "N", "time"),
+    "max_rebound_stop_force": Limit("rebound_stop_force", "N", "time"),
     # smoothed fraction of time each tyre is off the ground
-    "max_lift_off_fraction": ("lift_off", "", "time"),
+    "max_lift_off_fraction": Limit("lift_off", "", "time"),
     # peak suspension deflection at every corner
-    "max_susp_defl_peak": ("susp_defl_peak", "m", "time"),
+    "max_susp_defl_peak": Limit("susp_defl_peak", "m", "time"),
     # the seat's VDV and peak acceleration, per scenario
-    "max_seat_vdv": ("seat_vdv", "m/s^1.75", "time"),
-    "max_seat_peak_acc": ("seat_peak_acc", "m/s^2", "time"),
+    "max_seat_vdv": Limit("seat_vdv", "m/s^1.75", "time"),
+    "max_seat_peak_acc": Limit("seat_peak_acc", "m/s^2", "time"),
     # Gaussian probability that |suspension deflection| exceeds susp_travel at every corner
-    "max_travel_probability": ("travel_probability", "", "probability"),
+    "max_travel_probability": Limit("travel_probability", "", "probability"),
 }
 # What the mode-band constraint can target, by name: a frequency (Hz) of one vehicle. The six
 # body and occupant mode labels (undamped modes), and the occupied-seat resonance (the peak of the
 # floor-to-seat transmissibility, ride_jax.seat_resonance: what Griffin's 0.5-4 Hz rule is about;
 # the undamped "seat" mode is the seat pan alone).
 FREQUENCY_TARGETS: tuple[str, ...] = (*MODE_LABELS[:6], "seat_resonance")
-TIME_ONLY_LIMITS = tuple(attr for attr, (_, _, kind) in LIMITS.items() if kind == "time")
+TIME_ONLY_LIMITS = tuple(attr for attr, limit in LIMITS.items() if limit.kind == "time")
 TIME_ONLY_MINIMISE = ("seat_vdv", "seat_peak_acc", "bump_stop_force", "lift_off")
 OBJECTIVES = ("comfort", "target_band", "minimise", "seat_total_value")
 DOMAINS = ("frequency", "time")
@@ -290,13 +301,19 @@ def _constraint_limit(name: str, value: Any, unit: str) -> float | None:
 # -- validation (DesignProblem.__post_init__) -----------------------------------------------------
 
 
+def _tuple_of(items: Sequence[Any], cls: type, name: str, what: str) -> tuple:
+    """``items`` as a tuple of ``cls``; ValueError when empty or for another type."""
+    items = tuple(items)
+    if not items:
+        raise ValueError(f"a design problem needs at least one {what}")
+    for item in items:
+        if not isinstance(item, cls):
+            raise ValueError(f"{name} must be ride_jax.{cls.__name__}, got {item!r}")
+    return items
+
+
 def _checked_variables(variables: Sequence[Parameter]) -> tuple[Parameter, ...]:
-    variables = tuple(variables)
-    if not variables:
-        raise ValueError("a design problem needs at least one design variable")
-    for v in variables:
-        if not isinstance(v, Parameter):
-            raise ValueError(f"variables must be ride_jax.Parameter, got {v!r}")
+    variables = _tuple_of(variables, Parameter, "variables", "design variable")
     labels = [v.label for v in variables]
     for i, v in enumerate(variables):
         if labels.index(v.label) != i:
@@ -311,12 +328,8 @@ def _checked_variables(variables: Sequence[Parameter]) -> tuple[Parameter, ...]:
 
 
 def _checked_scenarios(scenarios: Sequence[Condition], timed: bool) -> tuple[Condition, ...]:
-    scenarios = tuple(scenarios)
-    if not scenarios:
-        raise ValueError("a design problem needs at least one scenario")
+    scenarios = _tuple_of(scenarios, Condition, "scenarios", "scenario")
     for s in scenarios:
-        if not isinstance(s, Condition):
-            raise ValueError(f"scenarios must be ride_jax.Condition, got {s!r}")
         if not timed and not isinstance(s.road, ISO8608Road):
             raise ValueError(
                 f"scenario {s.label!r}: road {_road_name(s.road)} is a deterministic road, "
@@ -705,7 +718,7 @@ class DesignProblem(_DesignVector):
     def constraints(self) -> tuple[Constraint, ...]:
         """The constraints that are set, in order: every :data:`LIMITS` limit that is not None,
         ``comfort`` (``J <= target_aw``) for ``"target_band"``, then the mode band."""
-        out = [Constraint(a, LIMITS[a][0], getattr(self, a)) for a in LIMITS]
+        out = [Constraint(a, LIMITS[a].metric, getattr(self, a)) for a in LIMITS]
         if self.objective_kind == "target_band":
             out.append(Constraint("target_aw", "comfort", self.target_aw))
         band = ("frequency_band_hz", self.frequency_band_mode, self.frequency_band_hz)
