@@ -321,7 +321,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .._design.problem import load_problem, standard_problem
     from .._design.space import Condition, parse_parameter
     from .._io import check_output_file
-    from .._road.roads import ISO8608Road, for_vehicle
+    from .._road.roads import for_vehicle, is_stationary
 
     ranges = [parse_parameter(text) for text in args.vary]
     if not ranges:
@@ -342,7 +342,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         dt=args.dt,
         t_start=args.t_start,
     )
-    iso = isinstance(drive.road, ISO8608Road)
+    iso = is_stationary(drive.road)
     if iso:  # isotropic tracks: the base vehicle's (a CRG road's tyres follow each design's)
         drive = dataclasses.replace(drive, road=for_vehicle(drive.road, vehicle))
     from .._vehicle.vehicle import has_nonlinear
@@ -443,7 +443,7 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     from .._design.optimise import OptimisationNaNError, optimise
     from .._design.problem import load_problem, problem_with, standard_problem
     from .._io import check_writable_dir, staged_dir, write_text_atomic
-    from .._road.roads import ISO8608Road
+    from .._road.roads import is_stationary
     from .._vehicle.vehicle import save_vehicle
     from .plot import plot_optimisation_history, plot_seat_psd, prepare_figures
 
@@ -478,7 +478,7 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     check_writable_dir(out, what="--out")
     progress = None if args.quiet else (lambda msg: print(f"[optimise] {msg}", file=sys.stderr))
     scen = problem.scenarios[0]
-    psd = isinstance(scen.road, ISO8608Road)  # a time-domain problem may start on an event
+    psd = is_stationary(scen.road)  # a time-domain problem may start on an event
     # The optimiser's program runs for seconds without the GIL: meanwhile import matplotlib and
     # load the seat-PSD figure's program, so that the figures are drawn at once afterwards.
     initial = problem.vehicle_from_design(problem.initial_design()) if psd else None
@@ -697,7 +697,7 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
         travel_exceedance_probability,
     )
     from .._response.seat import seat_resonance
-    from .._road.roads import ISO8608Road, for_vehicle, parse_road_spec
+    from .._road.roads import for_vehicle, is_stationary, parse_road_spec
 
     if not (math.isfinite(args.speed_kmh) and args.speed_kmh > 0):
         raise ValueError(f"--speed-kmh must be > 0 km/h, got {args.speed_kmh!r}")
@@ -748,7 +748,7 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
         from .._response.frequency import REPORT_SOLVER
         from .._response.whole_body import stationary_comfort
 
-        if not isinstance(road, ISO8608Road):
+        if not is_stationary(road):
             raise ValueError(
                 f"--method frequency needs an ISO 8608 road (--road iso8608:CLASS), got "
                 f"{args.road!r}; use --method time for this road"

@@ -39,7 +39,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .. import _programs
-from .._road.roads import ISO8608Road
+from .._road.roads import is_random, is_stationary
 from .._vehicle.vehicle import (
     Vehicle,
     has_nonlinear,
@@ -355,7 +355,7 @@ def evaluate(
     stationary = tuple(m for m in metrics if not _is_time_domain(m))
     timed = tuple(m for m in metrics if _is_time_domain(m))
     needs_iso = [m for m in stationary if m in STATIONARY]
-    if needs_iso and not isinstance(drive.road, ISO8608Road):
+    if needs_iso and not is_stationary(drive.road):
         raise ValueError(
             f"metric {needs_iso[0]!r} is stationary and needs an ISO 8608 road, got "
             f"{type(drive.road).__name__}; use time-domain metrics such as seat_acc_rms"
@@ -379,7 +379,7 @@ def evaluate(
     program = _program("metrics", stationary, (), problem, ids, shared) if stationary else None
     fingerprint = _fingerprint("metrics", stationary, (), problem, ids, shared)
     td_channels = tuple(dict.fromkeys(m.rsplit("_", 1)[0] for m in timed if m != "time_metrics"))
-    key = jax.random.key(drive.seed) if isinstance(drive.road, ISO8608Road) else None
+    key = jax.random.key(drive.seed) if is_random(drive.road) else None
     # The time domain's run: one road realisation (``key``) for every design.
     run = dict(speed=drive.speed, duration=drive.duration, dt=drive.dt, key=key)
     run["t_start"] = drive.t_start

@@ -72,7 +72,7 @@ from .._model.assembly import Model, as_model, design_check
 from .._model.modes import MODE_LABELS, labelled_frequencies
 from .._response.frequency import ride_metrics
 from .._response.lift_off import lift_off_probability, travel_exceedance_probability
-from .._road.roads import ISO8608Road
+from .._road.roads import is_random, is_stationary
 from .._vehicle.vehicle import (
     FIELD_NAMES,
     Vehicle,
@@ -330,7 +330,7 @@ def _checked_variables(variables: Sequence[Parameter]) -> tuple[Parameter, ...]:
 def _checked_scenarios(scenarios: Sequence[Condition], timed: bool) -> tuple[Condition, ...]:
     scenarios = _tuple_of(scenarios, Condition, "scenarios", "scenario")
     for s in scenarios:
-        if not timed and not isinstance(s.road, ISO8608Road):
+        if not timed and not is_stationary(s.road):
             raise ValueError(
                 f"scenario {s.label!r}: road {_road_name(s.road)} is a deterministic road, "
                 "but the frequency domain (stationary response) needs an ISO 8608 random "
@@ -514,10 +514,10 @@ def _time_metrics(problem: DesignProblem, vehicle: Vehicle) -> tuple[Any, ...]:
     out = []
     for s in problem.scenarios:
         road = s.road
-        if isinstance(road, ISO8608Road):  # isotropic tracks: the base vehicle's, so that
+        if is_random(road):  # isotropic tracks: the base vehicle's, so that
             road = for_vehicle(road, problem.vehicle)  # every design drives one realisation
         # (a CRG road's tyres follow each design's own half_track, in time_metrics)
-        key = jax.random.key(s.seed) if isinstance(road, ISO8608Road) else None
+        key = jax.random.key(s.seed) if is_random(road) else None
         out.append(
             time_metrics(
                 vehicle,

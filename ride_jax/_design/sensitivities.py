@@ -19,7 +19,7 @@ from jax.sharding import NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from .. import _programs
-from .._road.roads import ISO8608Road
+from .._road.roads import is_stationary
 from .._vehicle.vehicle import (
     Vehicle,
 )
@@ -129,7 +129,7 @@ def sensitivities(
     for p in parameters:
         _resolve(p)
     _as_ranges([ParameterRange(p, 1.0, 2.0) for p in parameters])  # no field set twice
-    if not isinstance(drive.road, ISO8608Road):
+    if not is_stationary(drive.road):
         raise ValueError(
             f"sensitivities need an ISO 8608 road (stationary metrics), got "
             f"{type(drive.road).__name__}"

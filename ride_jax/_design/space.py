@@ -30,17 +30,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._road.crg import CRGRoad
 from .._road.roads import (
     ISO8608_CLASSES,
     TRACKS,
-    EventRoad,
     ISO8608Road,
-    ProfileRoad,
     Road,
-    SineRoad,
+    is_road,
+    is_stationary,
     iso8608_road,
     parse_road_spec,
+    road_label,
 )
 from .._vehicle.vehicle import (
     FIELD_NAMES,
@@ -420,19 +419,6 @@ def from_design(x: jax.Array, lower, upper, log_scale, *, margin: float = 0.01) 
 # -- operating conditions -------------------------------------------------------------------------
 
 
-def _iso_class(road: Any) -> str | None:
-    if not isinstance(road, ISO8608Road):
-        return None
-    default = ISO8608Road()
-    same = all(
-        float(getattr(road, f)) == float(getattr(default, f))
-        for f in ("waviness", "n_min", "n_max", "n_coherence")
-    )
-    if not same:
-        return None
-    return next((c for c, g in ISO8608_CLASSES.items() if g == float(road.gd_n0)), None)
-
-
 @dataclasses.dataclass(frozen=True)
 class Condition:
     """One operating condition: a road at a constant speed (and how much it counts).
@@ -485,17 +471,7 @@ class Condition:
         object.__setattr__(self, "t_start", t_start)
         object.__setattr__(self, "weight", positive_number("scenario weight", self.weight))
         if not self.label:
-            cls = _iso_class(self.road)
-            if cls is not None:
-                road = f"class {cls}"
-            elif isinstance(self.road, ISO8608Road):
-                road = f"Gd {float(self.road.gd_n0):.3g}"
-            elif isinstance(self.road, EventRoad):
-                road = self.road.kind
-            elif file_road(self.road):
-                road = os.path.basename(self.road.source)
-            else:
-                road = type(self.road).__name__
+            road = road_label(self.road)  # "class C", "bump", a file's name ...
             object.__setattr__(self, "label", f"{road} {self.speed_kmh:g} km/h")
 
     @property
@@ -510,7 +486,7 @@ class Condition:
 
     # ISO 8608 fields of the historical Scenario spelling.
     def _iso(self, name: str) -> float:
-        if not isinstance(self.road, ISO8608Road):
+        if not (is_stationary(self.road) and hasattr(self.road, name)):
             raise AttributeError(f"{name}: the condition's road is not an ISO 8608 road")
         return float(getattr(self.road, name))
 
@@ -579,11 +555,11 @@ class Condition:
                 file; profiles made from arrays are not).
         """
         out: dict[str, Any]
-        if isinstance(self.road, ISO8608Road):
-            cls = _iso_class(self.road)
-            if cls is not None:
-                out = {"road": f"iso8608:{cls}"}
-            else:
+        if is_stationary(self.road):
+            spec = self.road.spec()
+            if spec is not None:
+                out = {"road": spec}
+            else:  # off the classes: the road's own fields
                 iso = ("gd_n0", "waviness", "n_min", "n_max", "n_coherence")
                 out = {f: self._iso(f) for f in iso}
             out.update(speed_kmh=self.speed_kmh, tracks=self.road.tracks, weight=self.weight)
@@ -650,9 +626,8 @@ FILE_ROADS = ("crg", "profile")  # road SPEC kinds that name a file
 
 def file_road(road: Road) -> bool:
     """True for a road read from a file that a ``crg:FILE`` or ``profile:FILE`` SPEC rebuilds."""
-    if isinstance(road, CRGRoad):
-        return road.half_track is None  # the spec drives it at the vehicle's track
-    return isinstance(road, ProfileRoad) and road.source is not None
+    spec = road.spec() if is_road(road) else None
+    return spec is not None and spec.partition(":")[0] in FILE_ROADS
 
 
 def spec_in_folder(spec: str, folder: str | os.PathLike | None) -> str:
@@ -681,28 +656,10 @@ def road_spec(road: Road) -> str:
         ValueError: for a road no spec builds (a profile made from arrays, a CRG road with its
             own ``half_track``, an event not at the default position).
     """
-    if file_road(road):
-        return f"{'crg' if isinstance(road, CRGRoad) else 'profile'}:{road.source}"
-    if isinstance(road, CRGRoad):
-        raise ValueError(
-            f"a design problem file holds crg:FILE driven at the vehicle's half_track; this CRG "
-            f"road ({road.source}) sets its own: build it with crg_road(path) and set the "
-            "vehicle's half_track instead"
-        )
-    if isinstance(road, ISO8608Road):
-        cls = _iso_class(road)
-        if cls is not None:
-            return f"iso8608:{cls}"
-    elif isinstance(road, SineRoad):
-        return f"sine:{float(road.amplitude)!r}:{float(road.frequency_hz)!r}"
-    elif isinstance(road, EventRoad) and float(road.position) == 1.0:
-        if road.kind == "step":
-            return f"step:{float(road.height)!r}"
-        return f"{road.kind}:{float(road.height)!r}:{float(road.length)!r}"
-    raise ValueError(
-        f"a design problem file cannot hold this {type(road).__name__} (no road spec builds it); "
-        "use an iso8608, sine, bump, pothole, step, crg:FILE or profile:FILE spec"
-    )
+    spec = road.spec()  # each road kind knows its own (Road.spec)
+    if spec is None:
+        raise ValueError(road.spec_error())
+    return spec
 
 
 Drive = Condition  # historical name (sweeps); the same class

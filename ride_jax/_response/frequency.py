@@ -77,7 +77,7 @@ from .._model.assembly import (
     assemble,
     channel_names,
 )
-from .._road.roads import ISO8608Road, iso8608_psd, track_coherence
+from .._road.roads import ISO8608Road, is_stationary
 from .._vehicle.occupants import Occupant
 from .._vehicle.vehicle import FIELD_NAMES, PER_CORNER, Vehicle
 
@@ -727,17 +727,17 @@ def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
 
 def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse"):
     """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz)."""
-    n_tracks = 1 if road.tracks == "identical" else 2
+    n_tracks = 1 if road.paired else 2
     omega = 2 * jnp.pi * f
     u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
     h = _response(model, omega, u, idx, solver)  # (n_f, n_ch, n_tracks)
     n = f / speed
-    g = iso8608_psd(road, n) / speed  # m^2/Hz
+    g = road.psd(n) / speed  # m^2/Hz
     abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731  (|c|^2 without a hypot)
     if n_tracks == 1:
         s = abs2(h[..., 0])
     else:
-        gamma = track_coherence(road, n, track_width=model.track_width)[:, None]
+        gamma = road.coherence(n, track_width=model.track_width)[:, None]
         a, b = h[..., 0], h[..., 1]
         s = abs2(a) + abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
     return g[:, None] * s * _weight_sq(weightings, f)
@@ -778,7 +778,7 @@ def _normalise_weightings(weightings, n: int) -> tuple[str | None, ...]:
 
 
 def _check_road(road) -> None:
-    if not isinstance(road, ISO8608Road):
+    if not is_stationary(road):
         raise ValueError(
             f"the frequency-domain response needs an ISO8608Road, got {type(road).__name__}; "
             "use the time-domain simulation for other roads"

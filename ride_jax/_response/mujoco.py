@@ -50,7 +50,7 @@ import numpy as np
 
 from .._model.assembly import DOF_NAMES
 from .._model.modes import MODE_LABELS
-from .._road.roads import SineRoad
+from .._road.roads import SineRoad, is_road
 from .._vehicle.vehicle import Vehicle
 
 __all__ = [
@@ -406,23 +406,6 @@ class MujocoResponse:
     road: np.ndarray
 
 
-def _sine_road(road: SineRoad, delay: float) -> Callable[[float], tuple[np.ndarray, np.ndarray]]:
-    amplitude = float(road.amplitude)
-    w = 2 * np.pi * float(road.frequency_hz)
-    start = np.array([0.0, 0.0, delay, delay])  # front, front, rear, rear
-    lag = start if road.rear == "delayed" else np.zeros(4)  # SineRoad.rear
-
-    def profile(t: float) -> tuple[np.ndarray, np.ndarray]:
-        tau = t - lag
-        on = t - start >= 0.0  # each wheel sees a flat road until the sine reaches it
-        return (
-            np.where(on, amplitude * np.sin(w * tau), 0.0),
-            np.where(on, amplitude * w * np.cos(w * tau), 0.0),
-        )
-
-    return profile
-
-
 def mujoco_simulate(
     vehicle: Vehicle,
     road: SineRoad | Callable[[float], tuple[np.ndarray, np.ndarray]] | None = None,
@@ -462,12 +445,12 @@ def mujoco_simulate(
         raise ValueError(f"sample_every must be an integer >= 1, got {sample_every!r}")
     if road is None:
         road = SineRoad()
-    if isinstance(road, SineRoad):
-        profile = _sine_road(road, (p["l_front"] + p["l_rear"]) / (speed_kmh / 3.6))
+    if is_road(road):  # a Road's heights and rates (a SineRoad's in closed form)
+        profile = road.wheel_motion(p["l_front"] + p["l_rear"], speed_kmh / 3.6)
     elif callable(road):
         profile = road
     else:
-        raise ValueError(f"road must be a SineRoad or a callable road(t), got {road!r}")
+        raise ValueError(f"road must be a ride_jax.Road or a callable road(t), got {road!r}")
 
     mujoco = _import_mujoco()
     model = mujoco_model(vehicle, timestep=timestep, integrator=integrator)

@@ -28,7 +28,7 @@ import numpy as np
 
 from .._comfort.weighting import check_frequencies
 from .._model.assembly import Model, as_model, layout
-from .._road.roads import ISO8608Road
+from .._road.roads import ISO8608Road, is_stationary
 from .._vehicle.vehicle import Vehicle
 from .frequency import GRID, Grid, stationary_rms
 
@@ -218,7 +218,7 @@ def _check_occupant(vehicle, occupant: str) -> None:
 
 
 def _check(road, speed) -> None:
-    if not isinstance(road, ISO8608Road):
+    if not is_stationary(road):
         raise ValueError(
             f"the SEAT value on a random road needs an ISO8608Road, got {type(road).__name__}; "
             "for another road take the ratio of weighted_rms of simulated seat_acc and floor_acc"

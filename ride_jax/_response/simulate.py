@@ -46,7 +46,7 @@ from .._checks import (
 )
 from .._model.assembly import Model, as_model, assemble, channel_names, layout
 from .._road.crg import crg_for_vehicle
-from .._road.roads import EventRoad, ISO8608Road, Road, SineRoad
+from .._road.roads import Road
 from .._road.wheel_inputs import (
     check_key,
     check_road_covers,
@@ -631,9 +631,7 @@ _metrics_modal.defvjp(_metrics_modal_fwd, _metrics_modal_bwd)
 
 @partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll", "method", "shared"))
 def _metrics_jit(flat, road, key, speed, dt, t_start, *, n, channels, grid, unroll, method, shared):
-    paired = isinstance(road, SineRoad | EventRoad) or (
-        isinstance(road, ISO8608Road) and road.tracks == "identical"
-    )
+    paired = road.paired  # static: from the road's kind and choices
     road = prepare_road(road, key, grid)
     if method == "dense":
         ss, pk = _metrics_dense(flat, road, speed, dt, t_start, n, channels, unroll)

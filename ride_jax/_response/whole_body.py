@@ -34,7 +34,7 @@ from .. import _programs
 from .._checks import check_positive, is_concrete
 from .._comfort.metrics import comfort_band, signal_report, total_value
 from .._model.assembly import as_model
-from .._road.roads import ISO8608Road
+from .._road.roads import is_stationary
 from .frequency import (
     GRID,
     METRIC_CHANNELS,
@@ -245,7 +245,7 @@ def stationary_comfort(
     Raises:
         ValueError: for a non-ISO-8608 road or a bad speed.
     """
-    if not isinstance(road, ISO8608Road):
+    if not is_stationary(road):
         raise ValueError(f"stationary_comfort needs an ISO8608Road, got {type(road).__name__}")
     check_positive("speed", speed, "m/s")
     _check_solver(solver)
