@@ -459,3 +459,24 @@ def test_a_road_kind_defined_here_drives_simulate():
     with pytest.raises(ValueError, match="cannot hold this TwoToneRoad"):
         rj.Condition(road=road, speed=speed).to_dict()
     assert rj.Condition(road=road, speed=speed).label == "TwoToneRoad 54 km/h"
+
+
+@pytest.mark.parametrize(
+    "road",
+    [
+        rj.SineRoad(amplitude=0.002, frequency_hz=1.5),
+        rj.SineRoad(rear="in_phase"),
+        rj.EventRoad(height=0.04, length=0.3, kind="pothole"),
+        rj.EventRoad(height=0.02, length=0.0, kind="step"),
+        rj.iso8608_road("E"),
+    ],
+)
+def test_each_road_kinds_spec_builds_it_again(road):
+    spec = road.spec()
+    again, seed = rj.parse_road_spec(spec)
+    assert (again, seed) == (road, 0)
+    assert rj.Condition(road=road).to_dict()["road"] == spec
+    # Off what a SPEC can say (an event 2 m ahead, a waviness of 2.5): no SPEC.
+    off = {rj.EventRoad: {"position": 2.0}, rj.ISO8608Road: {"waviness": 2.5}}.get(type(road))
+    if off is not None:
+        assert dataclasses.replace(road, **off).spec() is None
