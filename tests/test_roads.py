@@ -453,6 +453,19 @@ def test_a_road_kind_defined_here_drives_simulate():
     np.testing.assert_allclose(
         u[:, 3], np.where(ts >= delay, np.asarray(road.tones(ts - delay)), 0.0), atol=1e-15
     )
+    # Heights and rates for a simulator stepping in Python (mujoco_simulate): by default the
+    # road's own heights and their forward-mode derivative, here against the closed form.
+    motion = road.wheel_motion(float(car.wheelbase), speed)
+    for t_now in (0.05, 0.4, 2.0):
+        u_now, rate = motion(t_now)
+        w1, w2 = 2 * np.pi * road.f1, 2 * np.pi * road.f2
+        front = road.a1 * w1 * np.cos(w1 * t_now) + road.a2 * w2 * np.cos(w2 * t_now)
+        np.testing.assert_allclose(u_now[:2], float(road.tones(t_now)), rtol=1e-13)
+        np.testing.assert_allclose(rate[:2], front, rtol=1e-12)
+        sine = rj.SineRoad(amplitude=0.002, frequency_hz=1.7)  # its closed form, the default's
+        closed = sine.wheel_motion(float(car.wheelbase), speed)(t_now)
+        generic = rj.Road.wheel_motion(sine, float(car.wheelbase), speed)(t_now)
+        np.testing.assert_allclose(closed, generic, rtol=1e-12, atol=1e-17)
     # Not stationary, no SPEC: the frequency domain and a problem file say so.
     with pytest.raises(ValueError, match="needs an ISO8608Road"):
         rj.stationary_rms(CAR, road, speed=speed, channels=("seat_acc",))
