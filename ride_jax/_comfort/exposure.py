@@ -63,12 +63,11 @@ import numpy as np
 from .._checks import check_rule, is_concrete
 from .metrics import (
     aw_kernel,
+    comfort_metrics,
     health_assessment,
     health_caution_zone,
-    mtvv_kernel,
     signal_metric,
-    vdv_kernel,
-    window_samples,
+    weighted_rms,
 )
 from .weighting import check_signal, weight_signal
 
@@ -646,26 +645,19 @@ def signal_exposure_assessment(
     weighted = {a: weight_signal(x, dt, AXIS_WEIGHTINGS[a])[mask] for a, x in xs.items()}
     n = next(iter(weighted.values())).shape[0]
     t_tau = _tau(tau, dt)
-    static = (window_samples(t_tau, float(dt), n), t_tau)
-    per_axis = {  # one program per axis signal: a_w, VDV, linear and exponential MTVV
-        a: [float(v) for v in signal_metric(_axis_kernel, w, dt, None, static=lambda *_: static)]
-        for a, w in weighted.items()
+    # The programs of comfort_metrics and exponential_mtvv (those a report of the same axes
+    # has compiled already): a_w, VDV, linear and exponential MTVV of each axis.
+    metrics = {a: comfort_metrics(w, dt, weighting=None, tau=t_tau) for a, w in weighted.items()}
+    aw, vdvs, lin = ({a: float(getattr(m, k)) for a, m in metrics.items()} for k in _AXIS_KEYS)
+    expo = {
+        a: float(exponential_mtvv(w, dt, tau=t_tau, weighting=None)) for a, w in weighted.items()
     }
-    aw, vdvs, lin, expo = ({a: v[i] for a, v in per_axis.items()} for i in range(4))
     aw_wf = None
     if "z" in xs:
         wf = weight_signal(xs["z"], dt, MOTION_SICKNESS_WEIGHTING)[mask]
-        aw_wf = float(signal_metric(aw_kernel, wf, dt, None))
+        aw_wf = float(weighted_rms(wf, dt, None))
     result = exposure_assessment(aw, exposure_h, vdv=vdvs, measured_s=n * float(dt), aw_wf=aw_wf)
     return dataclasses.replace(result, mtvv_linear=lin, mtvv_exponential=expo)
 
 
-def _axis_kernel(a, dt: float, window: tuple[int, float]) -> tuple[jax.Array, ...]:
-    """a_w, VDV, linear MTVV (``w`` samples) and exponential MTVV (``tau`` s) of one axis."""
-    w, tau = window
-    return (
-        aw_kernel(a, dt, w),
-        vdv_kernel(a, dt, w),
-        mtvv_kernel(a, dt, w),
-        exponential_mtvv_kernel(a, dt, tau),
-    )
+_AXIS_KEYS = ("aw", "vdv", "mtvv")
