@@ -2,6 +2,9 @@
 
 A bump (6 cm x 0.5 m) at 30 km/h with bump and rebound stops, tyre lift-off and asymmetric damper
 tables; the designs vary the stop gaps and stiffnesses and the table forces (seeded uniform).
+A second batch has near-rigid bump stops (1e7..1e9 N/m, log-uniform, 2 cm gap) on an 8 cm bump at
+40 km/h: the library then takes Tsit5 substeps from the stiffest design (issue 39), so its
+designs/s falls with the stiffness; before issue 39 it ran one step a sample and was wrong.
 ride_jax runs the whole batch in one compiled, vmapped program (streaming metrics); scipy's
 ``solve_ivp`` integrates the same equations design by design (RK45 at rtol 1e-6, the cheapest
 accurate scipy choice here, and Radau at rtol 1e-8 on fewer designs). Also measured on one design
@@ -67,6 +70,33 @@ def designs(n: int, seed: int = 0):
     )
     batch = batch.replace(**leaves)
     return batch, [dict(gb=gap_b[i], kb=k_b[i], gr=gap_r[i], s=scale[i]) for i in range(n)]
+
+
+STIFF_ROAD = rj.EventRoad(height=0.08, length=0.5, position=1.0)  # bump:0.08:0.5
+STIFF_SPEED = 40 / 3.6
+
+
+def stiff_designs(n: int, seed: int = 0):
+    """Near-rigid bump stops, 1e7..1e9 N/m log-uniform, 2 cm from static (issue 39)."""
+    k = 10.0 ** np.random.default_rng(seed).uniform(7.0, 9.0, size=n)
+    base = rj.paper_vehicle().replace(bump_stop_gap=0.02, bump_stop_k=1e8)
+    batch = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), base)
+    return batch.replace(bump_stop_k=jnp.broadcast_to(jnp.asarray(k)[:, None], (n, 4)))
+
+
+def time_stiff(batch):
+    """Designs/s of a batch with near-rigid stops (one program: the stiffest sets the substeps)."""
+    run = lambda: rj.simulate_metrics(  # noqa: E731
+        batch, STIFF_ROAD, speed=STIFF_SPEED, duration=DURATION, dt=DT, channels=CHANNELS
+    )
+    start = time.perf_counter()
+    jax.block_until_ready(run())
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    metrics = jax.block_until_ready(run())
+    n = batch.m_sprung.shape[0]
+    finite = int(np.sum(np.isfinite(np.asarray(metrics.rms["seat_acc"]))))
+    return n / (time.perf_counter() - start), first, finite
 
 
 def scipy_rhs(d):
@@ -246,12 +276,14 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=1024)
     parser.add_argument("--loop", type=int, default=8, help="designs for the solve_ivp loop")
+    parser.add_argument("--stiff-batch", type=int, default=64, help="designs with 1e7-1e9 stops")
     parser.add_argument("--no-compare", action="store_true", help="skip the solver comparison")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
     batch, ds = designs(args.batch)
     rate, first = time_ride_jax(batch)
+    stiff_rate, stiff_first, stiff_finite = time_stiff(stiff_designs(args.stiff_batch))
     rk45, _ = time_scipy(ds[: args.loop], "RK45", 1e-6)
     radau, _ = time_scipy(ds[: max(1, args.loop // 4)], "Radau", 1e-8)
     result = {
@@ -260,6 +292,10 @@ def main():
         "dt_s": DT,
         "ride_jax_designs_per_s": rate,
         "ride_jax_first_call_s": first,
+        "stiff_batch": args.stiff_batch,
+        "stiff_designs_per_s": stiff_rate,
+        "stiff_first_call_s": stiff_first,
+        "stiff_finite_designs": stiff_finite,
         "solve_ivp_rk45_designs_per_s": rk45,
         "solve_ivp_radau_designs_per_s": radau,
         "ratio_vs_rk45": rate / rk45,
@@ -277,7 +313,9 @@ def main():
         f"load average {load_start:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs\n"
         f"ride_jax: {rate:.1f} designs/s (batch {args.batch}, {DURATION:g} s at dt {DT:g} s; "
         f"first call {first:.1f} s incl. compile)\nsolve_ivp RK45 loop: {rk45:.2f} designs/s "
-        f"-> ratio {rate / rk45:.0f}x; Radau: {radau:.2f} designs/s -> {rate / radau:.0f}x"
+        f"-> ratio {rate / rk45:.0f}x; Radau: {radau:.2f} designs/s -> {rate / radau:.0f}x\n"
+        f"stiff stops (1e7-1e9 N/m, 8 cm bump at 40 km/h): {stiff_rate:.1f} designs/s (batch "
+        f"{args.stiff_batch}, first call {stiff_first:.1f} s, {stiff_finite} finite)"
     )
     for name, row in result.get("solvers", {}).items():
         if name == "fixed_grid_error_vs_dt":

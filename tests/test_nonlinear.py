@@ -550,3 +550,173 @@ def test_the_guide_problem_file_loads(tmp_path):
     assert problem.max_bump_stop_force == 1500.0 and problem.vehicle.semi_active == "skyhook"
     rj.save_problem(problem, tmp_path / "again.toml")  # the seed stays an integer
     assert rj.load_problem(tmp_path / "again.toml") == problem
+
+
+# --- stiff stops resolved, coarse steps refused or warned (issue 39 items 1 and 2) -------------
+
+STIFF_SPEED = 40 / 3.6  # m/s: --road bump:0.08:0.5 --speed-kmh 40
+STIFF_BUMP = rj.EventRoad(height=0.08, length=0.5, position=1.0)
+
+
+def _stiff_reference(v, k_stop, gap, dt, duration):
+    """solve_ivp Radau (rtol 1e-10, exact Jacobian) of the linear model from its potential and
+    dissipation (tests/helpers.py) plus a bump stop along each suspension row."""
+    from helpers import corner_xy, reference_matrices
+
+    M, C, K, K_road, C_road = (np.asarray(a, dtype=float) for a in reference_matrices(v))
+    m = np.diag(M)
+    x, y = (np.asarray(a, dtype=float) for a in corner_xy(v))
+    S = np.zeros((4, 10))  # suspension extension: bounce + x pitch + y roll - wheel
+    for i in range(4):
+        S[i, 3], S[i, 4], S[i, 5], S[i, 6 + i] = 1.0, x[i], y[i], -1.0
+    lf, lr = float(v.l_front), float(v.l_rear)
+    h, length = float(STIFF_BUMP.height), float(STIFF_BUMP.length)
+
+    def road(t):
+        u, ud = np.zeros(4), np.zeros(4)
+        for i, delay in enumerate([0.0, 0.0, lf + lr, lf + lr]):
+            s = STIFF_SPEED * t - float(STIFF_BUMP.position) - delay
+            if 0.0 <= s <= length:
+                u[i] = h * np.sin(np.pi * s / length)
+                ud[i] = h * np.pi / length * STIFF_SPEED * np.cos(np.pi * s / length)
+        return u, ud
+
+    def rhs(t, z):
+        q, qd = z[:10], z[10:]
+        u, ud = road(t)
+        f = -K @ q - C @ qd + K_road @ u + C_road @ ud
+        f += S.T @ (k_stop * np.maximum(-(S @ q) - gap, 0.0))  # compression pushes apart
+        return np.concatenate([qd, f / m])
+
+    def jac(t, z):
+        stiff = K + sum(k_stop * np.outer(r, r) for r in S if -(r @ z[:10]) > gap)
+        J = np.zeros((20, 20))
+        J[:10, 10:] = np.eye(10)
+        J[10:, :10], J[10:, 10:] = -stiff / m[:, None], -C / m[:, None]
+        return J
+
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    sol = solve_ivp(
+        rhs, (0.0, t[-1]), np.zeros(20), method="Radau", jac=jac, t_eval=t, rtol=1e-10,
+        atol=1e-12, max_step=2e-3,
+    )  # fmt: skip
+    assert sol.success
+    Z = sol.y.T
+    acc = np.array([rhs(tk, zk)[10:] for tk, zk in zip(t, Z, strict=True)])
+    U = np.array([road(tk)[0] for tk in t])
+    k_t = np.broadcast_to(np.asarray(v.k_tyre, dtype=float), (4,))
+    return {
+        "seat_acc": acc[:, 2],
+        **{f"susp_defl_{i + 1}": Z[:, :10] @ S[i] for i in range(4)},
+        **{f"tyre_force_{i + 1}": k_t[i] * (U[:, i] - Z[:, 6 + i]) for i in range(4)},
+    }
+
+
+@pytest.mark.parametrize("k_stop", [1e7, 1e8, 1e9])
+def test_stiff_bump_stops_against_radau_at_the_default_step(k_stop):
+    """8 cm bump at 40 km/h, default 1 ms step: within 2 % of peak of Radau up to 1e9 N/m (before
+    issue 39 the 1e9 N/m stop gave 1311 m/s^2 against 8.41 at the seat)."""
+    v = rj.paper_vehicle().replace(bump_stop_gap=0.02, bump_stop_k=k_stop)
+    dt, duration = 1e-3, 0.8  # both axles cross the bump and the body settles back
+    ref = _stiff_reference(v, k_stop, 0.02, dt, duration)
+    got = rj.simulate(
+        v, STIFF_BUMP, speed=STIFF_SPEED, duration=duration, dt=dt,
+        channels=(*ref, "bump_stop_force_1"),
+    )  # fmt: skip
+    assert np.max(np.asarray(got["bump_stop_force_1"])) > 1000.0  # the stop engages
+    for c, r in ref.items():
+        err = np.max(np.abs(np.asarray(got[c]) - r)) / np.max(np.abs(r))
+        assert err < 0.02, (c, k_stop, err)
+
+
+def test_substeps_follow_the_stiffest_design_and_soft_designs_keep_one():
+    """Soft stops keep one Tsit5 step a millisecond (today's numbers); a batch takes its stiffest
+    design's count, h |lambda| <= 0.2 with |lambda| from the stiffnesses (sqrt(k / m))."""
+    from ride_jax._response import nonlinear as nl
+
+    soft = _nonlinear_vehicle()
+    assert nl._substeps(nl._flatten(soft)[0], 1e-3, 1e-3) == 1
+    assert nl._substeps(nl._flatten(rj.paper_vehicle())[0], 1e-3, 1e-3) == 1
+    stiff = soft.replace(bump_stop_k=1e9)
+    batch = jax.tree.map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]), soft, stiff)
+    count = nl._substeps(nl._flatten(batch)[0], 1e-3, 1e-3)
+    # The wheel on its tyre and the stop, against the body corner (1 / mu = 1/m_u + 1/m_corner).
+    lf, m_u = float(stiff.l_front), 50.0
+    inv_mu = 1 / m_u + 1 / float(stiff.m_sprung) + lf**2 / float(stiff.I_pitch) + 0.25 / 637.26
+    c = 600.0 / 0.3  # the front table's steepest segment, N s/m
+    rate = np.sqrt(150000.0 / m_u + (15000.0 + 1e9) * inv_mu) + c * inv_mu
+    assert count == int(np.ceil(1e-3 * rate / 0.2)) == 24
+    # An infinite gap never engages: its stiffness does not count.
+    never = stiff.replace(bump_stop_gap=np.inf)
+    assert nl._substeps(nl._flatten(never)[0], 1e-3, 1e-3) == 1
+
+
+def test_an_unresolvable_stop_is_nan_with_a_warning_and_the_rest_of_the_batch_is_unchanged():
+    soft = _nonlinear_vehicle()
+    rigid = soft.replace(bump_stop_k=1e15)  # ~4.6e6 1/s: over MAX_SUBSTEPS steps a sample
+    batch = jax.tree.map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]), soft, rigid)
+    run = dict(speed=SPEED, duration=0.3, dt=1e-3, channels=("seat_acc", "susp_defl_1"))
+    with pytest.warns(RuntimeWarning, match="need more than 1024 Tsit5 steps"):
+        got = rj.simulate(batch, BUMP, **run)
+    alone = rj.simulate(soft, BUMP, **run)
+    assert np.all(np.isnan(np.asarray(got["seat_acc"])[1]))
+    np.testing.assert_allclose(got["seat_acc"][0], alone["seat_acc"], rtol=1e-12, atol=1e-12)
+
+
+def test_a_traced_stiff_design_is_nan_not_a_finite_wrong_number():
+    """Inside the caller's jit the substeps cannot follow the design: one a millisecond, and a
+    1e9 N/m stop (h |lambda| ~ 4.7) is NaN; a soft one runs as before."""
+    base = rj.paper_vehicle().replace(bump_stop_gap=0.02, bump_stop_k=1e5)
+
+    @jax.jit
+    def peak(k):
+        r = rj.simulate(
+            base.replace(bump_stop_k=k), STIFF_BUMP, speed=STIFF_SPEED, duration=0.4, dt=1e-3,
+            channels=("seat_acc",),
+        )  # fmt: skip
+        return jnp.max(jnp.abs(r["seat_acc"]))
+
+    assert np.isnan(float(peak(1e9)))
+    direct = rj.simulate(
+        base, STIFF_BUMP, speed=STIFF_SPEED, duration=0.4, dt=1e-3, channels=("seat_acc",)
+    )
+    assert float(peak(1e5)) == pytest.approx(float(np.max(np.abs(direct["seat_acc"]))), rel=1e-12)
+
+
+def test_comfort_time_refuses_a_dt_that_cannot_carry_the_weighting(capsys):
+    """Nyquist 1 / (2 dt) below 80 Hz (ISO 2631-1's band): refused in one line naming --dt."""
+    assert main(["comfort", "--method", "time", "--dt", "0.1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--dt must be <= 0.00625 s" in err[0] and "80 Hz" in err[0], err
+    assert main(["comfort", "--method", "time", "--dt", "0.007", "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--dt" in err[0], err
+    from ride_jax._response.nonlinear import check_weighting_dt
+
+    assert check_weighting_dt(1 / 160) == 1 / 160  # exactly 80 Hz Nyquist is enough
+    with pytest.raises(ValueError, match=r"^dt must be <= 0.00625 s"):
+        check_weighting_dt(0.01)
+    with pytest.raises(ValueError, match=r"^dt must be <= 0.00625 s"):
+        rj.nonlinear_objectives(_nonlinear_vehicle(), BUMP, speed=SPEED, duration=1.0, dt=0.01)
+
+
+def test_simulate_and_sweep_warn_of_a_dt_coarse_against_the_fastest_mode(tmp_path, capsys):
+    """dt > 1 / (10 f_max), f_max ~ 11.3 Hz for the paper's vehicle (a 71 1/s estimate of the
+    9.4 Hz highest mode): one warning line naming --dt, the run still done (exit 0)."""
+    out = tmp_path / "s.csv"
+    run = ["--road", "bump:0.06:0.5", "--duration", "2", "--out", str(out)]
+    assert main(["simulate", *run, "--dt", "0.2"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ride-jax: warning: --dt = 0.2 s is coarse"), err
+    assert "use --dt <= 0.0088 s" in err[0] and out.exists()
+    assert main(["simulate", *run, "--dt", "0.005"]) == 0
+    assert "--dt" not in capsys.readouterr().err  # 0.005 s: 18 samples a period, no warning
+    sweep = ["sweep", "--n", "2", "--vary", "k_susp=14000:16000", "--road", "bump:0.06:0.5"]
+    sweep += ["--duration", "1", "--t-start", "0.1", "--out", str(tmp_path / "w.csv")]
+    assert main([*sweep, "--dt", "0.05"]) == 0
+    err = [e for e in capsys.readouterr().err.splitlines() if "warning" in e]  # not the progress
+    assert len(err) == 1 and "ride-jax: warning: --dt = 0.05 s is coarse" in err[0], err
+    from ride_jax._response.nonlinear import CoarseStepWarning
+
+    with pytest.warns(CoarseStepWarning, match="dt = 0.02 s is coarse"):
+        rj.simulate(rj.paper_vehicle(), BUMP, speed=SPEED, duration=1.0, dt=0.02)

@@ -23,12 +23,17 @@ Every kink (a stop's contact, lift-off, a table's breakpoint, the clipping) is t
 smoothing, no event location. The road is the linear path's: heights sampled at ``t_k = k dt``
 and linear between samples (first-order hold), so its velocity is constant on each step. Each
 sample interval is integrated with ``substeps`` steps of diffrax's Tsit5 (5th order explicit
-Runge-Kutta) of size ``dt / substeps <= max_step``: steps never straddle a road sample, and the
-contact kinks cost one step of low order each. Why this and not adaptive or implicit stepping, and
-how accurate it is, see ``experiments/benchmark_nonlinear.py``: the model is not stiff (the
-fastest mode, a wheel on its tyre and a bump stop 10x the suspension, is ~13 Hz), so an explicit
-fixed step on the sample grid is the fastest at the accuracy asked and vmaps without the
-masked while-loop of an adaptive controller.
+Runge-Kutta) of size ``h = dt / substeps``: steps never straddle a road sample, and the contact
+kinks cost one step of low order each. ``h <= max_step``, and ``h |lambda| <= STEP_RATE`` (0.2)
+for the fastest rate ``|lambda|`` of the stiffest element that can engage (a stop, the tyre, a
+damper), estimated from the batch's stiffest design once per run (:func:`_substeps`): one static
+count, so a batch of different stiffnesses is one program. Soft stops (10x the suspension
+spring) leave one step a millisecond; a near-rigid 1e9 N/m stop takes 24, and every 1e7-1e9 N/m
+stop is within 1 % of peak of a Radau reference (``experiments/stiff_stops.py``, which also
+measures diffrax's adaptive Tsit5 and implicit Kvaerno5: adaptive Tsit5 takes ~15x fewer steps
+on a 1e9 N/m stop crossing one bump, but changes every design's numbers, needs a bounded while
+loop for reverse-mode gradients and has no cost known before the run). A design that needs more
+than ``MAX_SUBSTEPS``, or a traced one the count was not chosen for, is NaN.
 
 Gravity cancels because every nonlinear force is zero in static equilibrium (gaps >= 0, tables
 through (0, 0), lift-off only below zero total load). The run starts, like the linear one, in the
@@ -39,6 +44,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
+import warnings
 from collections.abc import Sequence
 from functools import partial
 from typing import NamedTuple
@@ -78,6 +85,12 @@ __all__ = [
 
 N_DOF = 10
 DEFAULT_MAX_STEP = 1e-3  # s; Tsit5 step (see the module docstring and the benchmark)
+# Largest h |lambda| of a Tsit5 step, |lambda| the fastest rate of :func:`_fastest_rate`: the
+# stability edge is ~3, but a stop's contact kink costs accuracy long before (2 % of peak at
+# h |lambda| ~ 0.3 for a 1e9 N/m stop, experiments/stiff_stops.py); below this, within 1 %.
+STEP_RATE = 0.2
+# Most Tsit5 steps per sample interval; a design that needs more gives NaN (and a warning).
+MAX_SUBSTEPS = 1024
 _C4 = range(1, 5)
 NONLINEAR_CHANNELS: tuple[str, ...] = (
     *(f"tyre_load_{i}" for i in _C4),  # total tyre load, compression + [N]
@@ -315,8 +328,61 @@ def _run_one(v: Vehicle, road: Road, speed, dt, n: int, substeps: int, index, re
         acc, y = reduce(acc, out(x, u0, ud), k)
         return (step(x, u0, u1), acc), y
 
-    x0 = jnp.where(_valid(v), _initial_state(rows, U[0]), jnp.nan)
+    # A design the step cannot resolve (h |lambda| past STEP_RATE: only when the substeps were
+    # not chosen from it, under tracing or past MAX_SUBSTEPS) is NaN, never a finite wrong run.
+    rate = _fastest_rate(jax.tree.map(lambda x: x[None], v))[0]
+    resolved = rate * (dt / substeps) <= STEP_RATE * (1 + 1e-9)
+    x0 = jnp.where(_valid(v) & resolved, _initial_state(rows, U[0]), jnp.nan)
     return body, (x0, (jnp.arange(n), U, U_next, Ud)), U
+
+
+def _fastest_rate(v: Vehicle, xp=jnp, stops: bool = True):
+    """An upper estimate of the fastest rate ``|lambda|``, 1/s, every element that can engage
+    engaged: (size,) for a flat batch of designs (a leading axis on every leaf), in numpy
+    (``xp=np``, before tracing: no program to compile) or jax.numpy.
+
+    Per wheel: ``sqrt(k_tyre / m_u + (k_susp + k_arb / track^2 + k_stop) / mu)`` plus the damping
+    ``c_tyre / m_u + c / mu`` (``1 / mu = 1 / m_u + 1 / m_corner``, the body corner's effective
+    mass; ``k_stop`` the stiffer stop whose gap is finite; ``c`` the largest of ``c_susp``, the
+    table's steepest segment and ``c_max``); per occupant mass the same of its two springs. Each
+    bounds the mode of that mass on its springs with the others held: the coupled model's
+    fastest |lambda| is below the largest (59.3 against 71.1 1/s for the paper's vehicle, 4 580
+    against 4 670 1/s with 1e9 N/m bump stops). ``stops=False``: the linear model's alone.
+    """
+    size = xp.shape(v.m_sprung)[0]
+    one = lambda x: xp.reshape(xp.asarray(x), (size, 1))  # noqa: E731 (a scalar field)
+    four = lambda x: xp.broadcast_to(xp.reshape(xp.asarray(x), (size, -1)), (size, 4))  # noqa: E731
+    m_u, b = four(v.m_unsprung), four(v.half_track)
+    x2 = xp.concatenate([one(v.l_front)] * 2 + [one(v.l_rear)] * 2, axis=-1) ** 2
+    inv_mu = 1 / m_u + 1 / one(v.m_sprung) + x2 / one(v.I_pitch) + b**2 / one(v.I_roll)
+    arb_f = one(v.k_arb_front) / (b[:, :1] + b[:, 1:2]) ** 2
+    arb_r = one(v.k_arb_rear) / (b[:, 2:3] + b[:, 3:]) ** 2
+    arb = xp.concatenate([arb_f, arb_f, arb_r, arb_r], axis=-1)
+    k_stop = xp.zeros((size, 4))
+    for gap, k in (("bump_stop_gap", "bump_stop_k"), ("rebound_stop_gap", "rebound_stop_k")):
+        if stops and getattr(v, gap) is not None:
+            engages = xp.isfinite(four(getattr(v, gap)))
+            k_stop = xp.maximum(k_stop, xp.where(engages, xp.abs(four(getattr(v, k))), 0.0))
+    c = [four(v.c_susp)[:, :2], four(v.c_susp)[:, 2:]]
+    for i, axle in enumerate(("front", "rear")):
+        vt, ft = getattr(v, f"damper_{axle}_velocity"), getattr(v, f"damper_{axle}_force")
+        if vt is not None:
+            vt, ft = xp.reshape(xp.asarray(vt), (size, -1)), xp.reshape(xp.asarray(ft), (size, -1))
+            slope = xp.max(xp.abs(xp.diff(ft, axis=-1) / xp.diff(vt, axis=-1)), axis=-1)
+            c[i] = xp.maximum(c[i], slope[:, None])
+    c = xp.concatenate(c, axis=-1)
+    if v.semi_active is not None:
+        c = xp.maximum(c, four(v.c_max))
+    k_wheel = four(v.k_tyre) / m_u + (four(v.k_susp) + arb + k_stop) * inv_mu
+    wheel = xp.sqrt(k_wheel) + four(v.c_tyre) / m_u + c * inv_mu
+    occupant = lambda k, c, m: xp.sqrt(one(k) / one(m)) + one(c) / one(m)  # noqa: E731
+    rates = [
+        wheel,
+        occupant(v.k_seat + v.k_body, v.c_seat + v.c_body, v.m_seat),
+        occupant(v.k_body + v.k_head, v.c_body + v.c_head, v.m_body),
+        occupant(v.k_head, v.c_head, v.m_head),
+    ]
+    return xp.max(xp.concatenate(rates, axis=-1), axis=-1)
 
 
 def _valid(v: Vehicle) -> jax.Array:
@@ -338,6 +404,80 @@ def _valid(v: Vehicle) -> jax.Array:
                 ok &= jnp.all(getattr(v, name) >= 0) & jnp.all(jnp.isfinite(getattr(v, name)))
         ok &= jnp.all(v.c_min <= v.c_max)
     return ok
+
+
+# --- time steps that can carry the answer (issue 39 item 2) -------------------------------------
+
+# ISO 2631-1 (1997) evaluates 0.5-80 Hz for health, comfort and perception (its weightings'
+# band-limiting filters reach 100 Hz, where Wk has fallen to ~0.1): a sampled signal carries
+# frequencies up to the Nyquist 1 / (2 dt), so a time-domain comfort value needs 1/(2 dt) >= 80 Hz.
+WEIGHTING_BAND_HZ = 80.0
+# Samples per period of the fastest mode below which simulate warns (dt > 1 / (10 f_max)): a
+# peak read from the samples is then within 1 - cos(pi / 10) = 4.9 % of the true peak.
+COARSE_STEP_SAMPLES = 10
+
+
+class CoarseStepWarning(UserWarning):
+    """dt is coarse against the model's fastest mode (:func:`coarse_step_message`)."""
+
+
+def check_weighting_dt(dt, name: str = "dt") -> float:
+    """``dt`` if its samples can carry ISO 2631-1's weighting band (``1 / (2 dt) >= 80 Hz``),
+    else a ``ValueError`` naming ``name`` (``"--dt"`` at the command line)."""
+    dt = float(dt)
+    limit = 1.0 / (2.0 * WEIGHTING_BAND_HZ)
+    if not dt <= limit * (1 + 1e-12):
+        raise ValueError(
+            f"{name} must be <= {limit:g} s for a time-domain comfort value (its Nyquist "
+            f"frequency 1/(2 {name}) must reach {WEIGHTING_BAND_HZ:g} Hz, the top of ISO "
+            f"2631-1's weighting band), got {dt!r} s"
+        )
+    return dt
+
+
+def coarse_step_message(vehicle, dt, name: str = "dt") -> str | None:
+    """One line if ``dt`` is coarse against the fastest mode of a concrete design (``None``
+    otherwise, and for traced or invalid input): ``dt > 1 / (10 f_max)`` with ``f_max`` the
+    :func:`_fastest_rate` estimate of the linear model over 2 pi (11.3 Hz for the paper's
+    vehicle, whose highest natural frequency is 9.4 Hz). Stops are left out: the nonlinear
+    integrator resolves their contact with substeps whatever dt (:func:`_substeps`)."""
+    try:
+        dt = float(dt)
+        leaves = jax.tree.leaves(vehicle)
+        if not isinstance(vehicle, Vehicle) or any(isinstance(x, jax.core.Tracer) for x in leaves):
+            return None
+        flat = _flatten_np(vehicle)
+        with np.errstate(all="ignore"):
+            f_max = float(np.nanmax(_fastest_rate(flat, np, stops=False))) / (2 * math.pi)
+    except (TypeError, ValueError):
+        return None
+    if not (math.isfinite(f_max) and f_max > 0 and dt > 1 / (COARSE_STEP_SAMPLES * f_max)):
+        return None
+    return (
+        f"{name} = {dt:g} s is coarse for this model: its fastest mode, about {f_max:.3g} Hz, "
+        f"gets {1 / (f_max * dt):.2g} samples a period (fewer than {COARSE_STEP_SAMPLES}; "
+        f"peaks and r.m.s. values may be off by more than 5 %); use {name} <= "
+        f"{1 / (COARSE_STEP_SAMPLES * f_max):.2g} s"
+    )
+
+
+def _flatten_np(vehicle: Vehicle):
+    """The fields :func:`_fastest_rate` reads, flattened as :func:`_flatten` does but in numpy
+    (no program to compile), for the step rules before tracing."""
+    optional = (
+        "bump_stop_gap", "bump_stop_k", "rebound_stop_gap", "rebound_stop_k", "c_max",
+        *(f"damper_{a}_{q}" for a in ("front", "rear") for q in ("velocity", "force")),
+    )  # fmt: skip
+    values = {name: getattr(vehicle, name) for name in (*FIELD_NAMES, *optional)}
+    values = {k: np.asarray(x, dtype=float) for k, x in values.items() if x is not None}
+    core = {k: min(_core_ndim(k), x.ndim) for k, x in values.items()}
+    shape = np.broadcast_shapes(*(x.shape[: x.ndim - core[k]] for k, x in values.items()))
+    size = int(np.prod(shape)) if shape else 1
+    out = {k: None for k in optional}
+    for k, x in values.items():
+        tail = x.shape[x.ndim - core[k] :]
+        out[k] = np.broadcast_to(x, (*shape, *tail)).reshape(size, *tail)
+    return types.SimpleNamespace(**out, semi_active=vehicle.semi_active)
 
 
 def _histories_one(v, road, speed, dt, n, substeps, index):
@@ -421,8 +561,38 @@ def _prepare(vehicle, road, speed, duration, dt, key, max_step):
     flat, shape = _flatten(vehicle)
     grid = road_grid(road, wheelbase, speed, (n - 1) * dt, dt)
     key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
-    substeps = max(1, int(math.ceil(dt / max_step * (1 - 1e-12))))
+    substeps = _substeps(flat, dt, max_step)
     return dt, n, flat, shape, grid, key, substeps
+
+
+def _substeps(flat: Vehicle, dt: float, max_step: float) -> int:
+    """Tsit5 steps per sample interval: ``dt / substeps <= max_step``, and, for a concrete batch,
+    ``h |lambda| <= STEP_RATE`` for its stiffest design (one static count: one program).
+
+    A traced batch (inside the caller's jit or grad) has no values to choose from: it takes the
+    max_step count, and a design it cannot resolve is NaN (:func:`_run_one`); so is one that
+    needs more than MAX_SUBSTEPS, with a warning.
+    """
+    substeps = max(1, int(math.ceil(dt / max_step * (1 - 1e-12))))
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(flat)):
+        return substeps
+    with np.errstate(all="ignore"):  # an invalid design (m = 0, ...) is NaN anyway (_valid)
+        rate = _fastest_rate(jax.tree.map(np.asarray, flat), np)
+    rate = rate[np.isfinite(rate)]
+    if rate.size == 0:
+        return substeps
+    needed = np.ceil(dt * rate / STEP_RATE * (1 - 1e-12)).astype(float)
+    if np.any(needed > MAX_SUBSTEPS):
+        bad = int(np.sum(needed > MAX_SUBSTEPS))
+        warnings.warn(
+            f"{bad} design(s) of {rate.size} need more than {MAX_SUBSTEPS} Tsit5 steps per "
+            f"dt = {dt:g} s (fastest rate {np.max(rate):.4g} 1/s, a stop or spring too stiff "
+            "for the step): their results are NaN; lower dt or the stiffness",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+        needed = needed[needed <= MAX_SUBSTEPS]
+    return max(substeps, int(np.max(needed, initial=1)))
 
 
 @partial(jax.jit, static_argnames=("n", "index", "grid", "substeps"))
@@ -459,7 +629,11 @@ def simulate_nonlinear(
         road, speed, duration, dt, key: as for :func:`ride_jax.simulate`.
         channels: names from :data:`ride_jax.CHANNELS` and :data:`NONLINEAR_CHANNELS`
             (default: all of both).
-        max_step: largest Tsit5 step, s; each sample interval takes ``ceil(dt / max_step)``.
+        max_step: largest Tsit5 step, s; each sample interval takes at least
+            ``ceil(dt / max_step)``, and more where a stiff element needs them (``h |lambda| <=
+            STEP_RATE``; a design needing over ``MAX_SUBSTEPS`` is NaN, with a warning; inside
+            the caller's jit or grad the count is ``ceil(dt / max_step)`` and a design it cannot
+            resolve is NaN: lower ``max_step``).
         max_bytes: refuse a request whose stored history would exceed this many bytes.
 
     Returns:
@@ -599,7 +773,12 @@ def nonlinear_objectives(
         gradient is zero), ``lift_off_smooth`` (the same with the indicator replaced by
         ``sigmoid(-load / (lift_off_width * static load))`` of the would-be linear load: use it
         for gradients), ``susp_defl_peak`` (m) and ``tyre_load_min`` (N, total load).
+
+    Raises:
+        ValueError: as :func:`time_metrics`, and for a ``dt`` whose samples cannot carry the
+            comfort weighting (``1 / (2 dt) < 80 Hz``: :func:`check_weighting_dt`).
     """
+    check_weighting_dt(dt)
     m = time_metrics(
         vehicle,
         road,
