@@ -378,7 +378,7 @@ def test_comfort_cli_reports_each_occupant(tmp_path, capsys, method):
     twin = rj.Occupant(name="twin", x=0.1, y=0.1)
     path = tmp_path / "car.toml"
     rj.save_vehicle(CAR.replace(occupants=(twin,)), path)
-    extra = ["--method", "time", "--duration", "2", "--t-start", "0.5", "--dt", "0.01"]
+    extra = ["--method", "time", "--duration", "2", "--t-start", "0.5", "--dt", "0.005"]
     extra = extra if method == "time" else []
     assert main(["comfort", "--json", "--vehicle", str(path), *extra]) == 0
     data = json.loads(capsys.readouterr().out)

@@ -34,6 +34,30 @@ MAX_SEED = 2**63 - 1  # jax.random.key and numpy's generators take any seed in [
 BYTES_PER_DESIGN = 1024  # a sweep row: ~40 vehicle fields, metrics, CSV text (generous)
 
 
+def _warn_coarse_dt(vehicle, dt: float) -> None:
+    """One warning line naming --dt where it gives the model's fastest mode fewer than 10
+    samples a period (the library's CoarseStepWarning says dt; see _quiet_coarse)."""
+    import warnings
+
+    from .._response.nonlinear import coarse_step_message
+
+    message = coarse_step_message(vehicle, dt, "--dt")
+    if message is not None:
+        warnings.warn(message, stacklevel=2)
+
+
+def _quiet_coarse(run, *args, **kwargs):
+    """``run(*args, **kwargs)`` with the library's coarse-dt warning silenced (the command has
+    said it already, naming --dt)."""
+    import warnings
+
+    from .._response.nonlinear import CoarseStepWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CoarseStepWarning)
+        return run(*args, **kwargs)
+
+
 def _check_seconds(name: str, value: float, *, zero: bool = False) -> None:
     """A time flag: finite and > 0 s (>= 0 with ``zero``)."""
     import math
@@ -240,12 +264,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _check_seed(seed, f"--road {args.road!r}: the seed")
     road = for_vehicle(road, vehicle)  # isotropic tracks and CRG tyres: this vehicle's track
     _check_design(vehicle)
+    _warn_coarse_dt(vehicle, args.dt)
     import jax
 
     n = int(args.duration / args.dt) + 1
     if n > 200_000:
         print(f"[simulate] {n} time steps ...", file=sys.stderr)
-    resp = simulate(
+    resp = _quiet_coarse(
+        simulate,
         vehicle,
         road,
         speed=args.speed_kmh / 3.6,
@@ -343,6 +369,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         t_start=args.t_start,
     )
     iso = is_stationary(drive.road)
+    if not iso:  # the time domain: one line where --dt is coarse for the base vehicle
+        _warn_coarse_dt(vehicle, args.dt)
     if iso:  # isotropic tracks: the base vehicle's (a CRG road's tyres follow each design's)
         drive = dataclasses.replace(drive, road=for_vehicle(drive.road, vehicle))
     from .._vehicle.vehicle import has_nonlinear
@@ -775,6 +803,10 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
             value = getattr(args, name)
             if not (math.isfinite(value) and value >= 0 and (value > 0 or name == "t_start")):
                 raise ValueError(f"--{name.replace('_', '-')} must be > 0 s, got {value!r}")
+        from .._response.nonlinear import check_weighting_dt
+
+        check_weighting_dt(args.dt, "--dt")  # Nyquist >= 80 Hz: ISO 2631-1's band
+        _warn_coarse_dt(vehicle, args.dt)
         if args.t_start + 1.0 > args.duration:
             raise ValueError(
                 f"--duration {args.duration} s must exceed --t-start {args.t_start} s by at least "
@@ -794,7 +826,8 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
                 for c in ("seat_acc_x", "seat_acc_y", "seat_acc", "head_acc")
             ),
         )
-        resp = simulate(
+        resp = _quiet_coarse(
+            simulate,
             vehicle,
             road,
             speed=speed,

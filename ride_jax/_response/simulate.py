@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Sequence
 from functools import partial
 from typing import NamedTuple
@@ -55,7 +56,13 @@ from .._road.wheel_inputs import (
     sample_wheel_inputs,
 )
 from .._vehicle.vehicle import FIELD_NAMES, PER_CORNER, Vehicle
-from .nonlinear import is_nonlinear, simulate_metrics_nonlinear, simulate_nonlinear
+from .nonlinear import (
+    CoarseStepWarning,
+    coarse_step_message,
+    is_nonlinear,
+    simulate_metrics_nonlinear,
+    simulate_nonlinear,
+)
 
 __all__ = [
     "Discrete",
@@ -358,10 +365,17 @@ def simulate(
             shorter than the run, or a history larger than ``max_bytes`` (use
             :func:`simulate_metrics` to stream r.m.s. and peak values instead).
 
+    Warns:
+        CoarseStepWarning: where ``dt`` gives the model's fastest mode fewer than 10 samples a
+            period (``dt > 1 / (10 f_max)``, docs/guides/responses.md).
+
     Compiles once per (batch size, number of samples, channels, road type); ``jax.vmap`` and
     ``jax.grad`` compose with it.
     """
     road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
+    coarse = coarse_step_message(vehicle, dt)  # dt > 1 / (10 f_max): a warning, not an error
+    if coarse is not None:
+        warnings.warn(coarse, CoarseStepWarning, stacklevel=2)
     if is_nonlinear(vehicle):  # bump/rebound stops, lift-off, damper tables, semi-active
         t, ys, u = simulate_nonlinear(
             vehicle,
