@@ -497,3 +497,98 @@ def test_solve_second_derivatives_match_the_dense_closed_form():
     np.testing.assert_allclose(
         float(e2), np.sum(2 * (np.abs(x1) ** 2 + (np.conj(x) * x2).real)), rtol=1e-10
     )
+
+
+# --- two tracks: one factorisation, the coherence interpolated across the band (issue 41) ------
+
+
+def _isotropic_coherence_scipy(n, track_width, waviness):
+    """Dodds & Robson's coherency 2^(1 - nu) / Gamma(nu) a^nu K_nu(a), a = 2 pi n B, nu = w / 2,
+    by scipy's Bessel function."""
+    from scipy.special import gamma, kv
+
+    nu = waviness / 2.0
+    a = 2 * np.pi * np.asarray(n) * track_width
+    return 2 ** (1 - nu) / gamma(nu) * a**nu * kv(nu, a)
+
+
+@pytest.mark.parametrize(
+    "tracks, track_width, waviness", [("isotropic", 1.5, 2.0), ("coherent", None, 2.0)]
+)
+def test_two_track_rms_matches_numpy_response_on_the_same_nodes(tracks, track_width, waviness):
+    # The same quadrature nodes and weights (quadrature_grid) with the numpy model's responses to
+    # the left and right tracks (a dense solve per frequency, tests/helpers) and the coherency from
+    # scipy's K_nu: only round-off and the coherence interpolant differ.
+    road = rj.ISO8608Road(tracks=tracks, track_width=track_width, waviness=waviness)
+    designs = [rj.paper_vehicle(), *_random_designs(2, seed=7)]
+    for v, speed in zip(designs, [22.2, 8.0, 31.0], strict=True):
+        ours = np.asarray(F.stationary_rms(v, road, speed=speed, channels=CH, weightings=WT))
+        f, w = (np.asarray(a) for a in F.quadrature_grid(v, road, speed))
+        h = track_response_reference(v, f, speed, CH)
+        n = f / speed
+        if tracks == "isotropic":
+            gam = _isotropic_coherence_scipy(n, track_width, waviness)
+        else:
+            gam = np.exp(-n / float(road.n_coherence))
+        a, b = h[..., 0], h[..., 1]
+        s = np.abs(a) ** 2 + np.abs(b) ** 2 + 2 * gam[:, None] * np.real(a * np.conj(b))
+        g = float(road.gd_n0) * (n / 0.1) ** (-waviness) / speed
+        w2 = np.stack(
+            [np.ones_like(f) if wt is None else np.asarray(weighting(wt, f)) ** 2 for wt in WT], 1
+        )
+        ref = np.sqrt(np.sum(w[:, None] * g[:, None] * s * w2, axis=0))
+        np.testing.assert_allclose(ours, ref, rtol=1e-10)
+
+
+class _KinkedRoad:
+    """A stationary road's band and a coherence with a kink (not smooth: no interpolant)."""
+
+    n_min, n_max = 0.01, 10.0
+
+    def coherence(self, n, *, track_width=None):
+        return jnp.maximum(0.0, 1.0 - jnp.asarray(n) / 0.3)
+
+
+def test_band_coherence_matches_scipy_and_falls_back_where_not_smooth():
+    n = np.exp(np.random.default_rng(3).uniform(np.log(0.01), np.log(10.0), 3000))
+    for width, waviness in ((1.0, 2.0), (2.0, 2.0), (1.5, 3.0), (1.2, 1.4)):
+        road = rj.ISO8608Road(tracks="isotropic", track_width=width, waviness=waviness)
+        ours = np.asarray(F._band_coherence(road, jnp.asarray(n), None))
+        ref = _isotropic_coherence_scipy(n, width, waviness)
+        np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-13, err_msg=f"{width}, {waviness}")
+    road = rj.ISO8608Road(tracks="coherent", n_coherence=0.2)
+    ours = np.asarray(F._band_coherence(road, jnp.asarray(n), None))
+    np.testing.assert_allclose(ours, np.exp(-n / 0.2), rtol=0, atol=1e-13)
+    road = rj.ISO8608Road(tracks="independent")
+    np.testing.assert_array_equal(np.asarray(F._band_coherence(road, jnp.asarray(n), None)), 0.0)
+    # A wide band (the series' degree too low) and a kinked coherence: the exact values.
+    wide = rj.ISO8608Road(tracks="isotropic", track_width=2.0, n_min=1e-4, n_max=100.0)
+    m = np.exp(np.linspace(np.log(1e-4), np.log(100.0), 500))
+    ours = np.asarray(F._band_coherence(wide, jnp.asarray(m), None))
+    np.testing.assert_allclose(ours, _isotropic_coherence_scipy(m, 2.0, 2.0), rtol=0, atol=1e-13)
+    kinked = _KinkedRoad()
+    ours = np.asarray(F._band_coherence(kinked, jnp.asarray(n), None))
+    # (an interpolant of the kink would be off by 1e-4 near it)
+    np.testing.assert_allclose(ours, np.maximum(0.0, 1.0 - n / 0.3), rtol=1e-12, atol=0)
+
+
+def test_isotropic_gradient_matches_finite_differences():
+    # Reverse and forward mode through the two-track solve and the interpolated coherence,
+    # against central differences (step sqrt(eps) x the value).
+    road = rj.ISO8608Road(tracks="isotropic", track_width=1.5)
+    v = rj.paper_vehicle()
+    channels = ("seat_acc", "head_acc")
+
+    def aw(x):  # x = (k_susp, c_seat, speed)
+        veh = v.replace(k_susp=jnp.full(4, x[0]), c_seat=x[1])
+        return F.stationary_rms(veh, road, speed=x[2], channels=channels, weightings="Wk")
+
+    x0 = np.array([float(v.k_susp[0]), float(v.c_seat), 18.0])
+    jac_rev = np.asarray(jax.jacrev(aw)(jnp.asarray(x0)))  # (channel, parameter)
+    jac_fwd = np.asarray(jax.jacfwd(aw)(jnp.asarray(x0)))
+    np.testing.assert_allclose(jac_fwd, jac_rev, rtol=1e-12)
+    for j in range(3):
+        unit = np.eye(3)[j]
+        fd = central_difference(lambda t, u=unit: np.asarray(aw(jnp.asarray(x0 + t * u))), 0.0,
+                                scale=x0[j])  # fmt: skip
+        np.testing.assert_allclose(jac_rev[:, j], fd, rtol=1e-6, err_msg=f"parameter {j}")

@@ -277,26 +277,32 @@ def _factor(lay: Layout, z: dict, divide: bool = False) -> tuple[dict, dict]:
     return a, mult
 
 
-def _substitute(lay: Layout, factors: tuple[dict, dict], rhs: dict, shape: tuple[int, ...]) -> dict:
+def _substitute(
+    lay: Layout,
+    factors: tuple[dict, dict],
+    rhs: dict,
+    shape: tuple[int, ...],
+    columns_first: bool = False,
+) -> dict:
     """Forward substitution with the multipliers and back substitution dividing by the pivots;
-    ``rhs`` rows (..., n_rhs), others 0."""
+    ``rhs`` rows (n_f, n_rhs), others 0, or (``columns_first``) (n_rhs, n_f), against which the
+    factors (n_f,) broadcast as they are."""
     a, mult = factors
+    put = (lambda v: v) if columns_first else (lambda v: v[..., None])  # noqa: E731
     sched = _schedule(lay)
     r = dict(rhs)
     for k in _order(lay):
         if k in r:
             step = {}
             for i in sched[k]:
-                step[i] = (
-                    r[i] - mult[k][i][..., None] * r[k] if i in r else -mult[k][i][..., None] * r[k]
-                )
+                step[i] = r[i] - put(mult[k][i]) * r[k] if i in r else -put(mult[k][i]) * r[k]
             r.update(step)
     x: dict = {}
     for k in reversed(_order(lay)):
         acc = r[k] if k in r else jnp.zeros(shape, dtype=complex)
         for j in sched[k]:
-            acc = acc - a[_key(k, j)][..., None] * x[j]
-        x[k] = acc / a[(k, k)][..., None]
+            acc = acc - put(a[_key(k, j)]) * x[j]
+        x[k] = acc / put(a[(k, k)])
     return x
 
 
@@ -325,22 +331,23 @@ def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
     are divisions (with products the transposed reverse pass of before cost 15x the value; with
     ``custom_linear_solve`` the two measured alike, 176 against 182 us a design).
 
-    Columns one by one. The value substitutes each right-hand side column on its own, as
-    (n_f, 1) arrays in a ``lax.map`` over the columns, with the factors formed once
-    (:func:`_response` forms its outputs column by column, too): XLA:CPU vectorises those over
-    frequencies, where a trailing axis of 2 columns (the left and right tracks of a road) made
-    the stationary value of two tracks 1.9-2.5x slower on jaxlib 0.12.1 and 1.2-1.4x on 0.9.2.
-    The substitution unrolled once per column ran faster still on 0.12.1 (76 against 110-114 us
-    a design, coherent tracks) but made every two-track program compile about 2 s longer, so
-    the map (BENCHMARKS.md, 2026-12-17, eighth session). The derivative keeps the columns
-    together: split too, the gradient of two tracks was 1.2x slower (196 against 169 us on
-    jaxlib 0.12.1, 212 against 179 on 0.9.2).
+    Columns first. The value factorises once per frequency and substitutes every right-hand
+    side column at once, as (n_rhs, n_f) arrays against which the factors (n_f,) broadcast: the
+    two tracks of a road cost one factorisation and two substitutions in one vectorised pass
+    over frequencies. A trailing axis of columns, (n_f, n_rhs), made the stationary value of
+    two tracks 1.9-2.5x slower on jaxlib 0.12.1 and 1.2-1.4x on 0.9.2 (XLA:CPU vectorised the
+    axis of 2); a ``lax.map`` over the columns, (n_f, 1) each, materialised the factors for
+    its loop: with columns first the stationary a_w of independent tracks costs 1.0-1.2x that
+    of identical tracks, against 1.5-1.8x with the map (2 048 designs, jaxlib 0.9.2, 2 shared
+    cores; BENCHMARKS.md, issue 41). The derivative keeps its trailing layout: split by
+    columns, the gradient of two tracks was 1.2x slower (196 against 169 us on jaxlib 0.12.1,
+    212 against 179 on 0.9.2).
     """
     factors = _factor(lay, z)
-    n_f = next(iter(rhs.values())).shape[0]
-    columns = {k: jnp.moveaxis(r, 1, 0)[..., None] for k, r in rhs.items()}  # (n_rhs, n_f, 1)
-    x = jax.lax.map(lambda col: _substitute(lay, factors, col, (n_f, 1)), columns)
-    return {k: jnp.moveaxis(v[..., 0], 0, 1) for k, v in x.items()}
+    n_f, n_rhs = next(iter(rhs.values())).shape
+    columns = {k: r.T for k, r in rhs.items()}  # (n_rhs, n_f)
+    x = _substitute(lay, factors, columns, (n_rhs, n_f), columns_first=True)
+    return {k: v.T for k, v in x.items()}
 
 
 @_ldl_solve.defjvp
@@ -725,8 +732,63 @@ def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
     return jnp.stack(cols, axis=-1)
 
 
-def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse"):
-    """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz)."""
+# Chebyshev points of the interpolant of a road's coherence across its band (_band_coherence):
+# 80 keep 2e-14 for isotropic tracks 1-2 m apart over ISO 8608's band (0.01-10 cycles/m).
+COHERENCE_POINTS = 80
+
+
+@functools.cache
+def _chebyshev(n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Chebyshev points of the first kind in [-1, 1] and the matrix taking values there to the
+    coefficients of their interpolating Chebyshev series."""
+    theta = np.pi * (np.arange(n_points) + 0.5) / n_points
+    to_coef = (2.0 / n_points) * np.cos(np.outer(np.arange(n_points), theta))
+    to_coef[0] *= 0.5
+    return np.cos(theta), to_coef
+
+
+def _clenshaw(coef: jax.Array, t: jax.Array) -> jax.Array:
+    """``sum_k coef[k] T_k(t)`` by Clenshaw's recurrence."""
+    b1 = b2 = jnp.zeros_like(t)
+    for c in reversed(list(coef)[1:]):
+        b1, b2 = c + 2.0 * t * b1 - b2, b1
+    return coef[0] + t * b1 - b2
+
+
+def _band_coherence(road, n: jax.Array, track_width) -> jax.Array:
+    """``road.coherence(n)`` at spatial frequencies ``n`` inside the road's band (cycles/m).
+
+    The coherence depends on the road (and the track width) alone, but the quadrature's nodes
+    move with the design: it is interpolated in ``ln n`` by a Chebyshev series of
+    :data:`COHERENCE_POINTS` terms, fitted to ``road.coherence`` at as many points of the band.
+    Those points and the fit do not depend on the design: under ``jax.vmap`` over designs with
+    the road's track width fixed (``for_vehicle``) they are computed once per batch, and each
+    design pays a Clenshaw recurrence a node (the isotropic coherence's own quadrature cost 49
+    exponentials a node, a third of an isotropic stationary response). The series is used where
+    its tail (the last quarter of its coefficients) is below 1000 eps, which bounds the
+    interpolation error of a smooth coherence (measured: 2e-14 for isotropic tracks 1-2 m
+    apart); for any other road (a coherence with a kink, a band too wide for the degree) the
+    nodes get ``road.coherence`` itself.
+    """
+    nodes, to_coef = _chebyshev(COHERENCE_POINTS)
+    lo, hi = jnp.log(road.n_min), jnp.log(road.n_max)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    samples = road.coherence(jnp.exp(mid + half * jnp.asarray(nodes)), track_width=track_width)
+    coef = jnp.asarray(to_coef) @ samples
+    tail = jnp.max(jnp.abs(coef[-(COHERENCE_POINTS // 4) :]))
+    smooth = (tail <= 1e3 * jnp.finfo(coef.dtype).eps) & (half > 0)
+    return jax.lax.cond(
+        smooth,
+        lambda n: _clenshaw(coef, jnp.clip((jnp.log(n) - mid) / half, -1.0, 1.0)),
+        lambda n: road.coherence(n, track_width=track_width),
+        n,
+    )
+
+
+def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse", in_band=False):
+    """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz); ``in_band``: every
+    node is inside the road's band (the quadrature's: the coherence by :func:`_band_coherence`).
+    """
     n_tracks = 1 if road.paired else 2
     omega = 2 * jnp.pi * f
     u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
@@ -737,7 +799,10 @@ def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse"):
     if n_tracks == 1:
         s = abs2(h[..., 0])
     else:
-        gamma = road.coherence(n, track_width=model.track_width)[:, None]
+        if in_band:
+            gamma = _band_coherence(road, n, model.track_width)[:, None]
+        else:
+            gamma = road.coherence(n, track_width=model.track_width)[:, None]
         a, b = h[..., 0], h[..., 1]
         s = abs2(a) + abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
     return g[:, None] * s * _weight_sq(weightings, f)
@@ -746,7 +811,7 @@ def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse"):
 def model_stationary_rms(model: Model, road, speed, idx, weightings, grid, solver="sparse"):
     x_k, zeta, status = _modal_resonances(model)
     f, w = _grid(x_k, zeta, road, speed, grid)
-    psd = _output_psd(model, road, speed, f, idx, weightings, solver)
+    psd = _output_psd(model, road, speed, f, idx, weightings, solver, in_band=True)
     rms = jnp.sqrt(jnp.sum(w[:, None] * psd, axis=0))
     # An undamped design has no finite stationary response and an unstable one none at all:
     # say so with inf / NaN rather than the finite value of a quadrature (stationary_status).
