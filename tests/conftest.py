@@ -70,8 +70,9 @@ def _compilation_cache_per_worker(tmp_path_factory):
 def watch_exported_calls(monkeypatch):
     """``watch()``: switch the compilation cache on (the worker's folder, above), which routes the
     library's programs through the command line's runner (``ride_jax._programs``), and record
-    each ``exported_call`` the runner makes as (its fingerprint's first item, whether every
-    argument was concrete) in the list it returns. The runner is uninstalled afterwards."""
+    each ``exported_call`` of a fingerprinted program the runner makes as (its fingerprint's
+    first item, whether every argument was concrete) in the list it returns. The runner is
+    uninstalled afterwards."""
     import ride_jax as rj
     from ride_jax import _programs
     from ride_jax._app import cache
@@ -82,16 +83,19 @@ def watch_exported_calls(monkeypatch):
         real = cache.exported_call
 
         def spy(jitted, args, static, *, fingerprint, **options):
-            name = None if fingerprint is None else fingerprint[0]
-            calls.append((name, all(map(is_concrete, jax.tree.leaves(args)))))
+            if fingerprint is not None:  # a program the cache may keep; others are plain calls
+                concrete = all(map(is_concrete, jax.tree.leaves(args)))
+                calls.append((fingerprint[0], concrete))
             return real(jitted, args, static, fingerprint=fingerprint, **options)
 
         monkeypatch.setattr(cache, "exported_call", spy)
-        monkeypatch.setitem(_programs._RUNNER, 0, _programs._RUNNER[0])  # restored after
         rj.enable_compilation_cache()
         return calls
 
-    return watch
+    previous = _programs.install_runner(None)
+    _programs.install_runner(previous)
+    yield watch
+    _programs.install_runner(previous)
 
 
 @pytest.hookimpl(optionalhook=True)
