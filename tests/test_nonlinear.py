@@ -681,6 +681,16 @@ def test_a_traced_stiff_design_is_nan_not_a_finite_wrong_number():
         base, STIFF_BUMP, speed=STIFF_SPEED, duration=0.4, dt=1e-3, channels=("seat_acc",)
     )
     assert float(peak(1e5)) == pytest.approx(float(np.max(np.abs(direct["seat_acc"]))), rel=1e-12)
+    # A caller that traces later picks the step from the concrete designs first.
+    from ride_jax._response.nonlinear import resolving_max_step, time_metrics
+
+    stiff = base.replace(bump_stop_k=1e9)
+    max_step = resolving_max_step(stiff, 1e-3)
+    assert max_step == pytest.approx(1e-3 / 24, rel=1e-12)
+    run = dict(speed=STIFF_SPEED, duration=0.4, dt=1e-3, max_step=max_step)
+    traced = jax.jit(lambda v: time_metrics(v, STIFF_BUMP, **run).seat_peak_acc)(stiff)
+    concrete = time_metrics(stiff, STIFF_BUMP, speed=STIFF_SPEED, duration=0.4, dt=1e-3)
+    assert float(traced) == pytest.approx(float(concrete.seat_peak_acc), rel=1e-12)
 
 
 def test_comfort_time_refuses_a_dt_that_cannot_carry_the_weighting(capsys):

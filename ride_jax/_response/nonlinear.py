@@ -565,6 +565,17 @@ def _prepare(vehicle, road, speed, duration, dt, key, max_step):
     return dt, n, flat, shape, grid, key, substeps
 
 
+def resolving_max_step(vehicle: Vehicle, dt: float, max_step: float = DEFAULT_MAX_STEP) -> float:
+    """The ``max_step`` (s) that resolves every design of a concrete ``vehicle`` batch at ``dt``:
+    for a caller that traces the simulation later (its own jit, vmap or grad), where the
+    substeps can no longer follow the design. ``dt / substeps`` of :func:`_substeps`."""
+    if not isinstance(vehicle, Vehicle):
+        raise ValueError(f"vehicle must be a ride_jax.Vehicle, got {type(vehicle).__name__}")
+    dt = check_scalar("dt", dt, "pos", "s")
+    max_step = check_scalar("max_step", max_step, "pos", "s")
+    return dt / _substeps(_flatten(vehicle)[0], dt, max_step)
+
+
 def _substeps(flat: Vehicle, dt: float, max_step: float) -> int:
     """Tsit5 steps per sample interval: ``dt / substeps <= max_step``, and, for a concrete batch,
     ``h |lambda| <= STEP_RATE`` for its stiffest design (one static count: one program).
