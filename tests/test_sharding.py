@@ -115,8 +115,8 @@ def _sweep(tmp_path, name: str, **env_vars) -> tuple[dict, dict]:
 
 def test_sweep_takes_one_cpu_device_per_core_unless_told(tmp_path):
     """ride_jax._design.batch.request_cpu_devices: the command splits the CPU into one device per
-    core
-    (at most MAX_CPU_DEVICES); a count the user set is kept. Either way the table is the same."""
+    core (at most MAX_CPU_DEVICES); a count the user set is kept. Either way the table is the
+    same."""
     import numpy as np
 
     from ride_jax._design.batch import MAX_CPU_DEVICES, request_cpu_devices
@@ -131,7 +131,18 @@ def test_sweep_takes_one_cpu_device_per_core_unless_told(tmp_path):
     one, one_table = _sweep(tmp_path, "one", XLA_FLAGS=forced)
     assert one["devices"] == 1
     assert list(table) == list(one_table) == list(told_table)
-    for column in table:
+    # The first design's four wheel modes lie within 0.2 % of each other and of the seat mode,
+    # each shared about equally by the four corners (energy shares 0.17-0.30): which of them is
+    # "wheel 2" and which "wheel 3" is decided by round-off, which the device count moves. The
+    # wheel frequencies are compared as a set per design; every other column as it is.
+    wheels = [c for c in table if c.startswith("f_wheel_")]
+    for t in (table, told_table):
+        np.testing.assert_allclose(
+            np.sort(np.stack([t[c] for c in wheels], axis=1), axis=1),
+            np.sort(np.stack([one_table[c] for c in wheels], axis=1), axis=1),
+            rtol=1e-12,
+        )
+    for column in (c for c in table if c not in wheels):
         np.testing.assert_allclose(table[column], one_table[column], rtol=1e-12)
         np.testing.assert_allclose(told_table[column], one_table[column], rtol=1e-12)
     # In this process jax's backend has started (conftest.py): its devices are fixed.
