@@ -614,12 +614,13 @@ class DesignProblem(_DesignVector):
         susp_travel: suspension working space each way from static, m (default 0.06).
         domain: ``"frequency"`` (stationary response of the linear model on ISO 8608 roads) or
             ``"time"`` (the nonlinear simulation on each scenario; module docstring).
-        max_susp_defl_rms, max_tyre_load_ratio, max_lift_off_probability, max_travel_probability,
-            and in the time domain max_bump_stop_force, max_rebound_stop_force,
-            max_lift_off_fraction, max_susp_defl_peak, max_seat_vdv, max_seat_peak_acc: upper
-            limits on the quantities of :data:`LIMITS` (per corner where they have four values),
-            in its units, or None (off; the default but for 0.020 m and 1/3 for the first two).
-            Those set are the :class:`Constraint` objects of :attr:`constraints`.
+        max_*: upper limits on the quantities of :data:`LIMITS` (per corner where they have
+            four values), in its units, or None (off): ``max_susp_defl_rms`` (default 0.020 m),
+            ``max_tyre_load_ratio`` (default 1/3), ``max_lift_off_probability``,
+            ``max_travel_probability``, and in the time domain ``max_bump_stop_force``,
+            ``max_rebound_stop_force``, ``max_lift_off_fraction``, ``max_susp_defl_peak``,
+            ``max_seat_vdv``, ``max_seat_peak_acc``. Those set are the :class:`Constraint`
+            objects of :attr:`constraints`.
 
     Raises:
         ValueError: for an empty or duplicate variable list, no scenario, an unknown objective,
