@@ -5,6 +5,7 @@ imports its module on first use.
 """
 
 from ._app.cache import enable_compilation_cache as enable_compilation_cache
+from ._app.xla_cpu import set_xla_cpu_flags as set_xla_cpu_flags
 from ._app.plot import plot_comfort as plot_comfort
 from ._app.plot import plot_modes as plot_modes
 from ._app.plot import plot_optimisation_history as plot_optimisation_history

@@ -1,4 +1,4 @@
-"""An XLA:CPU option for jaxlib 0.9, set when ride_jax is imported, before jax's CPU backend starts.
+"""An XLA:CPU option for jaxlib 0.9: the command line's choice, and an opt-in for Python users.
 
 **The tiled fusion emitter** (openxla/xla#41173; downstream jax-ml/jax#35646 and #35958). From
 jaxlib 0.9.1 XLA:CPU emits fusions through its tiled fusion emitter, whose symbolic tile
@@ -16,13 +16,15 @@ with it: the reverse-mode gradient of a batched ``stationary_rms`` (``benchmark_
 39.5 s against 22.7 s); the optimiser, the command line and the suite use forward mode or none.
 
 XLA reads ``XLA_FLAGS`` once, when jax's backend starts (its first computation), so the option
-is added to the environment when ``ride_jax`` is imported: for the ``ride-jax`` command line,
-the tests and a notebook that imports ride_jax before computing anything. It then holds for the
-whole process. It is added only for jaxlib 0.9 (the version Python 3.11 resolves to): jaxlib
-0.11.1+ has no such flag and would stop at an unknown one. An ``XLA_FLAGS`` that already names
-the option is the user's choice and is left as it is. Processes started afterwards inherit the
-variable: harmless with the same jaxlib, but a Python of another environment with jaxlib 0.11.1+
-would stop at the unknown flag (clear ``XLA_FLAGS`` for such a child).
+is added to the environment before that: by the ``ride-jax`` command line before it imports
+jax, by the test suite's conftest, and by a Python user who calls
+:func:`ride_jax.set_xla_cpu_flags` before computing anything (``import ride_jax`` changes no
+setting). It then holds for the whole process. It is added only for jaxlib 0.9 (the version
+Python 3.11 resolves to): jaxlib 0.11.1+ has no such flag and would stop at an unknown one.
+An ``XLA_FLAGS`` that already names the option is the user's choice and is left as it is.
+Processes started afterwards inherit the variable: harmless with the same jaxlib, but a Python
+of another environment with jaxlib 0.11.1+ would stop at the unknown flag (clear ``XLA_FLAGS``
+for such a child).
 """
 
 from __future__ import annotations
@@ -56,6 +58,12 @@ def add_xla_flag(flag: str) -> None:
 
 
 def set_xla_cpu_flags() -> None:
-    """Add :data:`FLAG` to ``XLA_FLAGS`` on jaxlib 0.9, unless the variable names the option."""
+    """Add the command line's XLA:CPU option to ``XLA_FLAGS`` (jaxlib 0.9 only), for this process.
+
+    ``--xla_cpu_use_fusion_emitters=false`` compiles the frequency kernel's programs faster on
+    jaxlib 0.9 (openxla/xla#41173; module docstring). Effective only when called before jax
+    computes anything; an ``XLA_FLAGS`` that already names the option is left as it is, and other
+    jaxlibs (which have no such flag) get nothing.
+    """
     if jaxlib_version() == (0, 9):
         add_xla_flag(FLAG)
