@@ -455,8 +455,8 @@ def coarse_step_message(vehicle, dt, name: str = "dt") -> str | None:
         return None
     return (
         f"{name} = {dt:g} s is coarse for this model: its fastest mode, about {f_max:.3g} Hz, "
-        f"gets {1 / (f_max * dt):.2g} samples a period (fewer than {COARSE_STEP_SAMPLES}; "
-        f"peaks and r.m.s. values may be off by more than 5 %); use {name} <= "
+        f"gets {1 / (f_max * dt):.2g} samples a period (fewer than {COARSE_STEP_SAMPLES}: a "
+        f"peak read from the samples can be more than 5 % low); use {name} <= "
         f"{1 / (COARSE_STEP_SAMPLES * f_max):.2g} s"
     )
 
