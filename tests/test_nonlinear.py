@@ -701,7 +701,7 @@ def test_comfort_time_refuses_a_dt_that_cannot_carry_the_weighting(capsys):
     assert main(["comfort", "--method", "time", "--dt", "0.007", "--json"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--dt" in err[0], err
-    from ride_jax._response.nonlinear import check_weighting_dt
+    from ride_jax._comfort.weighting import check_weighting_dt
 
     assert check_weighting_dt(1 / 160) == 1 / 160  # exactly 80 Hz Nyquist is enough
     with pytest.raises(ValueError, match=r"^dt must be <= 0.00625 s"):

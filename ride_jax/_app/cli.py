@@ -12,7 +12,7 @@ import dataclasses
 import json
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 # Only light modules at the top: ``ride-jax --help`` must answer without importing jax.
 from . import cache
@@ -23,11 +23,38 @@ __all__ = ["main"]
 
 
 def _vehicle_from_args(args: argparse.Namespace):
-    from .._vehicle.vehicle import load_vehicle, paper_vehicle, parse_assignment
+    from .._vehicle.vehicle import load_vehicle, paper_vehicle
 
     vehicle = load_vehicle(args.vehicle) if args.vehicle else paper_vehicle()
-    changes = dict(parse_assignment(text) for text in args.set)
+    changes: dict[str, Any] = {}
+    for text in args.set:
+        name, value = _corner_assignment(text, vehicle, changes)
+        changes[name] = value
     return vehicle.replace(**changes) if changes else vehicle
+
+
+def _corner_assignment(text: str, vehicle, changes: dict) -> tuple[str, Any]:
+    """``--set NAME=VALUE``, where NAME may also be a per-corner field with ``_front``,
+    ``_rear`` or ``_1`` .. ``_4`` (the spellings ``--vary`` takes): those corners of the field
+    set to VALUE, the others kept (from an earlier ``--set`` or the vehicle)."""
+    import numpy as np
+
+    from .._design.space import CORNERS, PARAMETER_FIELDS, PER_CORNER
+    from .._vehicle.vehicle import parse_assignment
+
+    name, _, raw = text.partition("=")
+    field, _, part = name.strip().rpartition("_")
+    if "=" not in text or name.strip() in PARAMETER_FIELDS or part not in CORNERS or not field:
+        return parse_assignment(text)
+    if field not in PER_CORNER or part == "all":
+        return parse_assignment(text)  # its own message (an unknown field)
+    _, value = parse_assignment(f"{field}={raw}")
+    if isinstance(value, list):
+        raise ValueError(f"--set {name.strip()} takes one number, got {raw!r}")
+    current = changes.get(field, getattr(vehicle, field))
+    corners = np.broadcast_to(np.asarray(current, dtype=float), (4,)).copy()
+    corners[list(CORNERS[part])] = value
+    return field, corners.tolist()
 
 
 MAX_SEED = 2**63 - 1  # jax.random.key and numpy's generators take any seed in [0, 2^63)
@@ -68,6 +95,36 @@ def _check_seconds(name: str, value: float, *, zero: bool = False) -> None:
         )
 
 
+MAX_SPEED_KMH = 1000.0  # faster than any road vehicle: the model, and the road, are meaningless
+
+
+def _check_speed_kmh(value: float | None, flag: str = "--speed-kmh") -> None:
+    """A speed flag: finite, > 0 and at most :data:`MAX_SPEED_KMH` km/h (None: not given)."""
+    import math
+
+    if value is not None and not (math.isfinite(value) and 0 < value <= MAX_SPEED_KMH):
+        raise ValueError(f"{flag} must be > 0 and <= {MAX_SPEED_KMH:g} km/h, got {value!r}")
+
+
+def _check_distinct_outputs(**paths) -> None:
+    """Refuse two output flags that name one file (after resolving links and ``..``), before
+    any work: the second would overwrite the first. ``paths``: flag -> path (None: not given).
+    """
+    import os
+    from pathlib import Path
+
+    seen: dict[str, str] = {}
+    for flag, path in paths.items():
+        if path is None:
+            continue
+        key = os.path.normcase(str(Path(path).resolve()))
+        if key in seen:
+            raise ValueError(
+                f"{seen[key]} and {flag} both write {str(path)!r}; give them different files"
+            )
+        seen[key] = flag
+
+
 def _check_seed(value: int, what: str) -> int:
     if not 0 <= value <= MAX_SEED:
         raise ValueError(f"{what} must be an integer in [0, 2^63 - 1], got {value}")
@@ -84,6 +141,38 @@ def _check_history(steps: float, columns: int) -> None:
             f"--duration / --dt = {steps:.4g} time steps would store {need / 1e9:.3g} GB, over the "
             f"{MAX_HISTORY_BYTES / 1e9:.3g} GB limit; shorten --duration or raise --dt"
         )
+
+
+# A time-domain sweep's work: designs x time steps. 1e10 steps are about an hour on a laptop's
+# CPU (a few million design-steps per second per core); past that, split the sweep.
+MAX_SWEEP_STEPS = 1e10
+
+
+def _check_sweep_work(n: int, duration: float, dt: float) -> None:
+    """Refuse a time-domain sweep whose designs x steps exceed :data:`MAX_SWEEP_STEPS`, or
+    one design's history that would not fit (:func:`_check_history`)."""
+    _check_seconds("duration", duration)
+    _check_seconds("dt", dt)
+    steps = duration / dt + 1
+    _check_history(steps, 40)
+    if n * steps > MAX_SWEEP_STEPS:
+        raise ValueError(
+            f"--n {n} designs x --duration / --dt = {steps:.4g} time steps is {n * steps:.3g} "
+            f"design-steps, over the {MAX_SWEEP_STEPS:.3g} limit (about an hour of CPU); "
+            "lower --n or --duration, or raise --dt"
+        )
+
+
+def _road_seed(spec: str) -> int:
+    """The seed of an ``iso8608:CLASS:SEED`` road spec (0 for any other), without building it."""
+    kind, _, rest = spec.partition(":")
+    parts = rest.split(":")
+    if kind != "iso8608" or len(parts) != 2:
+        return 0
+    try:
+        return int(parts[1])
+    except ValueError:
+        return 0  # parse_road_spec's own message
 
 
 def _memory_bytes() -> float:
@@ -252,10 +341,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         check_output_file(out.with_suffix(".png"), what="--plot figure", suffixes=(".png",))
     if args.damper_plot is not None:
         check_output_file(args.damper_plot, what="--damper-plot", suffixes=(".png",))
-    import math
-
-    if not (math.isfinite(args.speed_kmh) and args.speed_kmh > 0):
-        raise ValueError(f"--speed-kmh must be > 0 km/h and finite, got {args.speed_kmh!r}")
+    _check_distinct_outputs(
+        **{
+            "--out": out,
+            "--plot (FILE.png beside --out)": out.with_suffix(".png") if args.plot else None,
+            "--damper-plot": args.damper_plot,
+        }
+    )
+    _check_speed_kmh(args.speed_kmh)
     _check_seconds("duration", args.duration)
     _check_seconds("dt", args.dt)
     _check_history(args.duration / args.dt + 1, 40)
@@ -342,10 +435,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     from .._design.batch import evaluate
     from .._design.columns import DEFAULT_METRICS
-    from .._design.sample import sample
-    from .._design.table import check_output_path
     from .._design.problem import load_problem, standard_problem
+    from .._design.sample import sample
     from .._design.space import Condition, parse_parameter
+    from .._design.table import check_output_path
     from .._io import check_output_file
     from .._road.roads import for_vehicle, is_stationary
 
@@ -354,12 +447,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise ValueError("--vary NAME=LO:HI[:log] is required (repeatable)")
     _check_designs(args.n)
     _check_seed(args.seed, "--seed")
+    _check_speed_kmh(args.speed_kmh)
     if args.chunk is not None and args.chunk < 1:
         raise ValueError(f"--chunk must be >= 1 design, got {args.chunk}")
     out = check_output_file(args.out, what="--out", suffixes=(".csv", ".npz"))
     if args.plot:
         check_output_file(out.with_suffix(".png"), what="--plot figure", suffixes=(".png",))
     vehicle = _vehicle_from_args(args)
+    _check_seed(_road_seed(args.road), f"--road {args.road!r}: the seed")
     drive = Condition.from_spec(
         args.road,
         args.speed_kmh,
@@ -370,6 +465,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     iso = is_stationary(drive.road)
     if not iso:  # the time domain: one line where --dt is coarse for the base vehicle
+        _check_sweep_work(args.n, args.duration, args.dt)
         _warn_coarse_dt(vehicle, args.dt)
     if iso:  # isotropic tracks: the base vehicle's (a CRG road's tyres follow each design's)
         drive = dataclasses.replace(drive, road=for_vehicle(drive.road, vehicle))
@@ -468,13 +564,19 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     import json as _json
     from pathlib import Path
 
-    from .._design.optimise import OptimisationNaNError, optimise
+    from .._design.optimise import MAX_STARTS, OptimisationNaNError, optimise
     from .._design.problem import load_problem, problem_with, standard_problem
     from .._io import check_writable_dir, staged_dir, write_text_atomic
     from .._road.roads import is_stationary
     from .._vehicle.vehicle import save_vehicle
     from .plot import plot_optimisation_history, plot_seat_psd, prepare_figures
 
+    if not 1 <= args.starts <= MAX_STARTS:
+        raise ValueError(
+            f"--starts must be in [1, {MAX_STARTS}] (each start is a whole optimisation run), "
+            f"got {args.starts}"
+        )
+    _check_speed_kmh(args.speed_kmh)
     problem = load_problem(args.problem) if args.problem else standard_problem()
     if args.vehicle or args.set:
         problem = problem.replace(vehicle=_vehicle_from_args(args))
@@ -498,8 +600,6 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
         # NAME or NAME=LO:HI[:log] (the sweep spelling), comma-separated or repeated.
         vary = [v for text in args.vary for v in text.split(",") if v.strip()]
     problem = problem_with(problem, vary=vary, road=args.road, speed_kmh=args.speed_kmh)
-    if args.starts < 1:
-        raise ValueError(f"--starts must be >= 1, got {args.starts}")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {args.out!r} exists and is not a folder")
@@ -678,6 +778,10 @@ def _axis_dict(aw: dict) -> dict:
     return axis_keys(aw)
 
 
+# exposure's health_b1 ("below", "caution", "above") as the text report's preposition
+_ZONE_WORDS = {"caution": "inside"}
+
+
 def _print_seat_axes(seat: dict, out: dict) -> None:
     """Text lines for the seat's three axes and the exposure entry."""
     print(
@@ -698,8 +802,8 @@ def _print_seat_axes(seat: dict, out: dict) -> None:
         lo, hi = e["caution_zone_b1"]
         print(
             f"  ISO 2631-1 Annex B at {t:g} h: highest k a_w {e['health_aw']:.4g} m/s^2 is "
-            f"{e['health_b1']} the B.1 caution zone {lo:.3g}-{hi:.3g} m/s^2 (B.2: "
-            f"{e['health_b2']})"
+            f"{_ZONE_WORDS.get(e['health_b1'], e['health_b1'])} the B.1 caution zone "
+            f"{lo:.3g}-{hi:.3g} m/s^2 (B.2: {e['health_b2']})"
         )
     if e["msdv"] is not None:
         print(
@@ -710,25 +814,29 @@ def _print_seat_axes(seat: dict, out: dict) -> None:
         print(f"  motion sickness: {e['msdv_note']}")
 
 
-def _cmd_comfort(args: argparse.Namespace) -> int:
+class _MethodResult(NamedTuple):
+    """What one ``comfort`` method measured: the Wk reports of seat, head and floor, the
+    per-corner r.m.s. deflection (m), tyre force (N) and static load (N), the time method's
+    lift-off keys, and what the seat axes and the seat card need of the method (the simulated
+    response and its evaluation mask, or the stationary values)."""
+
+    seat: dict
+    head: dict
+    floor: dict
+    defl: Any
+    force: Any
+    static: Any
+    time_extra: dict
+    resp: Any = None
+    keep: Any = None
+    stationary: dict | None = None
+
+
+def _check_comfort_args(args: argparse.Namespace) -> None:
+    """``comfort``'s flags that need no vehicle: one line each, exit 2."""
     import math
 
-    import numpy as np
-
-    from .._comfort.metrics import comfort_band, griffin_assessment, signal_report
-    from .._model.modes import modes
-    from .._response.lift_off import (
-        lift_off_fraction,
-        lift_off_probability,
-        lift_off_warning,
-        min_tyre_load,
-        travel_exceedance_probability,
-    )
-    from .._response.seat import seat_resonance
-    from .._road.roads import for_vehicle, is_stationary, parse_road_spec
-
-    if not (math.isfinite(args.speed_kmh) and args.speed_kmh > 0):
-        raise ValueError(f"--speed-kmh must be > 0 km/h, got {args.speed_kmh!r}")
+    _check_speed_kmh(args.speed_kmh)
     if args.travel is not None and not (math.isfinite(args.travel) and args.travel > 0):
         raise ValueError(f"--travel must be > 0 m (working space each way), got {args.travel!r}")
     if args.plot is not None:
@@ -744,113 +852,147 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
         if not args.seat_card.lower().endswith(".png"):
             raise ValueError(f"--seat-card {args.seat_card!r} must end in .png")
         check_writable_dir(args.seat_card, what="--seat-card")
-    vehicle = _vehicle_from_args(args)
-    road, seed = parse_road_spec(args.road, tracks=args.tracks)
-    _check_seed(seed, f"--road {args.road!r}: the seed")
-    road = for_vehicle(road, vehicle)  # isotropic tracks and CRG tyres: this vehicle's track
-    _check_design(vehicle)
-    speed = args.speed_kmh / 3.6
+    _check_distinct_outputs(**{"--plot": args.plot, "--seat-card": args.seat_card or None})
+
+
+def _comfort_frequency(args, vehicle, road, speed: float) -> _MethodResult:
+    """``--method frequency``: every stationary number from one compiled program
+    (:func:`ride_jax._response.whole_body.stationary_comfort`); static loads from numpy."""
+    import numpy as np
+
+    from .._model.assembly import static_equilibrium
+    from .._response.frequency import REPORT_SOLVER
+    from .._response.whole_body import stationary_comfort
+    from .._road.roads import is_stationary
+
+    if not is_stationary(road):
+        raise ValueError(
+            f"--method frequency needs an ISO 8608 road (--road iso8608:CLASS), got "
+            f"{args.road!r}; use --method time for this road"
+        )
+    values = stationary_comfort(vehicle, road, speed=speed, solver=REPORT_SOLVER)
+    stationary = {k: float(v) for k, v in values.items()}
+    return _MethodResult(
+        seat={"aw": stationary["seat_aw"]},
+        head={"aw": stationary["head_aw"]},
+        floor={"aw": stationary["floor_aw"]},
+        defl=np.array([stationary[f"susp_defl_rms_{i}"] for i in range(1, 5)]),
+        force=np.array([stationary[f"tyre_force_rms_{i}"] for i in range(1, 5)]),
+        static=np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float),
+        time_extra={},
+        stationary=stationary,
+    )
+
+
+def _check_comfort_time_args(args: argparse.Namespace, vehicle) -> None:
+    """``--method time``'s --duration, --dt and --t-start (one line each, exit 2)."""
+    from .._comfort.weighting import check_weighting_dt
+
+    for name in ("duration", "dt", "t_start"):
+        _check_seconds(name.replace("_", "-"), getattr(args, name), zero=name == "t_start")
+    _check_history(args.duration / args.dt + 1, 40)
+    check_weighting_dt(args.dt, "--dt")  # Nyquist >= 80 Hz: ISO 2631-1's band
+    _warn_coarse_dt(vehicle, args.dt)
+    if args.t_start + 1.0 > args.duration:
+        raise ValueError(
+            f"--duration {args.duration} s must exceed --t-start {args.t_start} s by at least "
+            "the 1 s running r.m.s. window"
+        )
+
+
+def _comfort_time(args, vehicle, road, speed: float, seed: int) -> _MethodResult:
+    """``--method time``: simulate, weight the whole history (the filter starts from rest) and
+    evaluate after ``--t-start``."""
+    import jax
+    import numpy as np
+
+    from .._comfort.metrics import signal_report
+    from .._model.assembly import static_equilibrium
+    from .._response.lift_off import lift_off_fraction, min_tyre_load
+    from .._response.simulate import simulate
+
+    _check_comfort_time_args(args, vehicle)
+    chans = (
+        "seat_acc",
+        "head_acc",
+        "floor_acc",
+        *(f"susp_defl_{i}" for i in range(1, 5)),
+        *(f"tyre_force_{i}" for i in range(1, 5)),
+        "seat_acc_x",  # issue 16: the seat's fore-aft and lateral axes (_comfort_seat_axes)
+        "seat_acc_y",
+        *(  # issue 16 item 3: every extra occupant's seat axes and head
+            f"{c}@{o.name}"
+            for o in vehicle.occupants
+            for c in ("seat_acc_x", "seat_acc_y", "seat_acc", "head_acc")
+        ),
+    )
+    resp = _quiet_coarse(
+        simulate,
+        vehicle,
+        road,
+        speed=speed,
+        duration=args.duration,
+        dt=args.dt,
+        key=jax.random.key(seed),
+        channels=chans,
+    )
+    keep = np.asarray(resp.t) >= args.t_start
+    wk = ("seat_acc", "head_acc", "floor_acc")
+    seat, head, floor = (signal_report(resp[c], args.dt, "Wk", keep) for c in wk)
+    defl = np.array(
+        [np.sqrt(np.mean(np.asarray(resp[f"susp_defl_{i}"])[keep] ** 2)) for i in range(1, 5)]
+    )
+    forces = np.stack([np.asarray(resp[f"tyre_force_{i}"])[keep] for i in range(1, 5)], 1)
+    static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
+    time_extra = {
+        "lift_off_fraction": lift_off_fraction(forces, static).tolist(),
+        "min_tyre_load_n": min_tyre_load(forces, static).tolist(),
+    }
+    force = np.sqrt(np.mean(forces**2, axis=0))
+    return _MethodResult(seat, head, floor, defl, force, static, time_extra, resp, keep)
+
+
+def _comfort_resonance(vehicle, r: _MethodResult) -> tuple[float, float, float]:
+    """The occupied seat's resonance (Hz) and floor-to-seat transmissibility there, and the
+    seat pan's own mode (Hz)."""
+    import numpy as np
+
+    from .._model.modes import modes
+    from .._response.seat import seat_resonance
+
+    m_ = modes(vehicle)
+    f_seat = float(np.asarray(m_.frequency_hz)[m_.labels.index("seat")])
+    if r.stationary is None:
+        f_res, t_peak = (float(x) for x in seat_resonance(vehicle))
+    else:
+        f_res, t_peak = r.stationary["resonance_hz"], r.stationary["transmissibility_peak"]
+    return f_res, t_peak, f_seat
+
+
+def _comfort_report(args, vehicle, road, speed: float, r: _MethodResult) -> tuple[dict, Any]:
+    """The ``--json`` report of one method's result (its keys in their order), and the
+    lift-off warning line (or None)."""
+    import math
+
+    import numpy as np
+
+    from .._comfort.metrics import comfort_band, griffin_assessment
+    from .._response.lift_off import (
+        lift_off_probability,
+        lift_off_warning,
+        travel_exceedance_probability,
+    )
+    from .._vehicle.vehicle import has_nonlinear
+
     out: dict[str, Any] = {
         "road": args.road,
         "speed_kmh": args.speed_kmh,
         "tracks": args.tracks,
         "method": args.method,
     }
-    time_extra: dict[str, Any] = {}
-    from .._vehicle.vehicle import has_nonlinear
-
-    nonlinear = has_nonlinear(vehicle)
-    if nonlinear:  # which model the numbers come from
+    if has_nonlinear(vehicle):  # which model the numbers come from
         out["solver"] = "linearised" if args.method == "frequency" else "nonlinear"
-        if args.method == "frequency":
-            print(
-                "note: --method frequency linearises this vehicle (c_susp; bump/rebound stops, "
-                "tyre lift-off, damper tables and semi-active damping ignored); --method time "
-                "simulates them",
-                file=sys.stderr,
-            )
-    resp = keep = None  # the time method's response, for _comfort_seat_axes
-    stationary = None  # the frequency method's values, for _comfort_seat_axes
-    if args.method == "frequency":
-        from .._model.assembly import static_equilibrium
-        from .._response.frequency import REPORT_SOLVER
-        from .._response.whole_body import stationary_comfort
-
-        if not is_stationary(road):
-            raise ValueError(
-                f"--method frequency needs an ISO 8608 road (--road iso8608:CLASS), got "
-                f"{args.road!r}; use --method time for this road"
-            )
-        # One compiled program for every stationary number (four before: ride_metrics,
-        # seat_metrics, the seat axes, seat_resonance); static loads come from numpy.
-        stationary = {
-            k: float(v)
-            for k, v in stationary_comfort(vehicle, road, speed=speed, solver=REPORT_SOLVER).items()
-        }
-        seat = {"aw": stationary["seat_aw"]}
-        head = {"aw": stationary["head_aw"]}
-        floor = {"aw": stationary["floor_aw"]}
-        defl = np.array([stationary[f"susp_defl_rms_{i}"] for i in range(1, 5)])
-        force = np.array([stationary[f"tyre_force_rms_{i}"] for i in range(1, 5)])
-        static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
-    else:
-        import jax
-
-        from .._model.assembly import static_equilibrium
-        from .._response.simulate import simulate
-
-        for name in ("duration", "dt", "t_start"):
-            value = getattr(args, name)
-            if not (math.isfinite(value) and value >= 0 and (value > 0 or name == "t_start")):
-                raise ValueError(f"--{name.replace('_', '-')} must be > 0 s, got {value!r}")
-        from .._response.nonlinear import check_weighting_dt
-
-        check_weighting_dt(args.dt, "--dt")  # Nyquist >= 80 Hz: ISO 2631-1's band
-        _warn_coarse_dt(vehicle, args.dt)
-        if args.t_start + 1.0 > args.duration:
-            raise ValueError(
-                f"--duration {args.duration} s must exceed --t-start {args.t_start} s by at least "
-                "the 1 s running r.m.s. window"
-            )
-        chans = (
-            "seat_acc",
-            "head_acc",
-            "floor_acc",
-            *(f"susp_defl_{i}" for i in range(1, 5)),
-            *(f"tyre_force_{i}" for i in range(1, 5)),
-            "seat_acc_x",  # issue 16: the seat's fore-aft and lateral axes (_comfort_seat_axes)
-            "seat_acc_y",
-            *(  # issue 16 item 3: every extra occupant's seat axes and head
-                f"{c}@{o.name}"
-                for o in vehicle.occupants
-                for c in ("seat_acc_x", "seat_acc_y", "seat_acc", "head_acc")
-            ),
-        )
-        resp = _quiet_coarse(
-            simulate,
-            vehicle,
-            road,
-            speed=speed,
-            duration=args.duration,
-            dt=args.dt,
-            key=jax.random.key(seed),
-            channels=chans,
-        )
-        t = np.asarray(resp.t)
-        keep = t >= args.t_start
-        # Weight the whole history (the filter starts from rest), evaluate after t_start.
-        wk = ("seat_acc", "head_acc", "floor_acc")
-        seat, head, floor = (signal_report(resp[c], args.dt, "Wk", keep) for c in wk)
-        defl = np.array(
-            [np.sqrt(np.mean(np.asarray(resp[f"susp_defl_{i}"])[keep] ** 2)) for i in range(1, 5)]
-        )
-        forces = np.stack([np.asarray(resp[f"tyre_force_{i}"])[keep] for i in range(1, 5)], 1)
-        force = np.sqrt(np.mean(forces**2, axis=0))
-        static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
-        time_extra = {
-            "lift_off_fraction": lift_off_fraction(forces, static).tolist(),
-            "min_tyre_load_n": min_tyre_load(forces, static).tolist(),
-        }
+    seat, head, floor = r.seat, r.head, r.floor
     band = comfort_band(seat["aw"])
     seat["band"] = band.main
     seat["bands"] = list(band.all)
@@ -859,80 +1001,84 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
     head["band"] = None
     head["bands"] = None
     head["note"] = "body response, not an ISO 2631-1 evaluation position: no Annex C verdict"
-    whole_body = _comfort_seat_axes(args, vehicle, road, speed, seat, resp, keep, stationary)
-    m_ = modes(vehicle)
-    f_seat = float(np.asarray(m_.frequency_hz)[m_.labels.index("seat")])
-    if stationary is None:
-        f_res, t_peak = (float(x) for x in seat_resonance(vehicle))
-    else:
-        f_res, t_peak = stationary["resonance_hz"], stationary["transmissibility_peak"]
+    whole_body = _comfort_seat_axes(args, vehicle, road, speed, seat, r.resp, r.keep, r.stationary)
+    f_res, t_peak, f_seat = _comfort_resonance(vehicle, r)
     seat.update(
         resonance_hz=f_res,
         transmissibility_peak=t_peak,
         seat_factor=seat["aw"] / floor["aw"] if floor["aw"] > 0 else math.nan,
         seat_pan_mode_hz=f_seat,
     )
-    ratio = force / static
+    ratio = r.force / r.static
     p_lift = np.asarray(lift_off_probability(ratio), dtype=float)
+    travel_p = None
+    if args.travel is not None:
+        travel_p = np.asarray(travel_exceedance_probability(r.defl, args.travel)).tolist()
     out.update(
         seat=seat,
         head=head,
         floor=floor,
-        suspension_deflection_rms_m=defl.tolist(),
-        tyre_force_rms_n=force.tolist(),
-        static_tyre_load_n=static.tolist(),
+        suspension_deflection_rms_m=r.defl.tolist(),
+        tyre_force_rms_n=r.force.tolist(),
+        static_tyre_load_n=r.static.tolist(),
         tyre_load_ratio=ratio.tolist(),
         lift_off_probability=p_lift.tolist(),
         travel_m=args.travel,
-        travel_exceedance_probability=(
-            None
-            if args.travel is None
-            else np.asarray(travel_exceedance_probability(defl, args.travel)).tolist()
-        ),
-        **time_extra,
+        travel_exceedance_probability=travel_p,
+        **r.time_extra,
         seat_frequency_hz=f_seat,
         griffin=griffin_assessment(seat["aw"], f_res),
+        **whole_body,
     )
-    warn = (
-        lift_off_warning(time_extra["lift_off_fraction"], what="time")
-        if time_extra
-        else lift_off_warning(p_lift, what="probability")
-    )
+    if vehicle.occupants:  # issue 16 item 3: comfort of each extra occupant
+        out["occupants"] = _comfort_occupants(args, vehicle, road, speed, r)
+    if r.time_extra:
+        warn = lift_off_warning(r.time_extra["lift_off_fraction"], what="time")
+    else:
+        warn = lift_off_warning(p_lift, what="probability")
+    return out, warn
+
+
+def _comfort_occupants(args, vehicle, road, speed: float, r: _MethodResult) -> list:
+    """Each extra occupant's comfort, from the method's own numbers (issue 16 item 3)."""
+    import numpy as np
+
+    from .._response.whole_body import occupant_comfort, occupant_comfort_time
+
+    if r.resp is None:
+        return occupant_comfort(vehicle, road, speed=speed)
+    signals = {c: np.asarray(r.resp[c]) for c in r.resp.names}
+    return occupant_comfort_time(vehicle, signals, args.dt, r.keep)
+
+
+def _comfort_plots(args, vehicle, road, speed: float, out: dict, r: _MethodResult) -> None:
+    """``--plot`` (seat transmissibility, tyre lift-off per corner) and ``--seat-card``."""
     if args.plot is not None:
         from .plot import plot_seat_and_lift_off
 
         plot_seat_and_lift_off(
             vehicle,
             args.plot,
-            resonance_hz=f_res,
-            transmissibility_peak=t_peak,
-            lift_off=time_extra.get("lift_off_fraction", p_lift.tolist()),
-            lift_off_label="fraction of time" if time_extra else "Gaussian probability",
+            resonance_hz=out["seat"]["resonance_hz"],
+            transmissibility_peak=out["seat"]["transmissibility_peak"],
+            lift_off=out.get("lift_off_fraction", out["lift_off_probability"]),
+            lift_off_label="fraction of time" if r.time_extra else "Gaussian probability",
             title=f"{args.road} at {args.speed_kmh:g} km/h ({args.tracks} tracks)",
         )
-    out.update(whole_body)
-    if vehicle.occupants:  # issue 16 item 3: comfort of each extra occupant
-        from .._response.whole_body import occupant_comfort, occupant_comfort_time
-
-        if args.method == "frequency":
-            out["occupants"] = occupant_comfort(vehicle, road, speed=speed)
-        else:
-            signals = {c: np.asarray(resp[c]) for c in resp.names}
-            out["occupants"] = occupant_comfort_time(vehicle, signals, args.dt, keep)
     if args.seat_card:
-        _comfort_plot(args, vehicle, road, speed, out, resp, keep)
-    if args.json:
-        _print_json(out)
-        if warn:
-            print(f"ride-jax comfort: {warn}", file=sys.stderr)
-        return 0
-    print(
-        f"Comfort on {args.road} at {args.speed_kmh:g} km/h ({args.tracks} tracks, "
-        f"{args.method} method); ISO 2631-1 Wk-weighted"
-    )
-    if nonlinear and args.method == "time":
-        print("  nonlinear solver: bump/rebound stops, lift-off, damper tables, semi-active")
-    for name, part in (("seat", seat), ("head", head), ("floor", floor)):
+        _comfort_plot(args, vehicle, road, speed, out, r.resp, r.keep)
+
+
+def _corners(values, fmt: str, scale: float = 1.0, unit: str = "") -> str:
+    """Four per-corner values, one format, space-separated."""
+    return " ".join(f"{scale * v:{fmt}}{unit}" for v in values)
+
+
+def _print_comfort_parts(out: dict) -> None:
+    """The seat, head and floor lines of the text report."""
+    seat = out["seat"]
+    for name in ("seat", "head", "floor"):
+        part = out[name]
         line = f"  {name:<5} a_w {part['aw']:.4g} m/s^2"
         if name == "seat":
             also = [b for b in part["bands"] if b != part["band"]]
@@ -948,30 +1094,41 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
                 + ("" if part["basic_method_adequate"] else " (a_w alone underestimates: 6.3)")
             )
         print(line)
+
+
+def _print_comfort(args, out: dict, warn) -> None:
+    """The text report of ``comfort`` (without ``--json``)."""
+    seat = out["seat"]
+    f_res, f_seat = seat["resonance_hz"], out["seat_frequency_hz"]
+    print(
+        f"Comfort on {args.road} at {args.speed_kmh:g} km/h ({args.tracks} tracks, "
+        f"{args.method} method); ISO 2631-1 Wk-weighted"
+    )
+    if out.get("solver") == "nonlinear":
+        print("  nonlinear solver: bump/rebound stops, lift-off, damper tables, semi-active")
+    _print_comfort_parts(out)
     print(
         f"  occupied seat: resonance {f_res:.3g} Hz, floor-to-seat transmissibility "
-        f"{t_peak:.3g} there (the {f_seat:.3g} Hz 'seat' mode is the seat pan alone)"
+        f"{seat['transmissibility_peak']:.3g} there (the {f_seat:.3g} Hz 'seat' mode is the "
+        "seat pan alone)"
     )
-    print(
-        "  suspension deflection r.m.s. (mm, corners 1-4): "
-        + " ".join(f"{1e3 * d:.2f}" for d in defl)
-    )
+    defl = out["suspension_deflection_rms_m"]
+    print("  suspension deflection r.m.s. (mm, corners 1-4): " + _corners(defl, ".2f", 1e3))
     if args.travel is not None:
         print(
             f"  P(|deflection| > {1e3 * args.travel:g} mm) (corners 1-4): "
-            + " ".join(f"{100 * p:.3g} %" for p in out["travel_exceedance_probability"])
+            + _corners(out["travel_exceedance_probability"], ".3g", 100, " %")
         )
-    print("  dynamic tyre load / static (corners 1-4): " + " ".join(f"{r:.3f}" for r in ratio))
-    print(
-        "  tyre lift-off, Gaussian probability (corners 1-4): "
-        + " ".join(f"{100 * p:.3g} %" for p in p_lift)
-    )
-    if time_extra:
+    ratio = _corners(out["tyre_load_ratio"], ".3f")
+    print("  dynamic tyre load / static (corners 1-4): " + ratio)
+    p_lift = _corners(out["lift_off_probability"], ".3g", 100, " %")
+    print("  tyre lift-off, Gaussian probability (corners 1-4): " + p_lift)
+    if "lift_off_fraction" in out:
         print(
             "  tyre in tension, fraction of time (corners 1-4): "
-            + " ".join(f"{100 * p:.3g} %" for p in time_extra["lift_off_fraction"])
+            + _corners(out["lift_off_fraction"], ".3g", 100, " %")
             + "; least tyre load (N): "
-            + " ".join(f"{x:.0f}" for x in time_extra["min_tyre_load_n"])
+            + _corners(out["min_tyre_load_n"], ".0f")
         )
     _print_seat_axes(seat, out)
     for occ in out.get("occupants", ()):
@@ -987,10 +1144,43 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
         f"24 h band; occupied-seat resonance {f_res:.3g} Hz "
         f"{'inside' if g['seat_frequency_amplifies'] else 'outside'} the amplifying 0.5-4 Hz"
     )
-    if warn:
-        print(f"  {warn}")
+    if warn:  # on stderr, as with --json: stdout is the report
+        print(f"ride-jax comfort: {warn}", file=sys.stderr)
     if args.plot is not None:
         print(f"  wrote {args.plot}")
+
+
+def _cmd_comfort(args: argparse.Namespace) -> int:
+    """``ride-jax comfort``: one method's numbers, their report, the plots, JSON or text."""
+    from .._road.roads import for_vehicle, parse_road_spec
+    from .._vehicle.vehicle import has_nonlinear
+
+    _check_comfort_args(args)
+    vehicle = _vehicle_from_args(args)
+    road, seed = parse_road_spec(args.road, tracks=args.tracks)
+    _check_seed(seed, f"--road {args.road!r}: the seed")
+    road = for_vehicle(road, vehicle)  # isotropic tracks and CRG tyres: this vehicle's track
+    _check_design(vehicle)
+    speed = args.speed_kmh / 3.6
+    if args.method == "frequency":
+        if has_nonlinear(vehicle):
+            print(
+                "note: --method frequency linearises this vehicle (c_susp; bump/rebound stops, "
+                "tyre lift-off, damper tables and semi-active damping ignored); --method time "
+                "simulates them",
+                file=sys.stderr,
+            )
+        result = _comfort_frequency(args, vehicle, road, speed)
+    else:
+        result = _comfort_time(args, vehicle, road, speed, seed)
+    out, warn = _comfort_report(args, vehicle, road, speed, result)
+    _comfort_plots(args, vehicle, road, speed, out, result)
+    if args.json:
+        _print_json(out)
+        if warn:
+            print(f"ride-jax comfort: {warn}", file=sys.stderr)
+        return 0
+    _print_comfort(args, out, warn)
     return 0
 
 
@@ -1002,7 +1192,13 @@ def _cmd_road(args: argparse.Namespace) -> int:
 
     from .._io import check_writable_dir, write_bytes_atomic
     from .._road.iri import iri
-    from .._road.profile import condition_profile, profile_psd, resample_profile, road_class
+    from .._road.profile import (
+        check_profile_sampling,
+        condition_profile,
+        profile_psd,
+        resample_profile,
+        road_class,
+    )
     from .._road.roads import ISO8608_CLASSES, load_profile
 
     if args.plot:
@@ -1012,6 +1208,7 @@ def _cmd_road(args: argparse.Namespace) -> int:
     profile = load_profile(args.profile)
     x, z = np.asarray(profile.x), np.asarray(profile.z)
     dx = float(np.median(np.diff(x))) if args.dx is None else args.dx
+    check_profile_sampling(float(x[-1] - x[0]), dx, dx_name="--dx")  # before any allocation
     x, z = resample_profile(x, z, dx)
     z = condition_profile(x, z, detrend=not args.no_detrend, highpass_wavelength=args.highpass_m)
     fit = road_class(x, z)
@@ -1052,6 +1249,8 @@ def _cmd_road(args: argparse.Namespace) -> int:
         plt.close(fig)
         write_bytes_atomic(args.plot, buf.getvalue())
     if args.json:
+        # A flat track has no waviness (any fits its zero PSD): null, without a warning.
+        out["waviness"] = [None if w != w else w for w in fit["waviness"]]
         _print_json(out)
     else:
         print(f"Profile {args.profile}: {out['length_m']:.1f} m at dx = {dx:.4g} m")
@@ -1060,6 +1259,8 @@ def _cmd_road(args: argparse.Namespace) -> int:
                 f"  {name}: ISO 8608 class {fit['class'][i]} (G_d(n0) = "
                 f"{fit['gd_n0_w2'][i]:.3g} m^3 at w = 2; free fit "
                 f"{fit['gd_n0'][i]:.3g} m^3, w = {fit['waviness'][i]:.2f})"
+                if fit["gd_n0"][i] > 0
+                else f"  {name}: ISO 8608 class {fit['class'][i]} (flat: G_d(n0) = 0 m^3)"
             )
             if args.iri:
                 line += f", IRI {out['iri_m_per_km'][i]:.2f} m/km"
@@ -1351,7 +1552,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ride-jax",
         description="Vehicle ride comfort with a 10-DOF full-car model and a seated driver.",
         epilog="Exit statuses: 0 success; 2 bad input (one line on stderr, nothing written); "
-        "3 optimise found no feasible design; 130 interrupted (Ctrl-C, nothing written); "
+        "3 optimise found no feasible design; 130 interrupted (Ctrl-C), 143 terminated "
+        "(SIGTERM), nothing written; "
         "1 an unexpected error.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -1368,28 +1570,36 @@ EXIT_ERROR = 1  # an unexpected failure (a bug): traceback on stderr
 EXIT_USAGE = 2  # bad input: one line on stderr, nothing written
 EXIT_INFEASIBLE = 3  # optimise finished, but its best design violates a constraint
 EXIT_INTERRUPTED = 130  # Ctrl-C (128 + SIGINT), nothing written
+EXIT_TERMINATED = 143  # SIGTERM (128 + 15: timeout, docker stop, CI), nothing written
 
 
 _COMMAND = ["ride-jax"]  # the prefix of the "interrupted" line, once the command is known
 
 
 def _interrupted(signum=None, frame=None) -> None:
-    """SIGINT handler: remove every uncommitted output, print one line, exit 130 at once.
+    """SIGINT and SIGTERM handler: remove every uncommitted output, print one line, exit at
+    once with 130 (SIGINT) or 143 (SIGTERM); exit 0 if the command's outputs were already
+    committed (its work is done: the signal came as it was finishing).
 
     ``os._exit`` skips unwinding through jaxlib's threads (whose teardown mid-compilation is what
     segfaulted) and every ``finally``; ``_io.discard_outputs`` has already removed what those
     would have.
     """
     import os
+    import signal
 
-    from .._io import discard_outputs
+    from .._io import discard_outputs, outputs_committed
 
-    discard_outputs()
+    discard_outputs()  # waits for a commit in progress, then removes what is not committed
     with contextlib.suppress(Exception):
         sys.stdout.flush()
+    if outputs_committed():
+        os._exit(EXIT_OK)
+    terminated = signum == signal.SIGTERM
     with contextlib.suppress(Exception):
-        print(f"{_COMMAND[0]}: interrupted", file=sys.stderr, flush=True)
-    os._exit(EXIT_INTERRUPTED)
+        word = "terminated" if terminated else "interrupted"
+        print(f"{_COMMAND[0]}: {word}", file=sys.stderr, flush=True)
+    os._exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED)
 
 
 def _run_interruptibly(func, args: argparse.Namespace) -> int:
@@ -1429,19 +1639,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ride-jax`` console script; returns the exit status.
 
     Exit statuses: 0 success, 2 bad input (one line on stderr, nothing written), 3 ``optimise``
-    found no feasible design, 130 interrupted (nothing written), 1 an unexpected error.
+    found no feasible design, 130 interrupted (Ctrl-C) and 143 terminated (SIGTERM), nothing
+    written, 1 an unexpected error.
     """
     import signal
     import threading
 
     # First of all, so that a Ctrl-C while jax is imported is handled too.
     in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, _interrupted) if in_main_thread else None
+    signals = (signal.SIGINT, signal.SIGTERM)
+    previous = [signal.signal(s, _interrupted) for s in signals] if in_main_thread else []
     try:
         return _main(argv)
     finally:
-        if in_main_thread:
-            signal.signal(signal.SIGINT, previous)
+        for sig, handler in zip(signals, previous, strict=False):
+            signal.signal(sig, handler)
 
 
 def _main(argv: Sequence[str] | None) -> int:

@@ -177,6 +177,26 @@ def _min_decay_rate(name: str) -> float:
     return float(min(rates))
 
 
+# ISO 2631-1 (1997) evaluates 0.5-80 Hz for health, comfort and perception (its weightings'
+# band-limiting filters reach 100 Hz, where Wk has fallen to ~0.1): a sampled signal carries
+# frequencies up to the Nyquist 1 / (2 dt), so a time-domain comfort value needs 1/(2 dt) >= 80 Hz.
+WEIGHTING_BAND_HZ = 80.0
+
+
+def check_weighting_dt(dt, name: str = "dt") -> float:
+    """``dt`` if its samples can carry ISO 2631-1's weighting band (``1 / (2 dt) >= 80 Hz``),
+    else a ``ValueError`` naming ``name`` (``"--dt"`` at the command line)."""
+    dt = float(dt)
+    limit = 1.0 / (2.0 * WEIGHTING_BAND_HZ)
+    if not dt <= limit * (1 + 1e-12):
+        raise ValueError(
+            f"{name} must be <= {limit:g} s for a time-domain comfort value (its Nyquist "
+            f"frequency 1/(2 {name}) must reach {WEIGHTING_BAND_HZ:g} Hz, the top of ISO "
+            f"2631-1's weighting band), got {dt!r} s"
+        )
+    return dt
+
+
 def check_step(dt) -> float:
     """``dt`` (s) as a float: concrete, finite and > 0 (static under ``jax.jit``)."""
     if not is_concrete(dt):

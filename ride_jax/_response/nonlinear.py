@@ -56,7 +56,7 @@ import numpy as np
 
 from .._checks import MAX_HISTORY_BYTES, check_channels, check_history_bytes, check_scalar
 from .._comfort.metrics import aw_kernel, vdv_kernel
-from .._comfort.weighting import apply_weighting
+from .._comfort.weighting import apply_weighting, check_weighting_dt
 from .._model.assembly import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
 from .._road.crg import crg_for_vehicle
 from .._road.roads import Road
@@ -408,10 +408,6 @@ def _valid(v: Vehicle) -> jax.Array:
 
 # --- time steps that can carry the answer (issue 39 item 2) -------------------------------------
 
-# ISO 2631-1 (1997) evaluates 0.5-80 Hz for health, comfort and perception (its weightings'
-# band-limiting filters reach 100 Hz, where Wk has fallen to ~0.1): a sampled signal carries
-# frequencies up to the Nyquist 1 / (2 dt), so a time-domain comfort value needs 1/(2 dt) >= 80 Hz.
-WEIGHTING_BAND_HZ = 80.0
 # Samples per period of the fastest mode below which simulate warns (dt > 1 / (10 f_max)): a
 # peak read from the samples is then within 1 - cos(pi / 10) = 4.9 % of the true peak.
 COARSE_STEP_SAMPLES = 10
@@ -419,20 +415,6 @@ COARSE_STEP_SAMPLES = 10
 
 class CoarseStepWarning(UserWarning):
     """dt is coarse against the model's fastest mode (:func:`coarse_step_message`)."""
-
-
-def check_weighting_dt(dt, name: str = "dt") -> float:
-    """``dt`` if its samples can carry ISO 2631-1's weighting band (``1 / (2 dt) >= 80 Hz``),
-    else a ``ValueError`` naming ``name`` (``"--dt"`` at the command line)."""
-    dt = float(dt)
-    limit = 1.0 / (2.0 * WEIGHTING_BAND_HZ)
-    if not dt <= limit * (1 + 1e-12):
-        raise ValueError(
-            f"{name} must be <= {limit:g} s for a time-domain comfort value (its Nyquist "
-            f"frequency 1/(2 {name}) must reach {WEIGHTING_BAND_HZ:g} Hz, the top of ISO "
-            f"2631-1's weighting band), got {dt!r} s"
-        )
-    return dt
 
 
 def coarse_step_message(vehicle, dt, name: str = "dt") -> str | None:
