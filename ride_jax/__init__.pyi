@@ -159,6 +159,7 @@ from ._response.whole_body import whole_body_metrics as whole_body_metrics
 from ._road.crg import CRGRoad as CRGRoad
 from ._road.crg import crg_road as crg_road
 from ._road.iri import iri as iri
+from ._road.iri import iri_segments as iri_segments
 from ._road.profile import condition_profile as condition_profile
 from ._road.profile import profile_psd as profile_psd
 from ._road.profile import resample_profile as resample_profile
