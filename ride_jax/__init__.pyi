@@ -58,6 +58,7 @@ from ._comfort.weighting import weighting_response as weighting_response
 from ._comfort.weighting import weighting_state_space as weighting_state_space
 from ._design.batch import evaluate as evaluate
 from ._design.columns import COMFORT_BAND_NAMES as COMFORT_BAND_NAMES
+from ._design.fit import FitResult as FitResult, fit as fit  # model calibration
 from ._design.optimise import OptimisationNaNError as OptimisationNaNError
 from ._design.optimise import OptimiseResult as OptimiseResult
 from ._design.optimise import ParetoFront as ParetoFront

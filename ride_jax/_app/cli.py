@@ -1270,6 +1270,196 @@ def _cmd_road(args: argparse.Namespace) -> int:
 
 # The same as ride_jax._road.roads.TRACKS (a test checks): importing _road here would import jax,
 # and ``ride-jax --help`` must answer without it (and before jaxlib's log level is set).
+def _read_histories(path: str) -> dict:
+    """Columns of a CSV (a header row of names) or NPZ file, as float arrays."""
+    import io
+    from pathlib import Path
+
+    import numpy as np
+
+    from .._io import read_input_bytes
+
+    raw = read_input_bytes(path, what="--data")
+    if Path(path).suffix.lower() == ".npz":
+        try:
+            with np.load(io.BytesIO(raw), allow_pickle=False) as z:
+                return {k: np.asarray(z[k], dtype=float).ravel() for k in z.files}
+        except (OSError, ValueError) as err:
+            raise ValueError(f"--data {path!r} is not a readable NPZ file: {err}") from None
+    text = raw.decode("utf-8", errors="replace")
+    header = text.split("\n", 1)[0].strip().lstrip("#").strip()
+    names = [h.strip() for h in header.split(",")]
+    try:
+        table = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as err:
+        raise ValueError(f"--data {path!r}: {_one_line(err)}") from None
+    if table.shape[1] != len(names):
+        raise ValueError(
+            f"--data {path!r}: the header names {len(names)} columns, the rows hold "
+            f"{table.shape[1]}"
+        )
+    return {name: table[:, i] for i, name in enumerate(names)}
+
+
+def _fit_inputs(args: argparse.Namespace, vehicle) -> dict:
+    """The measured channels, times and wheel inputs ``fit`` needs, from ``--data``."""
+    import numpy as np
+
+    from .._model.assembly import channel_names
+
+    columns = _read_histories(args.data)
+    if "t" not in columns:
+        raise ValueError(f"--data {args.data!r} has no column t (time, s)")
+    t = columns["t"]
+    if args.duration is not None:
+        _check_seconds("duration", args.duration)
+        keep = t <= args.duration * (1 + 1e-12)
+        columns = {k: v[keep] for k, v in columns.items()}
+        t = columns["t"]
+    if len(t) > 1 and args.dt is not None:
+        _check_seconds("dt", args.dt)
+        step = float(np.mean(np.diff(t)))
+        if abs(step - args.dt) > 1e-6 * args.dt:
+            raise ValueError(
+                f"--dt {args.dt:g} s differs from the step of --data {args.data!r} ({step:g} s)"
+            )
+    known = channel_names(vehicle)
+    if args.channels:
+        chosen = [c.strip() for c in args.channels.split(",") if c.strip()]
+        for c in chosen:
+            if c not in columns:
+                raise ValueError(f"--channels: {c!r} is not a column of --data {args.data!r}")
+    else:  # every channel the file holds that moves (a zero column has no r.m.s. to scale by)
+        chosen = [c for c in columns if c in known and np.any(columns[c] != 0)]
+        if not chosen:
+            raise ValueError(
+                f"--data {args.data!r} holds no channel column; name any of {', '.join(known)}"
+            )
+    wheels = [f"road_{i}" for i in range(1, 5)]
+    from_file = args.road is None and all(w in columns for w in wheels)
+    return {
+        "measured": {c: columns[c] for c in chosen},
+        "t": t,
+        "wheel_inputs": np.stack([columns[w] for w in wheels], 1) if from_file else None,
+    }
+
+
+def _parse_weights(items: Sequence[str]) -> dict:
+    weights = {}
+    for text in items:
+        for part in text.split(","):
+            name, sep, value = part.partition("=")
+            if not sep:
+                raise ValueError(f"--weights takes CHANNEL=W[,CHANNEL=W], got {part!r}")
+            try:
+                weights[name.strip()] = float(value)
+            except ValueError:
+                raise ValueError(f"--weights {part!r}: W must be a number") from None
+    return weights
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from .._design.fit import fit
+    from .._design.space import parse_parameter
+    from .._io import check_output_file
+    from .._road.roads import for_vehicle, parse_road_spec
+    from .._vehicle.vehicle import save_vehicle
+
+    out = check_output_file(args.out, what="--out", suffixes=(".toml", ".json"))
+    if args.plot:
+        check_output_file(args.plot, what="--plot", suffixes=(".png",))
+    _check_distinct_outputs(**{"--out": out, "--plot": args.plot})
+    if not args.vary:
+        raise ValueError("--vary NAME=LO:HI[:log] is required (repeatable)")
+    vary = [parse_parameter(text, default_scale="") for text in args.vary]
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps must be >= 1, got {args.max_steps}")
+    _check_speed_kmh(args.speed_kmh)
+    t_start = 0.0 if args.t_start is None else args.t_start
+    _check_seconds("t-start", t_start, zero=True)
+    vehicle = _vehicle_from_args(args)
+    _check_design(vehicle)
+    data = _fit_inputs(args, vehicle)
+    road = key = None
+    if data["wheel_inputs"] is None:
+        import jax
+
+        road, seed = parse_road_spec(args.road or "sine", tracks=args.tracks)
+        _check_seed(seed, f"--road {args.road!r}: the seed")
+        road = for_vehicle(road, vehicle)
+        key = jax.random.key(seed)
+    dt = float(np.mean(np.diff(data["t"]))) if len(data["t"]) > 1 else 0.0
+    if dt > 0:
+        _warn_coarse_dt(vehicle, dt)
+    clock = {"n": 0, "last": time.perf_counter(), "start": time.perf_counter()}
+
+    def progress(cost) -> None:  # at most one line every 2 s
+        clock["n"] += 1
+        now = time.perf_counter()
+        if now - clock["last"] >= 2.0:
+            clock["last"] = now
+            print(
+                f"[fit] {clock['n']} evaluations, cost {float(cost):.6g}, "
+                f"{now - clock['start']:.1f} s",
+                file=sys.stderr,
+            )
+
+    result = _quiet_coarse(
+        fit,
+        data["measured"],
+        vary,
+        t=data["t"],
+        vehicle=vehicle,
+        road=road,
+        speed=args.speed_kmh / 3.6 if road is not None else None,
+        key=key,
+        wheel_inputs=data["wheel_inputs"],
+        t_start=t_start,
+        weights=_parse_weights(args.weights),
+        max_steps=args.max_steps,
+        progress=None if args.quiet or args.json else progress,
+    )
+    if not all(np.isfinite(v) for v in result.estimates.values()):
+        raise ValueError("the fit's estimates are not finite; check the data, road and bounds")
+    save_vehicle(result.vehicle, out)
+    written = [str(out)]
+    if args.plot:
+        from .plot import plot_fit
+
+        written.append(str(plot_fit(result, args.plot)))
+    for line in result.warnings:
+        print(f"ride-jax fit: warning: {line}", file=sys.stderr)
+    if args.json:
+        _print_json(
+            {
+                "estimates": result.estimates,
+                "std_errors": result.std_errors,
+                "correlation": np.asarray(result.correlation).tolist(),
+                "names": list(result.names),
+                "residual_rms": result.residual_rms,
+                "converged": result.converged,
+                "reason": result.reason,
+                "steps": result.steps,
+                "warnings": list(result.warnings),
+                "written": written,
+            }
+        )
+    else:
+        print(f"{'parameter':<20} {'estimate':>12} {'std. error':>12}")
+        for name in result.names:
+            est, se = result.estimates[name], result.std_errors[name]
+            print(f"{name:<20} {est:>12.6g} {se:>12.3g}")
+        rms = result.residual_rms
+        print("residual r.m.s.: " + ", ".join(f"{c} {v:.4g}" for c, v in rms.items()))
+        state = "converged" if result.converged else f"NOT converged ({result.reason})"
+        print(f"{state} in {result.steps} steps; wrote {', '.join(written)}")
+    return 0
+
+
 TRACKS = ("identical", "independent", "coherent", "isotropic")
 
 # The flags several commands share, each defined once. A command's table below names a flag and
@@ -1531,6 +1721,71 @@ _COMMANDS: tuple[tuple[str, dict[str, str], Any, tuple], ...] = (
             _flag("--starts", "starts (default 8)", type=int, default=8, metavar="N"),
             _flag("--method", choices=("lbfgs", "adam"), default="lbfgs"),
             _flag("--out", "output folder", metavar="DIR", default="ride_jax_optimise"),
+            _flag("--json", "print the result as JSON"),
+            _flag("--quiet", "no progress lines on stderr"),
+        ),
+    ),
+    (
+        "fit",
+        {
+            "help": "estimate vehicle parameters from measured time histories (least squares)",
+            "description": "Calibrate the model: the --vary parameters that make the simulated "
+            "channels match the measured ones (Levenberg-Marquardt), with standard errors, "
+            "correlations and the fitted vehicle file.",
+        },
+        _cmd_fit,
+        (
+            *_VEHICLE,
+            _flag(
+                "--data",
+                "measured histories, .csv (header row) or .npz: t (s, equally spaced from 0) and "
+                "channels named as simulate writes them; road_1..road_4 (m) are the wheel inputs "
+                "unless --road is given",
+                metavar="FILE",
+                required=True,
+            ),
+            _flag(
+                "--vary",
+                "a fitted vehicle field with its bounds (repeatable; log scale where LO > 0)",
+                metavar="NAME=LO:HI[:log]",
+                default=[],
+            ),
+            _flag(
+                "--channels",
+                "channels fitted (default: every channel of --data that moves)",
+                metavar="C1,C2",
+            ),
+            _flag(
+                "--weights",
+                "residual weights replacing 1/r.m.s. (repeatable)",
+                metavar="CHANNEL=W",
+                action="append",
+                default=[],
+            ),
+            _flag(
+                "--road",
+                _ROAD_SPECS.replace(
+                    "(default: the paper's sine)", "(default: road_1..4 of --data, else sine)"
+                ),
+            ),
+            "--tracks",
+            "--speed-kmh",
+            _flag("--duration", "fit the record up to this time, s (default: all of it)"),
+            _flag("--dt", "time step, s (default and check: the step of --data)"),
+            _flag("--t-start", "residuals from this time on, s (default 0)"),
+            _flag(
+                "--max-steps",
+                "Levenberg-Marquardt steps at most (default 100)",
+                type=int,
+                default=100,
+            ),
+            _flag(
+                "--out",
+                "fitted vehicle file (.toml or .json)",
+                default="fitted_vehicle.toml",
+                metavar="FILE",
+            ),
+            _flag("--plot", "also write measured against fitted histories"),
             _flag("--json", "print the result as JSON"),
             _flag("--quiet", "no progress lines on stderr"),
         ),

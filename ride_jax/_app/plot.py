@@ -1045,3 +1045,41 @@ def plot_seat_comfort(
     plot_seat_axes_psd(psd, aw=aw, title=title, ax=axes[0])
     plot_seat_card(seat, ax=axes[1], **card)
     return _finish(fig, path)
+
+
+# --- model calibration (issue 40) ----------------------------------------------------------------
+
+
+def plot_fit(result, path: str | os.PathLike, *, title: str | None = None) -> Path:
+    """Measured against fitted histories of a :class:`ride_jax.FitResult`, one panel a channel.
+
+    Arguments:
+        result: what :func:`ride_jax.fit` returned (its ``t``, ``measured``, ``fitted``,
+            ``residual_rms``).
+        path: PNG file.
+        title: figure title (default: the estimates).
+    """
+    t = np.asarray(result.t)
+    names = list(result.measured)
+    fig, axes = new_figure(len(names), 1, width=9.0, height=2.0 * len(names) + 0.8, sharex=True)
+    axes = np.atleast_1d(axes)
+    for ax, name in zip(axes, names, strict=True):
+        measured, fitted = np.asarray(result.measured[name]), np.asarray(result.fitted[name])
+        _require_finite(fitted, f"the fitted {name}")
+        ax.plot(t, measured, lw=0.7, color="0.55", label="measured")
+        ax.plot(t, fitted, lw=0.9, color="C0", label="fitted")
+        ax.set_ylabel(name, fontsize=9)
+        ax.text(
+            0.01,
+            0.95,
+            f"residual r.m.s. {result.residual_rms[name]:.3g}",
+            transform=ax.transAxes,
+            fontsize=8,
+            va="top",
+        )
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    if title is None:
+        title = ", ".join(f"{k} = {v:.4g}" for k, v in result.estimates.items())
+    fig.suptitle(title, fontsize=10)
+    return save_figure(fig, path)
