@@ -51,6 +51,7 @@ from ._comfort.metrics import running_rms as running_rms
 from ._comfort.metrics import total_value as total_value
 from ._comfort.metrics import vdv as vdv
 from ._comfort.metrics import weighted_rms as weighted_rms
+from ._comfort.recorded import signal_comfort as signal_comfort
 from ._comfort.weighting import WEIGHTINGS as WEIGHTINGS
 from ._comfort.weighting import weight_signal as weight_signal
 from ._comfort.weighting import weighting as weighting

@@ -125,10 +125,12 @@ def measured_like_profile(length=600.0, dx=0.25):
     joint, a patch and a slow grade, as a measured profile has."""
     import jax
 
-    x, z = rj.iso8608_profile(rj.iso8608_road("C"), length=length, key=jax.random.key(7))
+    road = rj.iso8608_road("C", tracks="independent")
+    x, z = rj.iso8608_profile(road, length=length, key=jax.random.key(7))
     x, z = np.asarray(x), np.asarray(z)
     step = max(1, round(dx / float(x[1] - x[0])))
     x, z = x[::step] - x[0], z[::step].copy()
+    x, z = x[x <= length], z[x <= length]  # the generator returns a whole period
     z += 0.004 * np.exp(-(((x - 150.0) / 0.4) ** 2))[:, None]  # a joint
     z[(x > 320) & (x < 326)] -= 0.006  # a patch
     z += 0.02 * (x / length)[:, None]  # grade
@@ -192,3 +194,45 @@ def test_irregular_profile_is_the_exact_piecewise_linear_answer():
         np.testing.assert_allclose(
             row["iri_m_per_km"], 1000 * rs[index == j].mean(axis=0), rtol=0.01
         )
+
+
+def test_cli_road_segments_json_csv_and_plot(tmp_path, capsys):
+    """``road --segment-m``: iri_segments equal to the library on the command's profile, the
+    --out table equal to the JSON, the figure written; one height column gives one track."""
+    import json
+
+    from ride_jax._app.cli import main
+
+    x, z = measured_like_profile(length=300.0)
+    path = tmp_path / "run.csv"
+    np.savetxt(path, np.column_stack([x, z]), delimiter=",", header="x,z_left,z_right",
+               comments="")  # fmt: skip
+    table, png = tmp_path / "segments.csv", tmp_path / "road.png"
+    argv = ["road", "--profile", str(path), "--segment-m", "100", "--json"]
+    assert main([*argv, "--out", str(table), "--plot", str(png)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    xs, zs = rj.resample_profile(x, z, data["dx_m"])
+    expected = rj.iri_segments(xs, rj.condition_profile(xs, zs), 100.0)
+    assert [r["start_m"] for r in data["iri_segments"]] == [0.0, 100.0, 200.0]
+    for got, ref in zip(data["iri_segments"], expected, strict=True):
+        np.testing.assert_allclose(got["iri_m_per_km"], ref["iri_m_per_km"], rtol=1e-12)
+    assert data["iri_tracks"] == ["left", "right"] and data["iri_sampling"] == "equally spaced"
+    rows = np.loadtxt(table, delimiter=",", skiprows=1)
+    np.testing.assert_allclose(rows[:, 2:], [r["iri_m_per_km"] for r in expected], rtol=1e-15)
+    assert png.stat().st_size > 10_000
+    # One height column, irregular points: one track, the exact piecewise-linear IRI.
+    rng = np.random.default_rng(5)
+    keep = np.sort(rng.choice(x.size, x.size // 2, replace=False))
+    keep[0], keep[-1] = 0, x.size - 1
+    one = tmp_path / "one.csv"
+    np.savetxt(one, np.column_stack([x[keep], z[keep, 0]]), delimiter=",", header="x,z",
+               comments="")  # fmt: skip
+    assert main(["road", "--profile", str(one), "--segment-m", "100", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["iri_tracks"] == ["left"] and data["iri_sampling"].startswith("irregular")
+    ref = rj.iri_segments(x[keep], rj.condition_profile(x[keep], z[keep, 0]), 100.0)
+    assert [r["iri_m_per_km"][0] for r in data["iri_segments"]] == pytest.approx(
+        [r["iri_m_per_km"] for r in ref], rel=1e-12
+    )
+    assert main(["road", "--profile", str(one), "--out", str(table)]) == 2
+    assert "give --segment-m" in capsys.readouterr().err

@@ -789,6 +789,11 @@ def _print_seat_axes(seat: dict, out: dict) -> None:
         f"{seat['aw_z']:.4g} m/s^2; total value (6.5, k = 1, 1, 1) {seat['total_value']:.4g} "
         f"m/s^2: {seat['total_value_band']}"
     )
+    _print_exposure(out)
+
+
+def _print_exposure(out: dict) -> None:
+    """Text lines for the ``exposure`` entry (A(8), VDV, Annex B, motion sickness)."""
     e = out.get("exposure")
     if not e:
         return
@@ -1152,6 +1157,8 @@ def _print_comfort(args, out: dict, warn) -> None:
 
 def _cmd_comfort(args: argparse.Namespace) -> int:
     """``ride-jax comfort``: one method's numbers, their report, the plots, JSON or text."""
+    if args.signal is not None:
+        return _cmd_comfort_signal(args)
     from .._road.roads import for_vehicle, parse_road_spec
     from .._vehicle.vehicle import has_nonlinear
 
@@ -1184,6 +1191,162 @@ def _cmd_comfort(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_signal_args(args: argparse.Namespace) -> None:
+    """``comfort --signal``'s flags (one line each, exit 2): the simulation's own are refused."""
+    if args.vehicle is not None or args.set:
+        raise ValueError("--signal evaluates a recorded signal: --vehicle and --set do not apply")
+    for flag, value in (("--travel", args.travel), ("--seat-card", args.seat_card)):
+        if value is not None:
+            raise ValueError(f"--signal evaluates a recorded signal: {flag} does not apply")
+    _check_exposure_h(args.exposure_h)
+    if args.plot is not None:
+        from .._io import check_writable_dir
+
+        if not args.plot.lower().endswith(".png"):
+            raise ValueError(f"--plot {args.plot!r} must end in .png")
+        check_writable_dir(args.plot, what="--plot")
+
+
+def _cmd_comfort_signal(args: argparse.Namespace) -> int:
+    """``ride-jax comfort --signal FILE``: ISO 2631-1 evaluation of a recorded seat acceleration
+    (the keys of the time method's ``seat`` and ``exposure``), its plot, JSON or text."""
+    from .._comfort.recorded import read_signal, signal_comfort
+
+    _check_signal_args(args)
+    t, signals, _ = read_signal(args.signal)
+    report = signal_comfort(
+        t, **signals, exposure_h=args.exposure_h, source=f"--signal {args.signal!r}"
+    )
+    out: dict[str, Any] = {"signal": args.signal, "method": "signal", **report}
+    if args.plot is not None:
+        _signal_plot(args, t, signals, report)
+    if args.json:
+        _print_json(out)
+        return 0
+    _print_signal_comfort(args, out)
+    return 0
+
+
+def _signal_plot(args, t, signals: dict, report: dict) -> None:
+    """``comfort --signal --plot``: the weighted PSD of each axis and its running r.m.s."""
+    import numpy as np
+    from scipy.signal import welch
+
+    from .._comfort.exposure import AXIS_WEIGHTINGS
+    from .._comfort.metrics import running_rms
+    from .._comfort.weighting import weight_signal
+    from .plot import plot_signal_comfort
+
+    dt = report["dt_s"]
+    curves, running = {}, {}
+    for axis, a in signals.items():
+        w = np.asarray(weight_signal(a, dt, AXIS_WEIGHTINGS[axis]))
+        f, p = welch(w, fs=1.0 / dt, nperseg=min(w.size, int(round(20.0 / dt))))
+        curves[axis] = p[1:]
+        running[axis] = np.asarray(running_rms(w, dt, weighting=None))
+    band = (f[1:] >= 0.1) & (f[1:] <= 80.0)  # ISO 2631-1's band, as the seat card draws it
+    psd = (f[1:][band], {k: v[band] for k, v in curves.items()})
+    w_len = int(round(1.0 / dt))
+    t_run = np.asarray(t)[w_len - 1 :]  # each full 1 s window, at its end
+    plot_signal_comfort(
+        psd, (t_run, running), report["seat"], args.plot, title=f"recorded {args.signal}"
+    )
+
+
+def _print_signal_comfort(args, out: dict) -> None:
+    """The text report of ``comfort --signal``."""
+    from .._comfort.exposure import AXIS_WEIGHTINGS
+
+    seat = out["seat"]
+    print(
+        f"Comfort of the recorded seat acceleration {args.signal} ({', '.join(out['axes'])}; "
+        f"{out['duration_s']:.4g} s at {1 / out['dt_s']:.4g} Hz); ISO 2631-1"
+    )
+    for axis in out["axes"]:
+        m = seat if axis == "z" else seat[axis]
+        mtvv_exp = out["exposure"]["mtvv_exponential"][axis]
+        line = (
+            f"  {axis} ({AXIS_WEIGHTINGS[axis]}) a_w {m['aw']:.4g} m/s^2; VDV {m['vdv']:.4g} "
+            f"m/s^1.75, MTVV {m['mtvv']:.4g} m/s^2 (exponential {mtvv_exp:.4g}), crest factor "
+            f"{m['crest_factor']:.3g}"
+            + ("" if m["basic_method_adequate"] else " (a_w alone underestimates: 6.3)")
+        )
+        if axis == "z":
+            line += f": {seat['band']}"
+        print(line)
+    print(
+        f"  total value (6.5, k = 1, 1, 1) {seat['total_value']:.4g} m/s^2: "
+        f"{seat['total_value_band']}"
+    )
+    _print_exposure(out)
+
+
+def _check_road_segments(args: argparse.Namespace) -> None:
+    """``road``'s --segment-m and --out, before the profile is read (one line, exit 2)."""
+    import math
+
+    if args.segment_m is not None and not (math.isfinite(args.segment_m) and args.segment_m > 0):
+        raise ValueError(f"--segment-m must be > 0 m and finite, got {args.segment_m!r}")
+    if args.out is not None:
+        from .._io import check_output_file
+
+        if args.segment_m is None:
+            raise ValueError("--out writes the IRI segment table: give --segment-m as well")
+        check_output_file(args.out, what="--out", suffixes=(".csv",))
+        _check_distinct_outputs(**{"--out": args.out, "--plot": args.plot})
+
+
+def _road_iri(args, measured, x, z) -> dict:
+    """``road``'s IRI keys: ``iri_m_per_km`` (and ``iri_sampling``), and with --segment-m
+    ``iri_tracks`` and ``iri_segments`` (the table written to --out).
+
+    An equally spaced profile (steps within 0.1 % of the median) is evaluated as before, on the
+    resampled, conditioned copy; an irregular one on its measured points, linear between them
+    (detrended unless --no-detrend; --highpass-m needs equal spacing and is not applied).
+    A profile with one height column (both tracks equal) reports one track."""
+    import numpy as np
+
+    from .._io import write_text_atomic
+    from .._road.iri import iri, iri_segments
+    from .._road.profile import condition_profile
+
+    mx, mz = measured
+    steps = np.diff(mx)
+    if np.allclose(steps, np.median(steps), rtol=1e-3, atol=0.0):
+        px, pz, sampling = x, z, "equally spaced"
+    else:
+        px, pz = mx, condition_profile(mx, mz, detrend=not args.no_detrend)
+        sampling = "irregular: the measured points, linear between them"
+    out: dict[str, Any] = {"iri_m_per_km": [float(v) for v in iri(px, pz)]}
+    out["iri_sampling"] = sampling
+    if args.segment_m is None:
+        return out
+    one = bool(np.array_equal(mz[:, 0], mz[:, 1]))
+    tracks = ["left"] if one else ["left", "right"]
+    rows = iri_segments(px, pz[:, :1] if one else pz, args.segment_m)
+    out["iri_tracks"] = tracks
+    out["iri_segments"] = rows
+    if args.out is not None:
+        head = "start_m,end_m," + ",".join(
+            "iri_m_per_km" if one else f"iri_{t}_m_per_km" for t in tracks
+        )
+        lines = [head] + [
+            ",".join(repr(float(v)) for v in (r["start_m"], r["end_m"], *r["iri_m_per_km"]))
+            for r in rows
+        ]
+        write_text_atomic(args.out, "\n".join(lines) + "\n")
+    return out
+
+
+def _print_iri_segments(out: dict) -> None:
+    """The text table of ``road --segment-m``."""
+    tracks = out["iri_tracks"]
+    print(f"  IRI by segment (m/km, {', '.join(tracks)}; the golden car run once):")
+    for r in out["iri_segments"]:
+        values = ", ".join(f"{v:.2f}" for v in r["iri_m_per_km"])
+        print(f"    {r['start_m']:10.1f}-{r['end_m']:.1f} m: {values}")
+
+
 def _cmd_road(args: argparse.Namespace) -> int:
     """``ride-jax road``: a measured profile's spatial PSD, ISO 8608 class estimate and IRI."""
     import io
@@ -1191,7 +1354,6 @@ def _cmd_road(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .._io import check_writable_dir, write_bytes_atomic
-    from .._road.iri import iri
     from .._road.profile import (
         check_profile_sampling,
         condition_profile,
@@ -1205,8 +1367,10 @@ def _cmd_road(args: argparse.Namespace) -> int:
         if not args.plot.lower().endswith(".png"):
             raise ValueError(f"--plot {args.plot!r} must end in .png")
         check_writable_dir(args.plot, what="--plot")
+    _check_road_segments(args)
     profile = load_profile(args.profile)
     x, z = np.asarray(profile.x), np.asarray(profile.z)
+    measured = (x, z)  # the IRI of an irregular profile is taken on these points (issue 40)
     dx = float(np.median(np.diff(x))) if args.dx is None else args.dx
     check_profile_sampling(float(x[-1] - x[0]), dx, dx_name="--dx")  # before any allocation
     x, z = resample_profile(x, z, dx)
@@ -1219,13 +1383,19 @@ def _cmd_road(args: argparse.Namespace) -> int:
         "tracks": ["left", "right"],
         **fit,
     }
-    if args.iri:
-        out["iri_m_per_km"] = [float(v) for v in iri(x, z)]
+    if args.iri or args.segment_m is not None:
+        out.update(_road_iri(args, measured, x, z))
     if args.plot:
         import matplotlib.pyplot as plt
 
+        from .plot import draw_iri_along_road
+
         n, psd = profile_psd(x, z)
-        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        if "iri_segments" in out:  # the PSD above, the IRI along the road below
+            fig, (ax, ax_iri) = plt.subplots(2, 1, figsize=(6.5, 8.0))
+            draw_iri_along_road(ax_iri, out["iri_segments"], out["iri_tracks"])
+        else:
+            fig, ax = plt.subplots(figsize=(6.5, 4.5))
         keep = n > 0
         for i, name in enumerate(("left", "right")):
             ax.loglog(n[keep], psd[keep, i], lw=0.8, label=f"{name} track (Welch)")
@@ -1244,6 +1414,8 @@ def _cmd_road(args: argparse.Namespace) -> int:
         ax.set_ylabel("G_d(n), m^3")
         ax.set_title("Profile PSD and ISO 8608 class bounds (grey: upper bounds A-F)", fontsize=9)
         ax.legend(fontsize=7)
+        if "iri_segments" in out:
+            fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=120)
         plt.close(fig)
@@ -1262,9 +1434,11 @@ def _cmd_road(args: argparse.Namespace) -> int:
                 if fit["gd_n0"][i] > 0
                 else f"  {name}: ISO 8608 class {fit['class'][i]} (flat: G_d(n0) = 0 m^3)"
             )
-            if args.iri:
+            if "iri_m_per_km" in out:
                 line += f", IRI {out['iri_m_per_km'][i]:.2f} m/km"
             print(line)
+        if "iri_segments" in out:
+            _print_iri_segments(out)
     return 0
 
 
@@ -1630,7 +1804,23 @@ _COMMANDS: tuple[tuple[str, dict[str, str], Any, tuple], ...] = (
                 "International Roughness Index per track (ASTM E1926 golden car)",
                 action="store_true",
             ),
-            _flag("--plot", "write the PSD with the fit and class bounds"),
+            _flag(
+                "--segment-m",
+                "IRI of consecutive segments of L m from the first sample (implies --iri; the "
+                "golden car runs once over the whole profile)",
+                type=float,
+                metavar="L",
+            ),
+            _flag(
+                "--out",
+                "with --segment-m: write the segment table (start_m, end_m, IRI per track)",
+                metavar="FILE.csv",
+            ),
+            _flag(
+                "--plot",
+                "write the PSD with the fit and class bounds (with --segment-m, and the IRI "
+                "along the road)",
+            ),
             _flag("--json", "print JSON instead of text"),
         ),
     ),
@@ -1639,6 +1829,12 @@ _COMMANDS: tuple[tuple[str, dict[str, str], Any, tuple], ...] = (
         {"help": "ISO 2631-1 comfort of seat and head on a road"},
         _cmd_comfort,
         (
+            _flag(
+                "--signal",
+                "evaluate a recorded seat acceleration instead of a simulation: .csv or .npz "
+                "with t (s) and any of x, y, z (m/s^2); takes --exposure-h, --plot, --json",
+                metavar="FILE",
+            ),
             *_VEHICLE,
             _flag(
                 "--road",

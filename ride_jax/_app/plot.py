@@ -35,6 +35,8 @@ __all__ = [
     "plot_seat_axes_psd",
     "plot_seat_card",
     "plot_seat_comfort",
+    "draw_iri_along_road",
+    "plot_signal_comfort",
 ]
 
 # ISO 2631-1 Annex C comfort reactions, m/s^2 (the bands overlap on purpose), from _comfort.
@@ -1082,4 +1084,68 @@ def plot_fit(result, path: str | os.PathLike, *, title: str | None = None) -> Pa
     if title is None:
         title = ", ".join(f"{k} = {v:.4g}" for k, v in result.estimates.items())
     fig.suptitle(title, fontsize=10)
+    return save_figure(fig, path)
+
+
+# --- measured data (issue 40) -------------------------------------------------------------------
+
+
+def draw_iri_along_road(ax, rows: list[dict], tracks: list[str]):
+    """The IRI of consecutive segments along the road, one step line per track, on ``ax``.
+
+    Arguments:
+        rows: :func:`ride_jax.iri_segments` rows with ``iri_m_per_km`` a list (one per track).
+        tracks: the track names, in the order of each row's values.
+
+    Returns:
+        ``ax``.
+    """
+    edges = np.array([rows[0]["start_m"]] + [r["end_m"] for r in rows])
+    values = np.array([r["iri_m_per_km"] for r in rows], dtype=float).reshape(len(rows), -1)
+    _require_finite(values, "the IRI by segment")
+    for i, name in enumerate(tracks):
+        ax.stairs(values[:, i], edges, baseline=None, lw=1.2, label=f"{name} track")
+    ax.set_xlabel("distance along the profile (m)")
+    ax.set_ylabel("IRI (m/km)")
+    length = float(np.median(np.diff(edges)))
+    ax.set_title(f"IRI by {length:g} m segment (ASTM E1926, one golden-car run)", fontsize=9)
+    ax.set_ylim(0.0, 1.15 * float(values.max()) if values.max() > 0 else 1.0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return ax
+
+
+def plot_signal_comfort(psd, running, seat: dict, path, *, title: str | None = None) -> Path:
+    """A recorded seat acceleration: each axis's weighted PSD and its running r.m.s.
+
+    Arguments:
+        psd: ``(freq_hz (n,), {axis: (n,)})`` Welch PSDs of the weighted axes, (m/s^2)^2/Hz.
+        running: ``(t (m,), {axis: (m,)})`` running r.m.s. (1 s windows, at their ends), m/s^2.
+        seat: the ``seat`` entry of :func:`ride_jax._comfort.recorded.signal_comfort` (the
+            a_w of the legend, the total value of the title).
+        path: PNG file. title: figure title.
+
+    Returns:
+        ``path`` once saved.
+    """
+    fig, (ax_psd, ax_run) = new_figure(2, 1, width=7.0, height=7.5)
+    aw = {a: seat[f"aw_{a}"] for a in psd[1]}
+    plot_seat_axes_psd(psd, aw=aw, ax=ax_psd, title="weighted PSD (x, y Wd; z Wk)")
+    t, curves = running
+    peak = max(float(np.max(np.asarray(v))) for v in curves.values())
+    _require_finite([peak], "the running r.m.s.")
+    for axis, values in curves.items():
+        colour, label = _AXIS_STYLE[axis]
+        ax_run.plot(t, values, color=colour, lw=1.0, label=label)
+    ax_run.set_xlim(float(t[0]), float(t[-1]))
+    ax_run.set_ylim(0.0, 1.1 * peak if peak > 0 else 1.0)
+    shade_comfort_bands(ax_run, labels=False)
+    ax_run.set_xlabel("time (s)")
+    ax_run.set_ylabel("running r.m.s., 1 s (m/s$^2$)")
+    ax_run.legend(fontsize=7.5, loc="upper right", framealpha=0.9)
+    fig.suptitle(
+        (title + ": " if title else "")
+        + f"total value {seat['total_value']:.3g} m/s$^2$ ({seat['total_value_band']})",
+        fontsize=10,
+    )
     return save_figure(fig, path)
