@@ -109,6 +109,7 @@ nav:
       - Tuning: guides/tuning.md
       - Nonlinear and semi-active: guides/nonlinear.md
       - Sweeps at scale: guides/sweeps.md
+      - Measured data: guides/measured.md
       - Command-line errors: guides/cli.md
   - Notebooks:
       - Paper reproduction: notebooks/01_paper_reproduction.ipynb
