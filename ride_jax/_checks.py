@@ -34,6 +34,7 @@ __all__ = [
     "check_positive",
     "check_history_bytes",
     "MAX_HISTORY_BYTES",
+    "memory_bytes",
     "check_rule",
     "check_scalar",
     "float_array",
@@ -195,6 +196,16 @@ def check_channels(channels, valid: tuple[str, ...]) -> tuple[str, ...]:
 
 
 MAX_HISTORY_BYTES = 2 * 1024**3  # 2 GiB of stored time history before a simulation refuses
+
+
+def memory_bytes() -> float:
+    """This machine's physical memory, bytes (16 GB where the system does not say)."""
+    import os
+
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return 16e9
 
 
 def check_history_bytes(need: float, max_bytes: float, what: str, hint: str) -> None:

@@ -14,6 +14,7 @@ import contextlib
 import json
 import os
 import shutil
+import stat
 import tempfile
 import threading
 import tomllib
@@ -35,9 +36,16 @@ __all__ = [
     "discard_outputs",
     "check_output_file",
     "MAX_INPUT_BYTES",
+    "MAX_DATA_BYTES",
+    "read_input_bytes",
+    "check_input_file",
+    "outputs_committed",
 ]
 
 MAX_INPUT_BYTES = 64 * 1024**2  # a vehicle or problem file is a few kB; refuse anything huge
+# A measured profile or OpenCRG road: 256 MiB of text holds about 10 million points (a 500 km
+# profile at 5 cm, or an OpenCRG grid of 1 km by 4 m at 1 by 2.5 cm); anything larger is refused.
+MAX_DATA_BYTES = 256 * 1024**2
 
 # The open transaction: temporary files and folders waiting to be renamed onto their targets.
 # The lock makes commit and discard exclusive: an interrupt either waits for a commit in progress
@@ -45,14 +53,16 @@ MAX_INPUT_BYTES = 64 * 1024**2  # a vehicle or problem file is a few kB; refuse 
 _LOCK = threading.RLock()
 _pending: list[tuple[Path, Path]] | None = None  # (temporary, target) in creation order
 _temporaries: set[Path] = set()  # every temporary path alive now (files and folders)
+_committed = False  # the last transaction's outputs are all in place (see outputs_committed)
 
 
 @contextlib.contextmanager
 def output_transaction() -> Iterator[None]:
     """Defer every atomic write until :func:`commit_outputs`; discard them if the body raises."""
-    global _pending
+    global _pending, _committed
     with _LOCK:
         _pending = []
+        _committed = False
     try:
         yield
     except BaseException:
@@ -63,12 +73,20 @@ def output_transaction() -> Iterator[None]:
 
 def commit_outputs() -> None:
     """Rename every pending temporary file and folder onto its target (files first)."""
-    global _pending
+    global _pending, _committed
     with _LOCK:
         pending, _pending = _pending or [], None
         for tmp, target in sorted(pending, key=lambda p: p[0].is_dir()):
             os.replace(tmp, target)
             _temporaries.discard(tmp)
+        _committed = True
+
+
+def outputs_committed() -> bool:
+    """Whether the last :func:`output_transaction` has committed (its outputs are complete): a
+    signal handler that finds this true after :func:`discard_outputs` lets the command succeed."""
+    with _LOCK:
+        return _committed
 
 
 def discard_outputs() -> None:
@@ -107,6 +125,7 @@ def staged_dir(path: str | os.PathLike, *, what: str = "output folder") -> Path:
             return path
         tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".partial", dir=folder))
         _temporaries.add(tmp)
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it 0700; a plain mkdir honours umask
         _pending.append((tmp, path))
         return tmp
 
@@ -163,9 +182,7 @@ def atomic_path(
         tmp_path = Path(tmp)
         _temporaries.add(tmp_path)
     # mkstemp creates the file 0600; give the result the permissions a plain open() would.
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)
+    os.chmod(tmp_path, 0o666 & ~_umask())
     try:
         yield tmp_path
         with _LOCK:
@@ -180,6 +197,13 @@ def atomic_path(
                 tmp_path.unlink()
             _temporaries.discard(tmp_path)
         raise
+
+
+def _umask() -> int:
+    with _LOCK:  # os.umask can only be read by setting it: keep other threads' files out
+        umask = os.umask(0o077)
+        os.umask(umask)
+    return umask
 
 
 def _write(
@@ -210,17 +234,9 @@ def read_toml_or_json(path: str | os.PathLike, *, what: str) -> object:
     suffix = path.suffix.lower()
     if suffix not in (".toml", ".json"):  # before reading: /dev/zero has no end
         raise ValueError(f"{what} {str(path)!r} must end in .toml or .json")
+    data = read_input_bytes(path, what=what)
     try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_INPUT_BYTES + 1)
-    except OSError as err:
-        raise ValueError(f"{what} {str(path)!r} cannot be read: {err.strerror}") from None
-    if len(data) > MAX_INPUT_BYTES:
-        raise ValueError(
-            f"{what} {str(path)!r} is larger than the {MAX_INPUT_BYTES // 1024**2} MiB allowed"
-        )
-    try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8").removeprefix("\ufeff")  # a byte-order mark, as editors write
     except UnicodeDecodeError as err:
         raise ValueError(
             f"{what} {str(path)!r} is not UTF-8 text (byte {err.start}); a {suffix} file is "
@@ -233,11 +249,81 @@ def read_toml_or_json(path: str | os.PathLike, *, what: str) -> object:
     try:
         if suffix == ".toml":
             return tomllib.loads(text)
-        if suffix == ".json":
-            return json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
+        if suffix == ".json":  # a repeated key is an error, as in TOML (not "the last wins")
+            return json.loads(text, object_pairs_hook=_unique_keys)
+    except ValueError as err:  # TOMLDecodeError, JSONDecodeError, a repeated JSON key
         raise ValueError(f"{what} {str(path)!r} does not parse: {err}") from None
     raise ValueError(f"{what} {str(path)!r} must end in .toml or .json")
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"key {key!r} is given twice (JSON objects need unique keys)")
+        out[key] = value
+    return out
+
+
+def read_input_bytes(path: str | os.PathLike, *, what: str, max_bytes: int | None = None) -> bytes:
+    """The bytes of an input file: a regular file of at most ``max_bytes``.
+
+    Opened without blocking, so a FIFO or a device (which has no end, or waits for a writer)
+    is refused at once instead of hanging the command.
+
+    Raises:
+        ValueError: naming ``what`` and the path, if it cannot be read, is not a regular file
+            or is larger than ``max_bytes`` (default :data:`MAX_INPUT_BYTES`).
+    """
+    path = Path(path)
+    max_bytes = MAX_INPUT_BYTES if max_bytes is None else max_bytes
+    limit = f"{max_bytes / 1024**2:.0f} MiB"
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as err:
+        raise ValueError(f"{what} {str(path)!r} cannot be read: {err.strerror}") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "not a regular file"
+            raise ValueError(f"{what} {str(path)!r} is {kind}; give a file")
+        if info.st_size > max_bytes:
+            raise ValueError(
+                f"{what} {str(path)!r} is {info.st_size / 1024**2:.1f} MiB, larger than the "
+                f"{limit} allowed"
+            )
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as err:
+        raise ValueError(f"{what} {str(path)!r} cannot be read: {err.strerror}") from None
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:
+        raise ValueError(f"{what} {str(path)!r} is larger than the {limit} allowed")
+    return data
+
+
+def check_input_file(path: str | os.PathLike, *, what: str, max_bytes: int | None = None) -> Path:
+    """Check, without reading it, that ``path`` is a regular file of at most ``max_bytes``.
+
+    Raises:
+        ValueError: as :func:`read_input_bytes`.
+    """
+    path = Path(path)
+    max_bytes = MAX_INPUT_BYTES if max_bytes is None else max_bytes
+    try:
+        info = os.stat(path)
+    except OSError as err:
+        raise ValueError(f"{what} {str(path)!r} cannot be read: {err.strerror}") from None
+    if not stat.S_ISREG(info.st_mode):
+        kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "not a regular file"
+        raise ValueError(f"{what} {str(path)!r} is {kind}; give a file")
+    if info.st_size > max_bytes:
+        raise ValueError(
+            f"{what} {str(path)!r} is {info.st_size / 1024**2:.1f} MiB, larger than the "
+            f"{max_bytes / 1024**2:.0f} MiB allowed"
+        )
+    return path
 
 
 def toml_value(value: Any) -> str:

@@ -104,7 +104,7 @@ def test_cli_road_json_plot_and_iri(tmp_path, capsys):
     [
         (["--profile", "missing.csv"], "cannot be read"),
         (["--plot", "x.svg"], "must end in .png"),
-        (["--highpass-m", "0.001"], "highpass_wavelength must be > 2 dx"),
+        (["--highpass-m", "0.001"], "--highpass-m must be > 2 x --dx = 0.1 m, got 0.001"),
     ],
 )
 def test_cli_road_errors(tmp_path, capsys, argv, needle):

@@ -372,7 +372,10 @@ def test_warm_cache_command_has_clean_stderr(tmp_path):
     assert any((tmp_path / "cache").iterdir())  # the cache was filled
     second = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0
-    assert second.stderr == ""  # no "Target machine feature" lines on a cache hit
+    # No "Target machine feature" lines on a cache hit; the paper's car on class C is in
+    # tension now and then, and that warning is stderr's (issue 39: warnings on stderr).
+    lines = second.stderr.splitlines()
+    assert [ln for ln in lines if not ln.startswith("ride-jax comfort: warning: ")] == []
 
 
 def _interrupt(argv, cwd, *, after_s=None, after_text=None, timeout=300):

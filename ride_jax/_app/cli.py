@@ -39,19 +39,24 @@ def _corner_assignment(text: str, vehicle, changes: dict) -> tuple[str, Any]:
     set to VALUE, the others kept (from an earlier ``--set`` or the vehicle)."""
     import numpy as np
 
-    from .._design.space import CORNERS, PARAMETER_FIELDS, PER_CORNER
-    from .._vehicle.vehicle import parse_assignment
+    from .._design.space import CORNERS, PARAMETER_FIELDS
+    from .._vehicle.vehicle import NONLINEAR_CORNER_FIELDS, PER_CORNER, parse_assignment
 
     name, _, raw = text.partition("=")
     field, _, part = name.strip().rpartition("_")
     if "=" not in text or name.strip() in PARAMETER_FIELDS or part not in CORNERS or not field:
         return parse_assignment(text)
-    if field not in PER_CORNER or part == "all":
+    if field not in PER_CORNER | NONLINEAR_CORNER_FIELDS or part == "all":
         return parse_assignment(text)  # its own message (an unknown field)
-    _, value = parse_assignment(f"{field}={raw}")
-    if isinstance(value, list):
+    if "," in raw:
         raise ValueError(f"--set {name.strip()} takes one number, got {raw!r}")
+    _, value = parse_assignment(f"{field}={raw}")
     current = changes.get(field, getattr(vehicle, field))
+    if current is None:  # a nonlinear field the vehicle does not have: no other corners to keep
+        raise ValueError(
+            f"--set {name.strip()}: this vehicle has no {field}; set all four corners first "
+            f"(--set {field}=VALUE)"
+        )
     corners = np.broadcast_to(np.asarray(current, dtype=float), (4,)).copy()
     corners[list(CORNERS[part])] = value
     return field, corners.tolist()
@@ -420,7 +425,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         static = np.asarray(static_equilibrium(vehicle).tyre_load, dtype=float)
         fraction = lift_off_fraction(np.stack([columns[c] for c in tyres], 1), static)
-        warn = lift_off_warning(fraction, what="time")
+        warn = lift_off_warning(fraction, what="time", linear=not has_nonlinear(vehicle))
         if warn:
             print(f"ride-jax simulate: {warn}", file=sys.stderr)
     return 0
@@ -571,9 +576,11 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     from .._vehicle.vehicle import save_vehicle
     from .plot import plot_optimisation_history, plot_seat_psd, prepare_figures
 
-    if not 1 <= args.starts <= MAX_STARTS:
+    if args.starts < 1:
+        raise ValueError(f"--starts must be >= 1, got {args.starts}")
+    if args.starts > MAX_STARTS:
         raise ValueError(
-            f"--starts must be in [1, {MAX_STARTS}] (each start is a whole optimisation run), "
+            f"--starts must be <= {MAX_STARTS} (each start is a whole optimisation run), "
             f"got {args.starts}"
         )
     _check_speed_kmh(args.speed_kmh)
@@ -599,7 +606,12 @@ def _cmd_optimise(args: argparse.Namespace) -> int:
     if args.vary:
         # NAME or NAME=LO:HI[:log] (the sweep spelling), comma-separated or repeated.
         vary = [v for text in args.vary for v in text.split(",") if v.strip()]
+    if args.road is not None:
+        _check_seed(_road_seed(args.road), f"--road {args.road!r}: the seed")
     problem = problem_with(problem, vary=vary, road=args.road, speed_kmh=args.speed_kmh)
+    if problem.domain == "time":  # each start simulates every scenario: one history must fit
+        for scenario in problem.scenarios:
+            _check_history(scenario.duration / scenario.dt + 1, 40)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {args.out!r} exists and is not a folder")
@@ -1038,7 +1050,9 @@ def _comfort_report(args, vehicle, road, speed: float, r: _MethodResult) -> tupl
     if vehicle.occupants:  # issue 16 item 3: comfort of each extra occupant
         out["occupants"] = _comfort_occupants(args, vehicle, road, speed, r)
     if r.time_extra:
-        warn = lift_off_warning(r.time_extra["lift_off_fraction"], what="time")
+        warn = lift_off_warning(  # the time method simulates a nonlinear vehicle as one
+            r.time_extra["lift_off_fraction"], what="time", linear=not has_nonlinear(vehicle)
+        )
     else:
         warn = lift_off_warning(p_lift, what="probability")
     return out, warn
@@ -1374,7 +1388,10 @@ def _cmd_road(args: argparse.Namespace) -> int:
     dx = float(np.median(np.diff(x))) if args.dx is None else args.dx
     check_profile_sampling(float(x[-1] - x[0]), dx, dx_name="--dx")  # before any allocation
     x, z = resample_profile(x, z, dx)
-    z = condition_profile(x, z, detrend=not args.no_detrend, highpass_wavelength=args.highpass_m)
+    hp = args.highpass_m
+    if hp is not None and not (np.isfinite(hp) and hp > 2 * dx):  # the flags, not the library's
+        raise ValueError(f"--highpass-m must be > 2 x --dx = {2 * dx:.4g} m, got {hp!r}")
+    z = condition_profile(x, z, detrend=not args.no_detrend, highpass_wavelength=hp)
     fit = road_class(x, z)
     out: dict[str, Any] = {
         "profile": args.profile,
@@ -1691,7 +1708,8 @@ _SWEEP_METRICS = (
 _OPTIMISE_DESCRIPTION = (
     "Tune suspension and seat against the comfort bands. Exit status: 0 a "
     "feasible design was found, 3 no start met every constraint (the least-violating "
-    "design is still written), 2 bad input, 130 interrupted (nothing written)."
+    "design is still written), 2 bad input, 130 interrupted or 143 terminated (nothing "
+    "written)."
 )
 
 

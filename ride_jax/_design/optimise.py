@@ -1095,11 +1095,26 @@ class OptimiseResult:
         }
 
 
+# Starts run side by side in one program, each a whole optimisation with its own history: a few
+# to a few hundred are what a global search uses; 4096 bounds the memory (about 1 GB of
+# history) and the time before the run starts, not after it fails.
+MAX_STARTS = 4096
+
+
 def start_designs(problem: DesignProblem, starts: int, *, x0=None, seed: int = 0) -> np.ndarray:
     """``starts`` designs: ``x0`` (default the base vehicle's design) and random ones, uniform
-    in the transformed (log or linear) box, 5 % away from the bounds. Shape (starts, n)."""
+    in the transformed (log or linear) box, 5 % away from the bounds. Shape (starts, n).
+
+    Raises:
+        ValueError: unless ``starts`` is an integer in [1, :data:`MAX_STARTS`].
+    """
     if isinstance(starts, bool) or not isinstance(starts, int | np.integer) or starts < 1:
         raise ValueError(f"starts must be an integer >= 1, got {starts!r}")
+    if starts > MAX_STARTS:
+        raise ValueError(
+            f"starts must be <= {MAX_STARTS} (each start is a whole optimisation run in one "
+            f"program), got {starts!r}"
+        )
     first = problem.initial_design() if x0 is None else problem.check_design(x0, name="x0")
     u = np.random.default_rng(seed).uniform(0.05, 0.95, size=(starts - 1, len(first)))
     rand = np.asarray(unit_to_value(u, problem.lower, problem.upper, problem.log_scale))

@@ -90,6 +90,22 @@ def _check_n(n: Any) -> int:
     return int(n)
 
 
+def _check_sample_memory(n: int, d: int) -> None:
+    """Refuse, before allocating, a sample whose arrays would not fit in a quarter of memory:
+    per design and varied field the unit point, the value and up to four corners (8 bytes each).
+    """
+    from .._checks import memory_bytes
+
+    need = n * max(d, 1) * 6 * 8
+    limit = memory_bytes() / 4
+    if need > limit:
+        raise ValueError(
+            f"n = {n} designs of {d} varied field{'s' if d != 1 else ''} would take "
+            f"{need / 1e9:.3g} GB, over the {limit / 1e9:.3g} GB limit (a quarter of this "
+            f"machine's memory: n <= {int(limit // (max(d, 1) * 48))}); sample in parts"
+        )
+
+
 def _unit_sample(d: int, n: int, method: str, seed: int) -> np.ndarray:
     """(n', d) points in [0, 1]^d; n' = n except for ``"grid"`` (m^d with m = floor(n^(1/d)))."""
     rng = np.random.default_rng(seed)
@@ -139,11 +155,13 @@ def sample(
         broadcast views of the base vehicle, so they take no memory.
 
     Raises:
-        ValueError: for a bad range (see :class:`ParameterRange`), ``n <= 0``, two ranges setting
-            the same field and corner, or an unknown method.
+        ValueError: for a bad range (see :class:`ParameterRange`), ``n <= 0``, an ``n`` whose
+            arrays would not fit in a quarter of the machine's memory, two ranges setting the
+            same field and corner, or an unknown method.
     """
     ranges = _as_ranges(ranges)
     n = _check_n(n)
+    _check_sample_memory(n, len(ranges))
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer):

@@ -469,6 +469,9 @@ class Condition:
                 f"drive t_start must be in [0, duration={self.duration!r}) s, got {t_start!r}"
             )
         object.__setattr__(self, "t_start", t_start)
+        seed = self.seed  # as the command line's seeds: jax.random.key takes [0, 2^63)
+        if isinstance(seed, int | np.integer) and not 0 <= seed <= 2**63 - 1:
+            raise ValueError(f"drive seed must be an integer in [0, 2^63 - 1], got {seed}")
         object.__setattr__(self, "weight", positive_number("scenario weight", self.weight))
         if not self.label:
             road = road_label(self.road)  # "class C", "bump", a file's name ...

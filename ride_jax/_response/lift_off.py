@@ -124,12 +124,15 @@ def min_tyre_load(tyre_force, static_load) -> np.ndarray:
     return f0 + np.min(f, axis=0)
 
 
-def lift_off_warning(fractions, *, what: str = "time") -> str | None:
+def lift_off_warning(fractions, *, what: str = "time", linear: bool = True) -> str | None:
     """One warning line when any corner's lift-off exceeds 0.1 %, else None.
 
     Arguments:
         fractions: per-corner probabilities or time fractions (4,).
         what: ``"time"`` (a simulated fraction) or ``"probability"`` (Gaussian estimate).
+        linear: the answer is the linear model's; False for the nonlinear model run without
+            ``tyre_lift_off`` (stops, damper tables or semi-active damping, but a tyre that
+            pulls): the line then names the tyre, not the linear model.
     """
     p = np.asarray(fractions, dtype=float)
     if not np.any(p > LIFT_OFF_WARNING):
@@ -140,6 +143,12 @@ def lift_off_warning(fractions, *, what: str = "time") -> str | None:
         if what == "time"
         else f"with probability {100 * p[worst]:.3g} %"
     )
+    if not linear:
+        return (
+            f"warning: the tyre is in tension {amount} at corner {worst + 1} (over 0.1 %): the "
+            "wheel would leave the road, which this run's tyre (tyre_lift_off = false) does not "
+            "allow, so the answer is optimistic; set tyre_lift_off = true"
+        )
     return (
         f"warning: the linear tyre is in tension {amount} at corner "
         f"{worst + 1} (over 0.1 %): the wheel would leave the road and this linear answer is "

@@ -90,10 +90,14 @@ def crg_road(path, half_track=None) -> CRGRoad:
     Raises:
         ValueError: if pycrg is missing, the file cannot be read, or its grid is not uniform in u.
     """
+    from .._io import MAX_DATA_BYTES, check_input_file
+
     try:
         import pycrg
     except ImportError:
         raise ValueError(_EXTRA) from None
+    # Before pycrg reads it: a FIFO would block, a huge file fill the memory.
+    check_input_file(path, what="crg file", max_bytes=MAX_DATA_BYTES)
     try:
         with pycrg.RoadSurface.open(str(path)) as surface:
             grid = surface.grid()

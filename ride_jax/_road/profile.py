@@ -24,7 +24,18 @@ import scipy.signal
 
 from .roads import ISO8608_CLASSES, N0
 
-__all__ = ["resample_profile", "condition_profile", "profile_psd", "road_class"]
+__all__ = [
+    "resample_profile",
+    "condition_profile",
+    "profile_psd",
+    "road_class",
+    "check_profile_sampling",
+    "MAX_PROFILE_SAMPLES",
+]
+
+# A resampled profile of more points than this is refused before it is allocated: 2^24 (16.8
+# million, 270 MB for two tracks) is a 840 km profile at 5 cm, or 17 km at 1 mm.
+MAX_PROFILE_SAMPLES = 2**24
 
 
 def resample_profile(x, z, dx: float) -> tuple[np.ndarray, np.ndarray]:
@@ -42,7 +53,12 @@ def resample_profile(x, z, dx: float) -> tuple[np.ndarray, np.ndarray]:
     z = np.asarray(z, dtype=float)
     if not (math.isfinite(dx) and dx > 0):
         raise ValueError(f"dx must be > 0 m, got {dx!r}")
-    count = int(math.floor((x[-1] - x[0]) / dx * (1 + 1e-12))) + 1
+    count = _sample_count(float(x[-1] - x[0]), dx)
+    if count > MAX_PROFILE_SAMPLES:
+        raise ValueError(
+            f"dx = {dx:.4g} m gives {count:.4g} samples over {x[-1] - x[0]:.6g} m, over the "
+            f"{MAX_PROFILE_SAMPLES} allowed"
+        )
     xn = x[0] + np.arange(count) * dx
     cols = z.reshape(z.shape[0], -1)
     zn = np.stack([np.interp(xn, x, c) for c in cols.T], axis=-1)
@@ -104,8 +120,7 @@ def profile_psd(x, z, *, segment_length: float | None = None) -> tuple[np.ndarra
     cols = z.reshape(z.shape[0], -1)
     total = cols.shape[0]
     if segment_length is None:
-        nper = 2 ** int(math.floor(math.log2(max(total / 4.5, 8))))
-        nper = min(nper, 2**16)
+        nper = _default_segment(total)
     else:
         nper = int(round(segment_length / dx))
     if not 8 <= nper <= total:
@@ -116,6 +131,92 @@ def profile_psd(x, z, *, segment_length: float | None = None) -> tuple[np.ndarra
         cols, fs=1.0 / dx, window="hann", nperseg=nper, noverlap=nper - nper // 2, axis=0
     )
     return n, psd.reshape((n.shape[0], *z.shape[1:]))
+
+
+def _sample_count(length: float, dx: float) -> int:
+    """Samples of a profile ``length`` m long resampled at ``dx`` m (:func:`resample_profile`)."""
+    return int(math.floor(length / dx * (1 + 1e-12))) + 1
+
+
+def _default_segment(total: int) -> int:
+    """Welch segment, samples: the largest power of two giving at least 8 half-overlapping
+    segments of ``total`` samples, at most 2^16 (and at least 8)."""
+    return min(2 ** int(math.floor(math.log2(max(total / 4.5, 8)))), 2**16)
+
+
+def _default_band(n, dx: float) -> tuple[float, float]:
+    """The fitted band, cycles/m: from 4 lines above zero to 1 / (8 dx), within ISO 8608's."""
+    return max(4.0 * float(n[1]), 0.011), min(1.0 / (8.0 * dx), 2.83)
+
+
+def _fits(length: float, dx: float) -> bool:
+    """Whether the default :func:`road_class` fit of a ``length`` m profile at ``dx`` m finds
+    two octave bands (the same arithmetic, on the PSD's frequency lines alone)."""
+    total = _sample_count(length, dx)
+    if total > MAX_PROFILE_SAMPLES:
+        return True  # refused for its size, not its band
+    nper = _default_segment(total)
+    if nper > total:
+        return False
+    n = np.arange(nper // 2 + 1) / (nper * dx)
+    lo, hi = _default_band(n, dx)
+    if not 0 < lo < hi / 2:
+        return False
+    return _octave_means(n, np.ones(n.shape + (1,)), lo, hi)[0].size >= 2
+
+
+def _three_digits(value: float, *, up: bool) -> float:
+    """``value`` to three significant digits, rounded up or down (a limit that still holds)."""
+    shown = float(f"{value:.3g}")
+    if (shown < value) if up else (shown > value):
+        step = 10 ** (math.floor(math.log10(value)) - 2)
+        shown = float(f"{shown + step if up else shown - step:.3g}")
+    return shown
+
+
+def check_profile_sampling(length: float, dx: float, *, dx_name: str = "dx") -> None:
+    """Refuse, before any work, a resampling step ``dx`` the profile's class estimate cannot use.
+
+    Arguments:
+        length: the profile's length, m.
+        dx: the resampling step, m.
+        dx_name: how the caller spells ``dx`` in messages (``"--dx"`` on the command line).
+
+    Raises:
+        ValueError: naming ``dx_name`` and the profile length in metres, with the step or
+            length that would work: ``dx`` not finite and > 0, so fine that the profile would
+            have more than :data:`MAX_PROFILE_SAMPLES` samples, so coarse that the Welch PSD
+            has fewer than two octave bands to fit, or a profile too short at any step.
+    """
+    if not (math.isfinite(dx) and dx > 0):
+        raise ValueError(f"{dx_name} must be > 0 m and finite, got {dx!r}")
+    total = _sample_count(length, dx)
+    if total > MAX_PROFILE_SAMPLES:
+        raise ValueError(
+            f"{dx_name} {dx:.4g} m is too fine for the {length:.6g} m profile: {total:.3g} "
+            f"samples, over the {MAX_PROFILE_SAMPLES} allowed; use {dx_name} >= "
+            f"{_three_digits(length / (MAX_PROFILE_SAMPLES - 1), up=True):.3g} m"
+        )
+    if _fits(length, dx):
+        return
+    fine = min(dx, 1.0 / (8.0 * 2.83))  # finer than this, the band's top stops at 2.83 /m
+    if not _fits(length, fine):
+        need = length
+        while not _fits(need, fine) and need < 1e7:
+            need *= 1.25
+        raise ValueError(
+            f"the profile is {length:.4g} m long, too short for the ISO 8608 class estimate: "
+            f"two octave bands of its PSD need about {need:.3g} m (at {dx_name} {fine:.3g} m)"
+        )
+    lo, hi = fine, dx  # lo fits, hi does not: the coarsest step that fits, to 1 %
+    while hi > lo * 1.01:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if _fits(length, mid) else (lo, mid)
+    raise ValueError(
+        f"{dx_name} {dx:.4g} m is too coarse for the {length:.6g} m profile ({total} samples): "
+        f"the ISO 8608 class estimate needs two octave bands of its PSD; use {dx_name} <= "
+        f"{_three_digits(lo, up=False):.3g} m"
+    )
 
 
 def _octave_means(n, psd, lo, hi):
@@ -143,25 +244,35 @@ def road_class(x, z, *, band: tuple[float, float] | None = None, **psd_options) 
     Returns:
         dict with, per track (lists of length k, or floats for (N,) heights): ``gd_n0`` (m^3,
         the fit with free waviness), ``waviness``, ``gd_n0_w2`` (m^3, w = 2 fixed) and ``class``
-        (from ``gd_n0_w2``); and ``band`` (the fitted band, cycles/m).
+        (from ``gd_n0_w2``); and ``band`` (the fitted band, cycles/m). A flat track (a PSD of
+        zero in a band) has ``gd_n0 = gd_n0_w2 = 0``, class A and waviness NaN (any fits).
     """
     x = np.asarray(x, dtype=float)
     z = np.asarray(z, dtype=float)
     n, psd = profile_psd(x, z, **psd_options)
     dx = float(x[1] - x[0])
     if band is None:
-        lo = max(4.0 * n[1], 0.011)
-        hi = min(1.0 / (8.0 * dx), 2.83)
-        band = (lo, hi)
+        band = _default_band(n, dx)
     lo, hi = float(band[0]), float(band[1])
     if not (0 < lo < hi / 2):
-        raise ValueError(f"band must span at least one octave, got {band!r} cycles/m")
+        shown = f"({lo:.4g}, {hi:.4g})"
+        raise ValueError(f"band must span at least one octave, got {shown} cycles/m")
     centres, means = _octave_means(n, psd.reshape(n.shape[0], -1), lo, hi)
     if centres.size < 2:
-        raise ValueError("road_class: the profile is too short for two octave bands")
+        raise ValueError(
+            f"the {float(x[-1] - x[0]):.4g} m profile is too short for two octave bands of its "
+            "PSD (the ISO 8608 fit)"
+        )
     t = np.log(centres / N0)
     out = {"gd_n0": [], "waviness": [], "gd_n0_w2": [], "class": [], "band": [lo, hi]}
-    for col in np.log(means).T:
+    for mean in means.T:
+        if not np.all(mean > 0):  # a flat track: no roughness at all, class A (G_d = 0)
+            out["gd_n0"].append(0.0)
+            out["waviness"].append(math.nan)  # any w fits a zero PSD
+            out["gd_n0_w2"].append(0.0)
+            out["class"].append("A")
+            continue
+        col = np.log(mean)
         slope, intercept = np.polyfit(t, col, 1)
         gd_w2 = float(np.exp(np.mean(col + 2.0 * t)))
         out["gd_n0"].append(float(np.exp(intercept)))

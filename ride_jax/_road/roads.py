@@ -329,11 +329,16 @@ def load_profile(path: str) -> ProfileRoad:
     line allowed) or ``.npz`` (arrays ``x`` (N,) and ``z`` (N,) or (N, 2)), SI units.
 
     Raises:
-        ValueError: if the file cannot be read, has NaN, fewer than 2 points, or x not increasing.
+        ValueError: if the file cannot be read, is not a regular file or is over 256 MiB
+            (``ride_jax._io.MAX_DATA_BYTES``), has NaN, fewer than 2 points, or x not increasing.
     """
     from pathlib import Path
 
+    from .._io import MAX_DATA_BYTES, check_input_file
+
     p = Path(path)
+    if p.suffix.lower() in (".npz", ".csv"):  # before reading: a FIFO blocks, a huge file fills
+        check_input_file(p, what="profile", max_bytes=MAX_DATA_BYTES)
     try:
         if p.suffix.lower() == ".npz":
             with np.load(p) as data:
