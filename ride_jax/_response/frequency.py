@@ -850,6 +850,17 @@ def _check_road(road) -> None:
         )
 
 
+def _check_stationary_request(vehicle, road, speed, channels, weightings) -> tuple[tuple, tuple]:
+    """The checks :func:`stationary_rms` and :func:`stationary_psd` share, in their order
+    (road, channels, weightings, speed): the channels' output rows and one weighting each."""
+    _check_road(road)
+    channels = tuple(channels)
+    idx = channel_index(channels, vehicle)
+    wts = _normalise_weightings(weightings, len(channels))
+    _check_speed(speed)
+    return idx, wts
+
+
 def stationary_rms(
     vehicle: Vehicle | Model,
     road: ISO8608Road,
@@ -886,11 +897,7 @@ def stationary_rms(
         ValueError: for a non-ISO-8608 road, an unknown channel, weighting or solver, or a bad
             speed.
     """
-    _check_road(road)
-    channels = tuple(channels)
-    idx = channel_index(channels, vehicle)
-    wts = _normalise_weightings(weightings, len(channels))
-    _check_speed(speed)
+    idx, wts = _check_stationary_request(vehicle, road, speed, channels, weightings)
     _check_solver(solver)
     speed = jnp.asarray(speed, dtype=float)
     return _stationary_rms_jit(vehicle, road, speed, idx, wts, grid, solver)
@@ -913,11 +920,7 @@ def stationary_psd(
     Returns:
         (n_f, len(channels)) PSD, channel unit^2 / Hz.
     """
-    _check_road(road)
-    channels = tuple(channels)
-    idx = channel_index(channels, vehicle)
-    wts = _normalise_weightings(weightings, len(channels))
-    _check_speed(speed)
+    idx, wts = _check_stationary_request(vehicle, road, speed, channels, weightings)
     check_frequencies(freq_hz)
     _check_solver(solver)
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
