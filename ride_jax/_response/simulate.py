@@ -377,16 +377,8 @@ def simulate(
     if coarse is not None:
         warnings.warn(coarse, CoarseStepWarning, stacklevel=2)
     if is_nonlinear(vehicle):  # bump/rebound stops, lift-off, damper tables, semi-active
-        t, ys, u = simulate_nonlinear(
-            vehicle,
-            road,
-            speed=speed,
-            duration=duration,
-            dt=dt,
-            key=key,
-            channels=channels,
-            max_bytes=max_bytes,
-        )
+        run = dict(speed=speed, duration=duration, dt=dt, key=key, channels=channels)
+        t, ys, u = simulate_nonlinear(vehicle, road, **run, max_bytes=max_bytes)
         return Response(t=t, channels=ys, road=u)
     dt, duration, n = _check_run(vehicle, road, speed, duration, dt, key, "dense")
     channels = _check_channels(channels, vehicle)
@@ -694,16 +686,8 @@ def simulate_metrics(
     """
     road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # see simulate(); ``method`` applies to the linear path only
-        rms, peak = simulate_metrics_nonlinear(
-            vehicle,
-            road,
-            speed=speed,
-            duration=duration,
-            dt=dt,
-            key=key,
-            channels=channels,
-            t_start=t_start,
-        )
+        run = dict(speed=speed, duration=duration, dt=dt, key=key, channels=channels)
+        rms, peak = simulate_metrics_nonlinear(vehicle, road, **run, t_start=t_start)
         return Metrics(rms=rms, peak=peak)
     dt, duration, n = _check_run(vehicle, road, speed, duration, dt, key, method)
     channels = _check_channels(channels, vehicle)
