@@ -104,62 +104,67 @@ PARTS: dict[str, type] = {
     "damper_rear": DamperTable,
     "semi_active_control": SemiActiveControl,
 }
-# Flat key (files, --set, keyword arguments) -> (vehicle field, attribute of the part).
-FLAT_KEYS: dict[str, tuple[str, str]] = {
-    "bump_stop_gap": ("bump_stops", "gap"),
-    "bump_stop_k": ("bump_stops", "k"),
-    "rebound_stop_gap": ("rebound_stops", "gap"),
-    "rebound_stop_k": ("rebound_stops", "k"),
-    "damper_front_velocity": ("damper_front", "velocity"),
-    "damper_front_force": ("damper_front", "force"),
-    "damper_rear_velocity": ("damper_rear", "velocity"),
-    "damper_rear_force": ("damper_rear", "force"),
-    "c_sky": ("semi_active_control", "c_sky"),
-    "c_ground": ("semi_active_control", "c_ground"),
-    "c_min": ("semi_active_control", "c_min"),
-    "c_max": ("semi_active_control", "c_max"),
-    "semi_active": ("semi_active_control", "law"),
+# Flat key (files, --set, keyword arguments) -> (vehicle field, attribute of the part): each
+# part's fields under its prefix, in the part's field order, and the semi-active law last.
+_PREFIXES = {
+    "bump_stops": "bump_stop_",
+    "rebound_stops": "rebound_stop_",
+    "damper_front": "damper_front_",
+    "damper_rear": "damper_rear_",
+    "semi_active_control": "",
 }
+FLAT_KEYS: dict[str, tuple[str, str]] = {
+    prefix + f.name: (field, f.name)
+    for field, prefix in _PREFIXES.items()
+    for f in dataclasses.fields(PARTS[field])
+    if f.name != "law"
+} | {"semi_active": ("semi_active_control", "law")}
 
+
+def _stop_fields(stop: str, motion: str) -> dict[str, tuple[str, str, str]]:
+    """A stop's two flat keys: its gap in ``motion`` from static equilibrium, its stiffness."""
+    return {
+        f"{stop}_stop_gap": (
+            "m",
+            "corner",
+            f"suspension {motion} from static equilibrium to {stop}-stop contact",
+        ),
+        f"{stop}_stop_k": ("N/m", "corner", f"{stop}-stop stiffness beyond its gap"),
+    }
+
+
+def _table_fields(axle: str) -> dict[str, tuple[str, str, str]]:
+    """An axle's damper table: its velocities and forces."""
+    what = f"{axle} damper table:"
+    return {
+        f"damper_{axle}_velocity": (
+            "m/s",
+            "table",
+            f"{what} suspension extension velocity (rebound +)",
+        ),
+        f"damper_{axle}_force": (
+            "N",
+            "table",
+            f"{what} force (tension +, rebound), replaces c_susp",
+        ),
+    }
+
+
+# The semi-active gains, N s/m per corner (kind "gain").
+_GAIN_TEXT = {
+    "c_sky": "semi-active skyhook gain on the body-corner velocity",
+    "c_ground": "semi-active groundhook gain on the wheel velocity",
+    "c_min": "semi-active damper: least damping coefficient",
+    "c_max": "semi-active damper: greatest damping coefficient",
+}
 # name -> (unit, kind, description). Kinds: "corner" (1 or 4 values, >= 0), "table" (a piecewise-
 # linear damper table, >= 2 points), "gain" (per corner, >= 0), "bool", "law".
 NONLINEAR_FIELDS: dict[str, tuple[str, str, str]] = {
-    "bump_stop_gap": (
-        "m",
-        "corner",
-        "suspension compression from static equilibrium to bump-stop contact",
-    ),
-    "bump_stop_k": ("N/m", "corner", "bump-stop stiffness beyond its gap"),
-    "rebound_stop_gap": (
-        "m",
-        "corner",
-        "suspension extension from static equilibrium to rebound-stop contact",
-    ),
-    "rebound_stop_k": ("N/m", "corner", "rebound-stop stiffness beyond its gap"),
-    "damper_front_velocity": (
-        "m/s",
-        "table",
-        "front damper table: suspension extension velocity (rebound +)",
-    ),
-    "damper_front_force": (
-        "N",
-        "table",
-        "front damper table: force (tension +, rebound), replaces c_susp",
-    ),
-    "damper_rear_velocity": (
-        "m/s",
-        "table",
-        "rear damper table: suspension extension velocity (rebound +)",
-    ),
-    "damper_rear_force": (
-        "N",
-        "table",
-        "rear damper table: force (tension +, rebound), replaces c_susp",
-    ),
-    "c_sky": ("N s/m", "gain", "semi-active skyhook gain on the body-corner velocity"),
-    "c_ground": ("N s/m", "gain", "semi-active groundhook gain on the wheel velocity"),
-    "c_min": ("N s/m", "gain", "semi-active damper: least damping coefficient"),
-    "c_max": ("N s/m", "gain", "semi-active damper: greatest damping coefficient"),
+    **_stop_fields("bump", "compression"),
+    **_stop_fields("rebound", "extension"),
+    **_table_fields("front"),
+    **_table_fields("rear"),
+    **{gain: ("N s/m", "gain", text) for gain, text in _GAIN_TEXT.items()},
     "tyre_lift_off": ("", "bool", "true: the tyre cannot pull (total tyre load >= 0)"),
     "semi_active": ("", "law", "semi-active damping law: skyhook, groundhook or hybrid"),
 }
@@ -168,7 +173,7 @@ NONLINEAR_ARRAYS: tuple[str, ...] = tuple(
 )
 SEMI_ACTIVE_LAWS: tuple[str, ...] = ("skyhook", "groundhook", "hybrid")
 _LAW_GAINS = {"skyhook": ("c_sky",), "groundhook": ("c_ground",), "hybrid": ("c_sky", "c_ground")}
-_GAINS = ("c_sky", "c_ground", "c_min", "c_max")
+_GAINS = tuple(_GAIN_TEXT)
 _PAIRS = (("bump_stop_gap", "bump_stop_k"), ("rebound_stop_gap", "rebound_stop_k"))
 _TABLES = (
     ("damper_front_velocity", "damper_front_force"),
