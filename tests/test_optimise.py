@@ -443,3 +443,23 @@ def test_solve_pieces_model_points_and_selection():
     r = _solve_result(out, 0.0, None)
     assert r.best == 3 and r.feasible.tolist() == [False, False, True, True]
     assert r.nan.tolist() == [False, True, False, False] and r.outer_iterations == 4
+
+
+def test_starts_in_chunks_give_the_one_loop_result(monkeypatch):
+    # More starts than START_CHUNK run in chunks, one after another (the last filled up with
+    # copies of the last start), with the objective's scale over every start: each start's
+    # whole run, and so the selection, is the one-loop run's. Reference: the same 11 starts in
+    # one loop (START_CHUNK raised), and the closed form (2.5, 0.5), f = 2.5.
+    from ride_jax._design import optimise as opt
+
+    starts = np.random.default_rng(3).uniform(0.2, 9.5, size=(11, 2))
+    one = solve(quadratic, [0.1, 0.1], [10, 10], starts)
+    monkeypatch.setattr(opt, "START_CHUNK", 4)
+    assert opt.start_chunk(11) == 4 and opt.start_chunk(8) == 4 and opt.start_chunk(3) == 3
+    chunked = solve(quadratic, [0.1, 0.1], [10, 10], starts)
+    assert chunked.best == one.best
+    np.testing.assert_allclose(chunked.x, one.x, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(chunked.objective, one.objective, rtol=1e-12)
+    np.testing.assert_array_equal(chunked.inner_iterations, one.inner_iterations)
+    np.testing.assert_allclose(chunked.multipliers, one.multipliers, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(chunked.x[chunked.best], [2.5, 0.5], atol=1e-4)

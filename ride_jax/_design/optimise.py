@@ -470,6 +470,7 @@ class _Loop(NamedTuple):
     judge: Callable
     outer: Callable
     rows: int
+    scale: Any = None  # the objective's scale, or None: from these starts (the first iteration)
 
 
 def _model_points(evaluator, lower, upper, log_scale, feasibility_tol) -> Callable:
@@ -519,6 +520,12 @@ def _initial_carry(loop: _Loop, shape: Point) -> _Carry:
     )
 
 
+def _objective_scale(point: Point, finite: jax.Array) -> jax.Array:
+    """The objective's scale: the median ``|f|`` of the finite starts (1 if none or 0)."""
+    typical = jnp.nanmedian(jnp.where(finite, jnp.abs(point.f), jnp.nan))
+    return jnp.where(jnp.isfinite(typical) & (typical > 0), typical, 1.0)
+
+
 def _loop_step(loop: _Loop, c: _Carry) -> _Carry:
     """One iteration of the loop: the model once at every start's next point, then each start's
     state machine (trial judged, step accepted, inner run ended and outer update)."""
@@ -529,10 +536,8 @@ def _loop_step(loop: _Loop, c: _Carry) -> _Carry:
     # The first iteration: the starts' scale and state (one code path with the later ones,
     # so the optimiser's update appears twice in the program, not three times).
     finite = jax.vmap(lambda p: p.finite)(point)
-    typical = jnp.nanmedian(jnp.where(finite, jnp.abs(point.f), jnp.nan))
-    scale = jnp.where(
-        first, jnp.where(jnp.isfinite(typical) & (typical > 0), typical, 1.0), c.scale
-    )
+    scale0 = _objective_scale(point, finite) if loop.scale is None else loop.scale
+    scale = jnp.where(first, scale0, c.scale)
     al_first = jax.vmap(lambda f, g: initial_state(f, g, loop.rho0))(point.f, point.g)
     al_first = al_first._replace(nan=~finite, active=finite)
     # Later iterations: judge the trial, then an outer update where an inner run ended.
@@ -619,9 +624,12 @@ def _solve_program(
     # The model is traced once, by eval_shape, whose output shapes size the loop's carry; the
     # loop body calls the same jit, which finds that trace in jit's cache and adds one call to
     # the program (not the model's thousands of operations a second time).
-    z_shape = jax.ShapeDtypeStruct(x0.shape, jnp.result_type(float))
+    n_starts = x0.shape[0]
+    size = start_chunk(n_starts)
+    z_shape = jax.ShapeDtypeStruct((size, x0.shape[1]), jnp.result_type(float))
     evaluate = _model_points(evaluator, lower, upper, log_scale, feasibility_tol)
-    shape = jax.eval_shape(evaluate, z_shape, aux)
+    chunk_aux = jax.tree.map(lambda a: a[:size], aux)
+    shape = jax.eval_shape(evaluate, z_shape, chunk_aux)
 
     z0 = jax.vmap(lambda x: from_design(x, lower, upper, log_scale))(x0)
     opts = dict(method=method, learning_rate=learning_rate)
@@ -648,14 +656,50 @@ def _solve_program(
         )(al, point.f, point.g)
         return jax.tree.map(lambda a, b: _where_rows(finished, a, b), upd, al)
 
-    loop = _Loop(evaluate, aux, z0, rho0, begin, judge, outer, rows=max_outer * max_inner)
     max_it = 1 + max_outer * max_inner * max_linesearch_steps
 
     def cond(c):
         return (c.it == 0) | ((c.it < max_it) & jnp.any(c.al.active))
 
-    c = jax.lax.while_loop(cond, functools.partial(_loop_step, loop), _initial_carry(loop, shape))
-    return _program_output(c, lower, upper, log_scale, feasibility_tol)
+    def run(z0, aux, scale=None):
+        loop = _Loop(evaluate, aux, z0, rho0, begin, judge, outer, max_outer * max_inner, scale)
+        step = functools.partial(_loop_step, loop)
+        c = jax.lax.while_loop(cond, step, _initial_carry(loop, shape))
+        return _program_output(c, lower, upper, log_scale, feasibility_tol)
+
+    if size == n_starts:
+        return run(z0, aux)
+    # Chunks of starts, one after another, each to its own slowest start: a start that has
+    # converged stops costing once its chunk ends (in one loop every start ran to the slowest's
+    # iteration count). The objective's scale couples the starts: it is the median over every
+    # start (as in one loop), from their first points, evaluated chunk by chunk with the loop's
+    # own model program. The last chunk is filled up with copies of the last start.
+    n_chunks = -(-n_starts // size)
+
+    def fill(a):
+        a = jnp.concatenate([a, jnp.repeat(a[-1:], n_chunks * size - n_starts, axis=0)])
+        return a.reshape(n_chunks, size, *a.shape[1:])
+
+    z_chunks, aux_chunks = fill(z0), jax.tree.map(fill, aux)
+    first = jax.lax.map(lambda za: evaluate(*za), (z_chunks, aux_chunks))
+    first = jax.tree.map(lambda a: a.reshape(-1, *a.shape[2:])[:n_starts], first)
+    scale = _objective_scale(first, jax.vmap(lambda p: p.finite)(first))
+    out = jax.lax.map(lambda za: run(*za, scale), (z_chunks, aux_chunks))
+    return jax.tree.map(lambda a: a.reshape(-1, *a.shape[2:])[:n_starts], out)
+
+
+# The most starts one loop of :func:`_solve_program` runs in lockstep; more run in chunks of this
+# many, one chunk after another.
+START_CHUNK = 32
+
+
+def start_chunk(n_starts: int) -> int:
+    """Starts per chunk of :func:`_solve_program` for ``n_starts`` starts: all of them up to
+    :data:`START_CHUNK`, else chunks of about equal size, at most :data:`START_CHUNK` each."""
+    if n_starts <= START_CHUNK:
+        return n_starts
+    n_chunks = -(-n_starts // START_CHUNK)
+    return -(-n_starts // n_chunks)
 
 
 def _where_rows(mask, a, b):
