@@ -188,6 +188,10 @@ from ._vehicle.occupants import BODY_MODELS as BODY_MODELS
 from ._vehicle.occupants import OCCUPANT_CHANNELS as OCCUPANT_CHANNELS
 from ._vehicle.occupants import BodyModel as BodyModel
 from ._vehicle.occupants import Occupant as Occupant
+from ._vehicle.suspension import BumpStops as BumpStops
+from ._vehicle.suspension import DamperTable as DamperTable
+from ._vehicle.suspension import ReboundStops as ReboundStops
+from ._vehicle.suspension import SemiActiveControl as SemiActiveControl
 from ._vehicle.vehicle import FIELD_NAMES as FIELD_NAMES
 from ._vehicle.vehicle import NONLINEAR_FIELD_NAMES as NONLINEAR_FIELD_NAMES
 from ._vehicle.vehicle import PER_CORNER as PER_CORNER

@@ -247,3 +247,33 @@ def test_toml_file_text(tmp_path):
     assert lines[-3:] == expected_tail
     assert len(lines) == 1 + len(rj.FIELD_NAMES) + 3
     assert rj.load_vehicle(path) == v
+
+
+def test_parts_given_whole_simulate_as_their_flat_keys_and_stops_push_k_times_overlap():
+    """The public parts (rj.BumpStops, rj.ReboundStops, issue 38 item 4): a vehicle composed of
+    them simulates as the flat-key spelling does (the reference), and a bump stop's simulated
+    force at every sample is the closed form k (x - gap) for compression x beyond gap, else 0."""
+    gap, k = [0.01, 0.01, 0.015, 0.015], [1.0e5, 1.0e5, 2.0e5, 2.0e5]
+    flat = rj.paper_vehicle().replace(
+        bump_stop_gap=gap, bump_stop_k=k, rebound_stop_gap=0.03, rebound_stop_k=5.0e4
+    )
+    whole = rj.paper_vehicle().replace(
+        bump_stops=rj.BumpStops(gap=gap, k=k), rebound_stops=rj.ReboundStops(gap=0.03, k=5.0e4)
+    )
+    road = rj.EventRoad(height=0.08, length=0.5, position=0.5)
+    channels = (
+        "seat_acc",
+        *(f"susp_defl_{i}" for i in range(1, 5)),
+        *(f"bump_stop_force_{i}" for i in range(1, 5)),
+    )
+    run = dict(speed=10.0, duration=1.5, dt=0.001, channels=channels)
+    ref = rj.simulate(flat, road, **run)
+    got = rj.simulate(whole, road, **run)
+    for c in channels:
+        np.testing.assert_array_equal(np.asarray(got[c]), np.asarray(ref[c]), err_msg=c)
+    for i in range(4):
+        x = -np.asarray(ref[f"susp_defl_{i + 1}"])  # compression from static equilibrium, m
+        force = np.asarray(ref[f"bump_stop_force_{i + 1}"])
+        assert np.max(x) > gap[i] + 0.005  # the bump engages every corner's stop
+        expected = np.where(x > gap[i], k[i] * (x - gap[i]), 0.0)
+        np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-6 * k[i] * 1e-3)
