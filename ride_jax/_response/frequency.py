@@ -31,7 +31,10 @@ have the same one-sided temporal PSD ``G(f) = G_d(f / v) / v`` (m^2/Hz, ``iso860
 cross-spectrum ``gamma(f / v) G(f)`` with ``gamma`` from ``ride_jax._road.roads.track_coherence``
 (identical: 1, independent: 0, coherent: ``exp(-n / n_coherence)``). So an output ``y`` with
 responses ``a`` to the left track and ``b`` to the right track has the PSD
-``G (|a|^2 + |b|^2 + 2 gamma Re(a conj(b)))``.
+``G (|a|^2 + |b|^2 + 2 gamma Re(a conj(b)))``. Both tracks are solved with one factorisation of
+``Z`` per frequency, as two right-hand sides (``_ldl_solve``), and the stationary response takes
+``gamma`` at its nodes from a Chebyshev series fitted once per road, not per design
+(``_band_coherence``).
 
 **Quadrature (the grid).** ``rms^2 = int_{n_min v}^{n_max v} |W(f)|^2 G_y(f) df`` is integrated in
 ``x = ln f`` by Gauss-Legendre panels (``GRID.order`` points each) between sorted breakpoints:
@@ -765,7 +768,7 @@ def _band_coherence(road, n: jax.Array, track_width) -> jax.Array:
     the road's track width fixed (``for_vehicle``) they are computed once per batch, and each
     design pays a Clenshaw recurrence a node (the isotropic coherence's own quadrature cost 49
     exponentials a node, a third of an isotropic stationary response). The series is used where
-    its tail (the last quarter of its coefficients) is below 1000 eps, which bounds the
+    its tail (the last quarter of its coefficients) is below 1e4 eps, which bounds the
     interpolation error of a smooth coherence (measured: 2e-14 for isotropic tracks 1-2 m
     apart); for any other road (a coherence with a kink, a band too wide for the degree) the
     nodes get ``road.coherence`` itself.
@@ -776,7 +779,7 @@ def _band_coherence(road, n: jax.Array, track_width) -> jax.Array:
     samples = road.coherence(jnp.exp(mid + half * jnp.asarray(nodes)), track_width=track_width)
     coef = jnp.asarray(to_coef) @ samples
     tail = jnp.max(jnp.abs(coef[-(COHERENCE_POINTS // 4) :]))
-    smooth = (tail <= 1e3 * jnp.finfo(coef.dtype).eps) & (half > 0)
+    smooth = (tail <= 1e4 * jnp.finfo(coef.dtype).eps) & (half > 0)
     return jax.lax.cond(
         smooth,
         lambda n: _clenshaw(coef, jnp.clip((jnp.log(n) - mid) / half, -1.0, 1.0)),
