@@ -37,10 +37,12 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import NamedTuple
+import math
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import _programs
 from .._checks import is_concrete
@@ -62,6 +64,7 @@ __all__ = [
     "StaticEquilibrium",
     "as_model",
     "assemble",
+    "assemble_unchecked",
     "channel_names",
     "dof_names",
     "layout",
@@ -71,6 +74,9 @@ __all__ = [
     "static_equilibrium",
     "DesignCheck",
     "design_check",
+    "refuse_invalid",
+    "design_problem",
+    "nan_unless",
     "MIN_NATURAL_FREQUENCY_HZ",
     "MAX_NATURAL_FREQUENCY_HZ",
 ]
@@ -606,26 +612,36 @@ def assemble(vehicle: Vehicle) -> Model:
 
     Returns:
         :class:`Model` in SI units, DOF order :data:`DOF_NAMES`, channel order :data:`CHANNELS`.
-        For an invalid traced design (a non-finite or non-positive mass, stiffness or distance,
-        a negative damping) ``valid`` is False and every matrix is NaN.
+        For an invalid traced design (a field out of range, or a design :func:`design_check`
+        refuses: a static tyre load <= 0, a mode under :data:`MIN_NATURAL_FREQUENCY_HZ`)
+        ``valid`` is False, every array is NaN and so is every derivative through it.
 
     Raises:
         ValueError: for a batch of vehicles (vmap instead), something that is not a Vehicle, or
-            (outside tracing) an invalid field value, named.
+            (outside tracing) an invalid field value or a design that cannot exist, named.
     """
     # One compiled program: eagerly, each of its ~130 small operations would be a separate XLA
     # program compiled on first use.
-    return _programs.call(_assemble, (check_vehicle(vehicle),), one_design=True)
+    v = check_vehicle(vehicle)
+    model = _programs.call(_assemble, (v,), one_design=True)
+    if is_concrete(model.valid) and not bool(model.valid):
+        raise ValueError(f"assemble(): {design_problem(v)}")
+    return model
 
 
-@jax.jit
-def _assemble(v: Vehicle) -> Model:
-    valid = is_valid(v)
-    nan_if_invalid = lambda a: jnp.where(valid, a, jnp.nan)  # noqa: E731
+def assemble_unchecked(vehicle: Vehicle) -> Model:
+    """:func:`assemble` without the design check: the model of whatever values ``vehicle``
+    holds (``valid`` is its field check only), for the structure of the matrices (which
+    entries can be nonzero), never for a response."""
+    return _programs.call(_raw_model_jit, (check_vehicle(vehicle),), one_design=True)
+
+
+def _raw_model(v: Vehicle) -> Model:
+    """The model of ``v`` as its values say, unchecked (``valid`` is the field check only)."""
     lay = layout(v)
     x, y = _corner_geometry(v)
-    e = jax.tree.map(nan_if_invalid, _elements(v, x, y, lay))
-    mats = jax.tree.map(nan_if_invalid, _sum_elements(e, v, lay))
+    e = _elements(v, x, y, lay)
+    mats = _sum_elements(e, v, lay)
     m_inv = (1.0 / jnp.diag(mats.M))[:, None]
     A = state_matrix(mats)
     B = jnp.block(
@@ -636,17 +652,74 @@ def _assemble(v: Vehicle) -> Model:
     return Model(
         matrices=mats,
         elements=e,
-        # Poisoned too: the identity and selection rows would otherwise stay finite.
-        state_space=jax.tree.map(nan_if_invalid, StateSpace(A, B, C_out, D_out)),
+        state_space=StateSpace(A, B, C_out, D_out),
         static=static,
         static_elongation=elongation,
-        corner_x=nan_if_invalid(x),
-        corner_y=nan_if_invalid(y),
-        wheelbase=nan_if_invalid(v.l_front + v.l_rear),
-        track_width=nan_if_invalid(2 * jnp.mean(v.half_track)),
-        valid=valid,
+        corner_x=x,
+        corner_y=y,
+        wheelbase=v.l_front + v.l_rear,
+        track_width=2 * jnp.mean(v.half_track),
+        valid=is_valid(v),
         layout=lay,
     )
+
+
+_raw_model_jit = jax.jit(_raw_model)
+
+
+@jax.custom_jvp
+def nan_unless(valid: jax.Array, a: jax.Array) -> jax.Array:
+    """``a`` where ``valid``, else NaN, and every derivative of it NaN where not ``valid``.
+
+    ``jnp.where(valid, a, nan)`` alone has derivative 0 where invalid: an optimiser would read
+    an impossible design as stationary. Here the tangent is ``da * (1 or NaN)``, linear in
+    ``da``, so forward and reverse mode both give NaN (and exactly ``da`` where valid).
+    """
+    return jnp.where(valid, a, jnp.nan)
+
+
+@nan_unless.defjvp
+def _nan_unless_jvp(primals, tangents):
+    valid, a = primals
+    scale = jnp.where(valid, 1.0, jnp.nan).astype(jnp.result_type(a))
+    return nan_unless(valid, a), tangents[1] * scale
+
+
+def _possible(model: Model) -> jax.Array:
+    """:func:`design_check`'s physical conditions, cheaply: every static tyre load finite and
+    > 0, and every undamped natural frequency within [MIN, MAX]_NATURAL_FREQUENCY_HZ, tested as
+    the positive definiteness (a Cholesky factorisation, no eigen solve) of
+    ``M^-1/2 K M^-1/2 - omega_min^2 I`` and ``omega_max^2 I - M^-1/2 K M^-1/2``."""
+    model = jax.lax.stop_gradient(model)  # a boolean: no derivative to carry
+    load = model.static.tyre_load
+    ok = jnp.all(jnp.isfinite(load) & (load > 0))
+    Kn, finite = _normalised_stiffness(model.matrices)
+    eye = jnp.eye(Kn.shape[-1], dtype=Kn.dtype)
+    Kn = jnp.where(finite, Kn, -eye)  # not positive definite: fails both factorisations
+    w_min = (2 * jnp.pi * MIN_NATURAL_FREQUENCY_HZ) ** 2  # rad^2/s^2
+    w_max = (2 * jnp.pi * MAX_NATURAL_FREQUENCY_HZ) ** 2
+    for shifted in (Kn - w_min * eye, w_max * eye - Kn):
+        ok = ok & jnp.all(jnp.isfinite(jnp.linalg.cholesky(shifted)))  # NaN if not definite
+    return ok & finite
+
+
+def _normalised_stiffness(mats: Matrices) -> tuple[jax.Array, jax.Array]:
+    """``M^-1/2 K M^-1/2`` (symmetrised; M is diagonal), whose eigenvalues are omega^2, and
+    whether it is finite."""
+    inv_sqrt_m = 1.0 / jnp.sqrt(jnp.diagonal(mats.M))
+    Kn = mats.K * inv_sqrt_m[:, None] * inv_sqrt_m[None, :]
+    Kn = 0.5 * (Kn + Kn.T)
+    return Kn, jnp.all(jnp.isfinite(Kn))
+
+
+@jax.jit
+def _assemble(v: Vehicle) -> Model:
+    raw = _raw_model(v)
+    valid = raw.valid & _possible(raw)
+    # Every array NaN for an invalid design, value and derivative (nan_unless): its responses
+    # are NaN, the other designs of a batch untouched.
+    arrays = jax.tree.map(functools.partial(nan_unless, valid), raw._replace(valid=None))
+    return arrays._replace(valid=valid)
 
 
 def as_model(vehicle_or_model: Vehicle | Model) -> Model:
@@ -737,20 +810,126 @@ def checked(vehicle_or_model: Vehicle | Model, what: str) -> Vehicle | Model:
     return check_vehicle(vehicle_or_model, what)
 
 
+def refuse_invalid(vehicle_or_model: Vehicle | Model, result: Any, what: str) -> Any:
+    """The boundary check of every response entry point: ``result`` as is, or a ValueError
+    naming the problem when it is of a concrete single design that cannot exist.
+
+    :func:`assemble` makes every response of an invalid design NaN, so only a result with a
+    non-finite value asks :func:`design_check` why (a valid design costs nothing). A traced
+    design, or a batch, is not refused: each invalid design's values (and derivatives) are NaN,
+    the others untouched.
+
+    Raises:
+        ValueError: ``what`` and the problem (:func:`design_problem`), e.g. "the static tyre
+            load at corner 3 is -512 N, must be > 0".
+    """
+    v = vehicle_or_model
+    leaves = jax.tree.leaves(v)
+    if (
+        not isinstance(v, Vehicle | Model)
+        or (isinstance(v, Vehicle) and v.batch_shape)
+        or (isinstance(v, Model) and jnp.ndim(v.valid) != 0)
+        or not all(map(is_concrete, leaves))
+        or all(_finite_start(leaf) for leaf in jax.tree.leaves(result))
+    ):
+        return result
+    if isinstance(v, Model):
+        if not bool(v.valid):
+            raise ValueError(
+                f"{what}(): this Model is of a design that cannot exist (Model.valid is False); "
+                "ride_jax.design_check of its vehicle says why"
+            )
+        return result
+    check = design_check(v)
+    if not bool(check.ok):
+        raise ValueError(f"{what}(): {design_problem(v, check)}")
+    return result
+
+
+def _finite_start(leaf: Any) -> bool:
+    """False for a concrete inexact array whose first element is not finite (an invalid
+    design's responses are NaN throughout: one element tells)."""
+    if not is_concrete(leaf) or not hasattr(leaf, "dtype") or not jnp.size(leaf):
+        return True
+    if not jnp.issubdtype(leaf.dtype, jnp.inexact):
+        return True
+    # The host copy of a small array is free on CPU; a large one (a history on a GPU) is sliced
+    # on its device instead.
+    first = np.asarray(leaf).flat[0] if leaf.size <= 1 << 20 else leaf[(0,) * leaf.ndim]
+    return bool(np.isfinite(first))
+
+
+def design_problem(vehicle: Vehicle, check: DesignCheck | None = None) -> str:
+    """What is wrong with a concrete single design :func:`design_check` refuses, in one line
+    naming the quantity, its value, the limit and the vehicle field most likely at fault."""
+    v = vehicle
+    c = design_check(v) if check is None else check
+    load = [float(x) for x in jnp.ravel(c.tyre_load)]
+    bad = [i for i, x in enumerate(load) if not (math.isfinite(x) and x > 0)]
+    if bad:
+        i = bad[0]
+        return (
+            f"the static tyre load at corner {i + 1} is {load[i]:.4g} N, must be > 0: the car "
+            f"tips over or a wheel lifts at rest ({_seat_hint(v)})"
+        )
+    f_min, f_max = float(c.min_frequency_hz), float(c.max_frequency_hz)
+    if not f_max <= MAX_NATURAL_FREQUENCY_HZ:
+        name, value = _extreme_field(v, "m_", min)
+        return (
+            f"the highest natural frequency is {f_max:.3g} Hz, must be <= "
+            f"{MAX_NATURAL_FREQUENCY_HZ:.0f} Hz: a mass too small for its stiffness (the "
+            f"smallest mass is {name} = {value:.3g} kg)"
+        )
+    name, value = _extreme_field(v, "k_", min)
+    return (
+        f"the lowest natural frequency is {f_min:.3g} Hz, must be >= {MIN_NATURAL_FREQUENCY_HZ} "
+        f"Hz: a stiffness too small for its mass leaves a mechanism (the smallest stiffness is "
+        f"{name} = {value:.3g} N/m)"
+    )
+
+
+def _seat_hint(v: Vehicle) -> str:
+    """The seat or occupant farthest outside the wheelbase or track of a tipping car, else the
+    fields to check."""
+    front, rear, half = float(v.l_front), float(v.l_rear), float(jnp.max(v.half_track))
+    seats = [("x_seat", "y_seat", float(v.x_seat), float(v.y_seat))]
+    seats += [(f"occupant {o.name!r} x", f"occupant {o.name!r} y", float(o.x), float(o.y))
+              for o in v.occupants]  # fmt: skip
+    worst, hint = 0.0, "check the masses, x_seat/y_seat and the geometry"
+    for x_name, y_name, x, y in seats:
+        if max(x - front, -rear - x) > worst:
+            worst = max(x - front, -rear - x)
+            hint = f"{x_name} = {x:.4g} m, outside the wheelbase -{rear:.4g}..{front:.4g} m"
+        if abs(y) - half > worst:
+            worst = abs(y) - half
+            hint = f"{y_name} = {y:.4g} m, outside the track +-{half:.4g} m"
+    return hint
+
+
+def _extreme_field(v: Vehicle, prefix: str, pick) -> tuple[str, float]:
+    """The vehicle field starting ``prefix`` (``"k_"``, ``"m_"``) with the extreme value."""
+    values = {
+        n: pick(float(x) for x in jnp.ravel(getattr(v, n)))
+        for n in FIELD_NAMES
+        if n.startswith(prefix) and not n.startswith("k_arb")
+    }
+    name = pick(values, key=values.__getitem__)
+    return name, values[name]
+
+
 @jax.jit
 def _design_check(vehicle: Vehicle | Model) -> tuple[jax.Array, ...]:
-    model = as_model(vehicle)
-    M, K = model.matrices.M, model.matrices.K
-    # M is diagonal for this model; M^-1/2 K M^-1/2 is symmetric with eigenvalues omega^2.
-    inv_sqrt_m = 1.0 / jnp.sqrt(jnp.diagonal(M))
-    Kn = K * inv_sqrt_m[:, None] * inv_sqrt_m[None, :]
-    Kn = 0.5 * (Kn + Kn.T)
-    finite_k = jnp.all(jnp.isfinite(Kn))
+    # A Vehicle's own values (an invalid design's loads and frequencies are what a message
+    # reports); a Model is already checked: its valid, and NaN for an invalid design.
+    if isinstance(vehicle, Model):
+        model, ok = vehicle, vehicle.valid
+    else:
+        model = _raw_model(vehicle)
+        ok = model.valid & _possible(model)
+    Kn, finite_k = _normalised_stiffness(model.matrices)
     omega2 = jnp.linalg.eigvalsh(jnp.where(finite_k, Kn, jnp.eye(Kn.shape[0], dtype=Kn.dtype)))
     f_min = jnp.sqrt(jnp.maximum(omega2[0], 0.0)) / (2 * jnp.pi)
     f_min = jnp.where(finite_k & (omega2[0] > 0), f_min, 0.0)
     f_max = jnp.where(finite_k, jnp.sqrt(jnp.maximum(omega2[-1], 0.0)) / (2 * jnp.pi), jnp.inf)
     load = model.static.tyre_load
-    ok = model.valid & jnp.all(jnp.isfinite(load) & (load > 0))
-    ok = ok & (f_min >= MIN_NATURAL_FREQUENCY_HZ) & (f_max <= MAX_NATURAL_FREQUENCY_HZ)
     return tuple(DesignCheck(ok, tyre_load=load, min_frequency_hz=f_min, max_frequency_hz=f_max))

@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import _programs
 from .._vehicle.vehicle import Vehicle
-from .assembly import PAPER_MODE_LABELS, Model, as_model, checked, layout
+from .assembly import PAPER_MODE_LABELS, Model, as_model, checked, layout, refuse_invalid
 
 __all__ = [
     "MODE_LABELS",
@@ -82,7 +82,8 @@ def _entry(program, vehicle: Vehicle | Model, what: str):
     Its outputs are arrays or tuples of arrays, so that the command line can keep the traced
     program on disk (jax.export serialises those without registered classes)."""
     args = (checked(vehicle, what),)
-    return _programs.call(program, args, fingerprint=f"modes.{what}", one_design=True)
+    out = _programs.call(program, args, fingerprint=f"modes.{what}", one_design=True)
+    return refuse_invalid(args[0], out, what)  # a concrete design that cannot exist: ValueError
 
 
 def undamped_modes(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
@@ -197,6 +198,9 @@ def modes(vehicle: Vehicle | Model) -> Modes:
 
     Returns:
         :class:`Modes` (NaN for an invalid traced design).
+
+    Raises:
+        ValueError: for a concrete design that cannot exist (:func:`ride_jax.design_check`).
     """
     fields = _entry(_modes, vehicle, "modes")
     return Modes(*fields, label_names=layout(vehicle).mode_labels)
