@@ -77,8 +77,9 @@ from .._model.assembly import (
     Layout,
     Model,
     as_model,
-    assemble,
+    assemble_unchecked,
     channel_names,
+    refuse_invalid,
 )
 from .._road.roads import ISO8608Road, is_stationary
 from .._vehicle.occupants import Occupant
@@ -175,7 +176,8 @@ def _structure(lay: Layout) -> tuple[np.ndarray, ...]:
             )
             for chain in lay.chains[1:]
         )
-        model = assemble(
+        # Unchecked: random positions may tip the car over, its structure is what counts.
+        model = assemble_unchecked(
             Vehicle(
                 **{name: generic(*((4,) if name in PER_CORNER else ())) for name in FIELD_NAMES},
                 occupants=occupants,
@@ -542,7 +544,8 @@ def frequency_response(
     """
     idx = channel_index(tuple(channels), vehicle)
     check_frequencies(freq_hz)
-    return _frequency_response_jit(vehicle, freq_hz, idx)
+    h = _frequency_response_jit(vehicle, freq_hz, idx)
+    return refuse_invalid(vehicle, h, "frequency_response")
 
 
 def _track_inputs(omega, delay, n_tracks: int) -> tuple:
@@ -599,7 +602,8 @@ def track_response(
         raise ValueError(f"tracks must be one of identical, independent, coherent, got {tracks!r}")
     check_frequencies(freq_hz)
     _check_speed(speed)
-    return _track_response_jit(vehicle, freq_hz, speed, idx, 1 if tracks == "identical" else 2)
+    h = _track_response_jit(vehicle, freq_hz, speed, idx, 1 if tracks == "identical" else 2)
+    return refuse_invalid(vehicle, h, "track_response")
 
 
 def transmissibility(
@@ -903,7 +907,8 @@ def stationary_rms(
     idx, wts = _check_stationary_request(vehicle, road, speed, channels, weightings)
     _check_solver(solver)
     speed = jnp.asarray(speed, dtype=float)
-    return _stationary_rms_jit(vehicle, road, speed, idx, wts, grid, solver)
+    rms = _stationary_rms_jit(vehicle, road, speed, idx, wts, grid, solver)
+    return refuse_invalid(vehicle, rms, "stationary_rms")
 
 
 def stationary_psd(
@@ -928,7 +933,8 @@ def stationary_psd(
     _check_solver(solver)
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
     speed = jnp.asarray(speed, dtype=float)
-    return _stationary_psd_jit(vehicle, road, speed, f, idx, wts, solver)
+    psd = _stationary_psd_jit(vehicle, road, speed, f, idx, wts, solver)
+    return refuse_invalid(vehicle, psd, "stationary_psd")
 
 
 @functools.partial(jax.jit, static_argnames=("idx", "solver"))
@@ -964,7 +970,8 @@ def psd_curves(vehicle, road, freq_hz, *, speed, channel: str, solver: str = REP
     args = (vehicle, road, speed, f)
     fingerprint = ["psd_curves", idx, solver, dataclasses.asdict(GRID)]
     static = dict(idx=idx, solver=solver)
-    return _programs.call(_psd_curves_jit, args, static, fingerprint=fingerprint, one_design=True)
+    out = _programs.call(_psd_curves_jit, args, static, fingerprint=fingerprint, one_design=True)
+    return refuse_invalid(vehicle, out, "psd_curves")
 
 
 @jax.tree_util.register_dataclass
@@ -1057,4 +1064,5 @@ def ride_metrics(
     _check_road(road)
     _check_speed(speed)
     _check_solver(solver)
-    return _ride_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid, solver)
+    m = _ride_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid, solver)
+    return refuse_invalid(vehicle, m, "ride_metrics")

@@ -57,7 +57,14 @@ import numpy as np
 from .._checks import MAX_HISTORY_BYTES, check_channels, check_history_bytes, check_scalar
 from .._comfort.metrics import aw_kernel, vdv_kernel
 from .._comfort.weighting import apply_weighting, check_weighting_dt
-from .._model.assembly import CHANNELS, GRAVITY, SUSP_ELEMENTS, TYRE_ELEMENTS, assemble
+from .._model.assembly import (
+    CHANNELS,
+    GRAVITY,
+    SUSP_ELEMENTS,
+    TYRE_ELEMENTS,
+    assemble,
+    refuse_invalid,
+)
 from .._road.crg import crg_for_vehicle
 from .._road.roads import Road
 from .._road.wheel_inputs import (
@@ -655,7 +662,8 @@ def simulate_nonlinear(
         flat, road, key, speed, dt, n=n, index=index, grid=grid, substeps=substeps
     )
     Y, U = _unflatten((Y, U), shape)
-    return t, {c: Y[..., i] for i, c in enumerate(channels)}, U
+    out = t, {c: Y[..., i] for i, c in enumerate(channels)}, U
+    return refuse_invalid(vehicle, out, "simulate")  # a concrete impossible design: ValueError
 
 
 def simulate_metrics_nonlinear(
@@ -709,10 +717,11 @@ def simulate_metrics_nonlinear(
         substeps=substeps,
     )
     rms, peak = _unflatten((rms, peak), shape)
-    return (
+    out = (
         {c: rms[..., i] for i, c in enumerate(channels)},
         {c: peak[..., i] for i, c in enumerate(channels)},
     )
+    return refuse_invalid(vehicle, out, "simulate_metrics")
 
 
 # --- time-domain design objectives ---------------------------------------------------------------

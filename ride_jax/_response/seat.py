@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._comfort.weighting import check_frequencies
-from .._model.assembly import Model, as_model, layout
+from .._model.assembly import Model, as_model, layout, refuse_invalid
 from .._road.roads import ISO8608Road, is_stationary
 from .._vehicle.vehicle import Vehicle
 from .frequency import GRID, Grid, stationary_rms
@@ -115,7 +115,8 @@ def seat_transmissibility(
     """
     check_frequencies(freq_hz)
     _check_occupant(vehicle, occupant)
-    return _transmissibility_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
+    t = _transmissibility_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
+    return refuse_invalid(vehicle, t, "seat_transmissibility")
 
 
 @functools.partial(jax.jit, static_argnames=("occupant",))
@@ -153,7 +154,8 @@ def apparent_mass(vehicle: Vehicle | Model, freq_hz, *, occupant: str = "driver"
     """
     check_frequencies(freq_hz)
     _check_occupant(vehicle, occupant)
-    return _apparent_mass_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
+    m = _apparent_mass_jit(vehicle, jnp.asarray(freq_hz, dtype=float), occupant)
+    return refuse_invalid(vehicle, m, "apparent_mass")
 
 
 def _log_gain(model: Model, x: jax.Array, occupant: str = "driver", eliminate: bool = False):
@@ -210,7 +212,7 @@ def seat_resonance(
         traced design.
     """
     _check_occupant(vehicle, occupant)
-    return resonance_jit(vehicle, occupant)
+    return refuse_invalid(vehicle, resonance_jit(vehicle, occupant), "seat_resonance")
 
 
 def _check_occupant(vehicle, occupant: str) -> None:
@@ -292,4 +294,5 @@ def seat_metrics(
     from .._checks import check_positive
 
     check_positive("speed", speed, "m/s")
-    return _seat_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid)
+    m = _seat_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid)
+    return refuse_invalid(vehicle, m, "seat_metrics")

@@ -45,7 +45,7 @@ from .._checks import (
     check_scalar,
     is_concrete,
 )
-from .._model.assembly import Model, as_model, assemble, channel_names, layout
+from .._model.assembly import Model, as_model, assemble, channel_names, layout, refuse_invalid
 from .._road.crg import crg_for_vehicle
 from .._road.roads import Road
 from .._road.wheel_inputs import (
@@ -403,7 +403,8 @@ def simulate(
     )
     Y = _unflatten(Y, shape)
     U = _unflatten(U, shape)
-    return Response(t=t, channels={c: Y[..., i] for i, c in enumerate(channels)}, road=U)
+    response = Response(t=t, channels={c: Y[..., i] for i, c in enumerate(channels)}, road=U)
+    return refuse_invalid(vehicle, response, "simulate")
 
 
 # --- streaming metrics -------------------------------------------------------------------------
@@ -714,7 +715,8 @@ def simulate_metrics(
         shared=_uniform_wheelbase(flat),
     )
     rms, peak = _unflatten((rms, peak), shape)
-    return Metrics(
+    metrics = Metrics(
         rms={c: rms[..., i] for i, c in enumerate(channels)},
         peak={c: peak[..., i] for i, c in enumerate(channels)},
     )
+    return refuse_invalid(vehicle, metrics, "simulate_metrics")

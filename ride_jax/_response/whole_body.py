@@ -33,7 +33,7 @@ import numpy as np
 from .. import _programs
 from .._checks import check_positive, is_concrete
 from .._comfort.metrics import comfort_band, signal_report, total_value
-from .._model.assembly import as_model
+from .._model.assembly import as_model, refuse_invalid
 from .._road.roads import is_stationary
 from .frequency import (
     GRID,
@@ -172,7 +172,8 @@ def whole_body_metrics(
     _check_road(road)
     _check_speed(speed)
     _check_solver(solver)
-    return _whole_body_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid, solver)
+    m = _whole_body_metrics_jit(vehicle, road, jnp.asarray(speed, dtype=float), grid, solver)
+    return refuse_invalid(vehicle, m, "whole_body_metrics")
 
 
 @functools.partial(jax.jit, static_argnames=("grid", "solver"))
@@ -256,9 +257,10 @@ def stationary_comfort(
     args = (vehicle, road, jnp.asarray(speed, dtype=float))
     fingerprint = ["stationary_comfort", dataclasses.asdict(grid), solver]
     static = dict(grid=grid, solver=solver)
-    return _programs.call(
+    out = _programs.call(
         _stationary_comfort_jit, args, static, fingerprint=fingerprint, one_design=True
     )
+    return refuse_invalid(vehicle, out, "stationary_comfort")
 
 
 def axis_keys(aw: Mapping[str, float]) -> dict:
