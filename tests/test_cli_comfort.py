@@ -100,11 +100,12 @@ def test_seat_floor_lift_off_keys(capsys, tmp_path):
 
 
 def test_text_warns_once(capsys):
-    code, out, _ = run(capsys, "comfort", "--road", "iso8608:D")
+    code, out, err = run(capsys, "comfort", "--road", "iso8608:D")
     assert code == 0
-    assert out.count("warning:") == 1 and "no Annex C verdict" in out
-    code, out, _ = run(capsys, "comfort", "--road", "iso8608:A")
-    assert "warning:" not in out
+    # On stderr, as with --json: stdout is the report (issue 39).
+    assert err.count("warning:") == 1 and "warning:" not in out and "no Annex C verdict" in out
+    code, out, err = run(capsys, "comfort", "--road", "iso8608:A")
+    assert "warning:" not in out + err
 
 
 @pytest.mark.parametrize(

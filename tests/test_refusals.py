@@ -123,6 +123,12 @@ CASES: dict[str, Case] = {
         "the 1e+10 limit",
         process=False,
     ),
+    "sweep_time_metric_on_iso_road": Case(
+        ("sweep", "--n", "100000", "--duration", "1e5", "--metrics", "seat_acc_rms", *VARY),
+        REFUSED,
+        "--duration / --dt = 5e+07 time steps would store 25.6 GB",
+        process=False,
+    ),
     "profile_size": Case(
         ("road", "--profile", "huge.csv"),
         REFUSED,
@@ -222,6 +228,15 @@ CASES: dict[str, Case] = {
         REFUSED,
         "--t-start must be >= 0 s and finite, got -1.0",
         process=False,
+    ),
+    # the nonlinear (semi-active) run with a tyre that pulls: the warning names the tyre
+    "semi_active_lift_off": Case(
+        ("simulate", "--road", "iso8608:F:1", "--speed-kmh", "100", "--duration", "1")
+        + ("--set", "semi_active=skyhook", "--set", "c_sky=2000", "--set", "c_min=300")
+        + ("--set", "c_max=4000", "--out", "sa.csv"),
+        0,
+        "ride-jax simulate: warning: the tyre is in tension ",
+        ("sa.csv",),
     ),
     # a lift-off warning (class F at 100 km/h): on stderr in text mode, as with --json
     "warning_on_stderr": Case(
@@ -476,6 +491,14 @@ def test_lift_off_warning_names_the_tyre_in_a_nonlinear_run():
     assert "linear" not in nonlinear.replace("tyre_lift_off", "")
     assert nonlinear.startswith("warning: the tyre is in tension 2 % of the time at corner 2")
     assert nonlinear.endswith("set tyre_lift_off = true")
+
+
+def test_semi_active_run_does_not_call_itself_linear(runs):
+    run, case = runs["semi_active_lift_off"], CASES["semi_active_lift_off"]
+    assert run.status == 0, run.stderr
+    (line,) = [ln for ln in run.stderr.splitlines() if "warning" in ln]
+    assert line.startswith(case.line) and "linear" not in line.replace("tyre_lift_off", "")
+    assert run.left == list(case.left)
 
 
 def test_text_report_says_inside_the_caution_zone(capsys):

@@ -485,6 +485,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         metrics = (*DEFAULT_METRICS, "feasible")
     else:
         metrics = ("seat_acc_rms", "head_acc_rms", "seat_acc_peak", "head_acc_peak")
+    from .._design.columns import _is_time_domain
+
+    if iso and any(_is_time_domain(m) for m in metrics):  # simulated on an ISO road too
+        _check_sweep_work(args.n, args.duration, args.dt)
     problem = None
     if "feasible" in metrics:
         if args.problem:
