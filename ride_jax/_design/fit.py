@@ -39,7 +39,7 @@ from .._road.crg import crg_for_vehicle
 from .._road.roads import Road
 from .._road.wheel_inputs import wheel_inputs as road_wheel_inputs
 from .._vehicle.vehicle import Vehicle, paper_vehicle
-from .space import Parameter, parameters, to_design
+from .space import Parameter, from_design, parameters, to_design
 
 __all__ = ["FitResult", "fit", "CORRELATION_WARNING"]
 
@@ -61,7 +61,9 @@ class FitResult:
         reason: the solver's word on how it stopped ("converged", "max_steps_reached", ...).
         steps: solver steps taken.
         vehicle: the base vehicle with the estimates set.
-        t: (n,) times, s; ``measured`` and ``fitted``: {channel: (n,) history}.
+        t: (n,) times, s.
+        measured: {channel: (n,) measured history}, the channel's unit.
+        fitted: {channel: (n,) history of the fitted vehicle}.
         warnings: one line per parameter pair with ``|correlation| > 0.95`` and per estimate
             at a bound.
     """
@@ -322,13 +324,18 @@ def fit(
         t: (n,) sample times, s, equally spaced from 0.
         vehicle: base design; its other fields stay fixed (default: the paper's vehicle). Its
             current values start the search (clipped 1 % inside the bounds).
-        road, speed, key: the road driven (as for :func:`ride_jax.simulate`), speed in m/s; or
-        wheel_inputs: (n, 4) measured road heights under the wheels at ``t``, m.
+        road: the road driven (as for :func:`ride_jax.simulate`); or give ``wheel_inputs``.
+        speed: forward speed on ``road``, m/s.
+        key: JAX PRNG key of an ISO 8608 road.
+        wheel_inputs: (n, 4) measured road heights under the wheels at ``t``, m (instead of
+            ``road``).
         t_start: residuals from this time on, s (skips a lead-in).
         weights: {channel: weight} replacing ``1 / r.m.s.`` of the measured channel.
         max_steps: Levenberg-Marquardt steps at most.
-        rtol, atol: the solver's tolerances on the step in ``z`` and on the cost.
-        progress: called on the host with the cost ``|r|^2 / 2`` at each evaluation.
+        rtol: the solver's relative tolerance on the step in ``z`` and on the cost.
+        atol: its absolute tolerance on the same.
+        progress: called on the host with the cost ``|r|^2 / 2`` at each evaluation (a
+            static argument: each new function compiles the program again).
 
     Returns:
         :class:`FitResult`.
@@ -373,8 +380,6 @@ def fit(
             for p in params
         ]
     )
-    from .space import from_design
-
     z0 = from_design(jnp.asarray(start), lower, upper, log)
     data = {
         "U": jnp.asarray(U),
