@@ -705,16 +705,7 @@ def simulate_metrics_nonlinear(
     k_start = int(math.ceil(t_start / dt - 1e-9))
     index = tuple(ALL_CHANNELS.index(c) for c in channels)
     rms, peak = _metrics_jit(
-        flat,
-        road,
-        key,
-        speed,
-        dt,
-        k_start,
-        n=n,
-        index=index,
-        grid=grid,
-        substeps=substeps,
+        flat, road, key, speed, dt, k_start, n=n, index=index, grid=grid, substeps=substeps
     )
     rms, peak = _unflatten((rms, peak), shape)
     out = (
@@ -781,17 +772,8 @@ def nonlinear_objectives(
             comfort weighting (``1 / (2 dt) < 80 Hz``: :func:`check_weighting_dt`).
     """
     check_weighting_dt(dt)
-    m = time_metrics(
-        vehicle,
-        road,
-        speed=speed,
-        duration=duration,
-        dt=dt,
-        key=key,
-        t_start=t_start,
-        max_step=max_step,
-        lift_off_width=lift_off_width,
-    )
+    run = dict(speed=speed, duration=duration, dt=dt, key=key, max_step=max_step)
+    m = time_metrics(vehicle, road, **run, t_start=t_start, lift_off_width=lift_off_width)
     # The worst corner of each per-corner metric: one scalar objective per design.
     worst = {"tyre_load_min": jnp.min}
     out = {}
@@ -877,15 +859,9 @@ def time_metrics(
             ``lift_off_width <= 0``.
     """
     lift_off_width = check_scalar("lift_off_width", lift_off_width, "pos", "")
-    t, ch, _ = simulate_nonlinear(
-        vehicle,
-        road,
-        speed=speed,
-        duration=duration,
-        dt=dt,
-        key=key,
-        max_step=max_step,
-    )  # all channels: the same compiled program as a default simulate() of the same run
+    run = dict(speed=speed, duration=duration, dt=dt, key=key, max_step=max_step)
+    # All channels: the same compiled program as a default simulate() of the same run.
+    t, ch, _ = simulate_nonlinear(vehicle, road, **run)
     n = ch["seat_acc"].shape[-1]
     dt = float(dt)
     if not 0.0 <= float(t_start) <= (n - 1) * dt:
