@@ -106,3 +106,21 @@ def test_bad_input():
         rj.seat_metrics(v, rj.iso8608_road("C"), speed=-1.0)
     with pytest.raises(ValueError):
         rj.seat_transmissibility(v, -1.0)
+
+
+@pytest.mark.parametrize("c_seat", [50.0, 300.0, 2000.0])
+def test_table_resonance_by_elimination_is_the_dense_peak(c_seat):
+    # A table's resonance takes T by elimination in its Newton steps too (issue 41): the peak
+    # of the full reference model's seat / floor ratio on a dense grid, and seat_resonance's.
+    from ride_jax._model.assembly import as_model
+    from ride_jax._response.seat import table_resonance
+
+    v = rj.paper_vehicle().replace(c_seat=c_seat)
+    f_res, peak = (float(x) for x in jax.jit(table_resonance)(as_model(v)))
+    f = np.linspace(0.97 * f_res, 1.03 * f_res, 20_001)
+    ratio, _ = _reference_ratio(v, f)
+    assert f_res == pytest.approx(f[np.argmax(ratio)], abs=2 * (f[1] - f[0]))
+    assert peak == pytest.approx(ratio.max(), rel=1e-8)
+    solve_res, solve_peak = (float(x) for x in rj.seat_resonance(v))
+    assert f_res == pytest.approx(solve_res, rel=1e-10)
+    assert peak == pytest.approx(solve_peak, rel=1e-10)

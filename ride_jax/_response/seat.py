@@ -58,7 +58,8 @@ def _chain_response(
     elementwise over the frequencies, instead of LAPACK's solve per frequency: with it for the
     241-point search, the resonance ran 8-10x faster. Its derivatives compile into larger
     programs than the solve's (the Newton steps differentiate it twice: 2.8 -> 7.0 s for the
-    resonance's gradient on jaxlib 0.9.2), so only the search, which takes none, uses it.
+    resonance's gradient on jaxlib 0.9.2), so the resonance's derivative
+    (:func:`_resonance`, ``eliminate_newton=False``) keeps the solve.
     """
     chain = model.layout.chain(occupant)
     block = np.array(chain.dofs)  # body segments, then the seat mass (last)
@@ -162,11 +163,17 @@ def _log_gain(model: Model, x: jax.Array, occupant: str = "driver", eliminate: b
     return jnp.log(jnp.abs(_chain_response(model, jnp.exp(x), occupant, eliminate=eliminate)) ** 2)
 
 
-def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.Array]:
+def _resonance(
+    model: Model, occupant: str = "driver", eliminate_newton: bool = False
+) -> tuple[jax.Array, jax.Array]:
     """``(frequency Hz, peak |T|)``: grid maximum, then Newton steps on d ln|T|^2 / d ln f = 0.
 
     The start is a stop-gradient; the Newton steps carry the derivative of the converged peak
     (implicit function theorem), so the result is differentiable in every vehicle field.
+    ``eliminate_newton`` (static): the Newton steps and the peak also take ``T`` by elimination
+    (:func:`_chain_response`), elementwise, instead of LAPACK's solve: for a table's value
+    (a sweep's columns, not differentiated), where the solve's batched 3 x 3 calls under
+    ``vmap`` cost more than the rest of the search; equal to round-off.
     """
     grid = np.linspace(np.log(_SEARCH_HZ[0]), np.log(_SEARCH_HZ[1]), _SEARCH_POINTS)
     gain = _log_gain(model, jnp.asarray(grid), occupant, eliminate=True)  # no derivative
@@ -174,7 +181,10 @@ def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.A
     x0 = jax.lax.stop_gradient(jnp.asarray(grid)[jnp.argmax(gain)])
 
     def slope(x):  # d ln|T|^2 / d ln f, forward mode (a scalar in, a scalar out)
-        return jax.jvp(lambda y: _log_gain(model, y, occupant), (x,), (jnp.ones_like(x),))[1]
+        def gain(y):
+            return _log_gain(model, y, occupant, eliminate=eliminate_newton)
+
+        return jax.jvp(gain, (x,), (jnp.ones_like(x),))[1]
 
     def newton(x, _):
         # Forward over forward rather than reverse over reverse: in the sweep's chunks 9 %
@@ -187,12 +197,18 @@ def _resonance(model: Model, occupant: str = "driver") -> tuple[jax.Array, jax.A
 
     x, _ = jax.lax.scan(newton, x0, None, length=_NEWTON_STEPS)
     f = jnp.exp(x)
-    return f, jnp.abs(_chain_response(model, f, occupant))
+    return f, jnp.abs(_chain_response(model, f, occupant, eliminate=eliminate_newton))
 
 
 @functools.partial(jax.jit, static_argnames=("occupant",))
 def resonance_jit(vehicle, occupant="driver"):
     return _resonance(as_model(vehicle), occupant)
+
+
+def table_resonance(model: Model) -> tuple[jax.Array, jax.Array]:
+    """The driver's :func:`seat_resonance` of an assembled model for a table's value: the Newton
+    steps by elimination too (``_resonance``'s ``eliminate_newton``); plain jnp (vmap)."""
+    return _resonance(model, "driver", eliminate_newton=True)
 
 
 def seat_resonance(
