@@ -990,29 +990,14 @@ def _comfort_resonance(vehicle, r: _MethodResult) -> tuple[float, float, float]:
     return f_res, t_peak, f_seat
 
 
-def _comfort_report(args, vehicle, road, speed: float, r: _MethodResult) -> tuple[dict, Any]:
-    """The ``--json`` report of one method's result (its keys in their order), and the
-    lift-off warning line (or None)."""
+def _comfort_seat_head(args, vehicle, road, speed: float, r: _MethodResult) -> tuple:
+    """Complete the seat and head entries of ``r`` (in place, keys in their order): the seat's
+    Annex C bands, its three axes, resonance and SEAT factor; the head's null verdict. Returns
+    the exposure entry, the occupied seat's resonance (Hz) and the seat pan's mode (Hz)."""
     import math
 
-    import numpy as np
+    from .._comfort.metrics import comfort_band
 
-    from .._comfort.metrics import comfort_band, griffin_assessment
-    from .._response.lift_off import (
-        lift_off_probability,
-        lift_off_warning,
-        travel_exceedance_probability,
-    )
-    from .._vehicle.vehicle import has_nonlinear
-
-    out: dict[str, Any] = {
-        "road": args.road,
-        "speed_kmh": args.speed_kmh,
-        "tracks": args.tracks,
-        "method": args.method,
-    }
-    if has_nonlinear(vehicle):  # which model the numbers come from
-        out["solver"] = "linearised" if args.method == "frequency" else "nonlinear"
     seat, head, floor = r.seat, r.head, r.floor
     band = comfort_band(seat["aw"])
     seat["band"] = band.main
@@ -1030,6 +1015,32 @@ def _comfort_report(args, vehicle, road, speed: float, r: _MethodResult) -> tupl
         seat_factor=seat["aw"] / floor["aw"] if floor["aw"] > 0 else math.nan,
         seat_pan_mode_hz=f_seat,
     )
+    return whole_body, f_res, f_seat
+
+
+def _comfort_report(args, vehicle, road, speed: float, r: _MethodResult) -> tuple[dict, Any]:
+    """The ``--json`` report of one method's result (its keys in their order), and the
+    lift-off warning line (or None)."""
+    import numpy as np
+
+    from .._comfort.metrics import griffin_assessment
+    from .._response.lift_off import (
+        lift_off_probability,
+        lift_off_warning,
+        travel_exceedance_probability,
+    )
+    from .._vehicle.vehicle import has_nonlinear
+
+    out: dict[str, Any] = {
+        "road": args.road,
+        "speed_kmh": args.speed_kmh,
+        "tracks": args.tracks,
+        "method": args.method,
+    }
+    if has_nonlinear(vehicle):  # which model the numbers come from
+        out["solver"] = "linearised" if args.method == "frequency" else "nonlinear"
+    seat, head, floor = r.seat, r.head, r.floor
+    whole_body, f_res, f_seat = _comfort_seat_head(args, vehicle, road, speed, r)
     ratio = r.force / r.static
     p_lift = np.asarray(lift_off_probability(ratio), dtype=float)
     travel_p = None
