@@ -283,15 +283,7 @@ def read_input_bytes(path: str | os.PathLike, *, what: str, max_bytes: int | Non
     except OSError as err:
         raise ValueError(f"{what} {str(path)!r} cannot be read: {err.strerror}") from None
     try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "not a regular file"
-            raise ValueError(f"{what} {str(path)!r} is {kind}; give a file")
-        if info.st_size > max_bytes:
-            raise ValueError(
-                f"{what} {str(path)!r} is {info.st_size / 1024**2:.1f} MiB, larger than the "
-                f"{limit} allowed"
-            )
+        _check_file_stat(os.fstat(fd), path, what, max_bytes)
         with os.fdopen(fd, "rb", closefd=False) as fh:
             data = fh.read(max_bytes + 1)
     except OSError as err:
@@ -315,6 +307,12 @@ def check_input_file(path: str | os.PathLike, *, what: str, max_bytes: int | Non
         info = os.stat(path)
     except OSError as err:
         raise ValueError(f"{what} {str(path)!r} cannot be read: {err.strerror}") from None
+    _check_file_stat(info, path, what, max_bytes)
+    return path
+
+
+def _check_file_stat(info: os.stat_result, path, what: str, max_bytes: int) -> None:
+    """A regular file (not a FIFO, which would block a read) of at most ``max_bytes``."""
     if not stat.S_ISREG(info.st_mode):
         kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "not a regular file"
         raise ValueError(f"{what} {str(path)!r} is {kind}; give a file")
@@ -323,7 +321,6 @@ def check_input_file(path: str | os.PathLike, *, what: str, max_bytes: int | Non
             f"{what} {str(path)!r} is {info.st_size / 1024**2:.1f} MiB, larger than the "
             f"{max_bytes / 1024**2:.0f} MiB allowed"
         )
-    return path
 
 
 def toml_value(value: Any) -> str:

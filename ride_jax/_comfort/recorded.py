@@ -23,7 +23,7 @@ import numpy as np
 
 from .exposure import AXIS_WEIGHTINGS, signal_exposure_assessment
 from .metrics import comfort_band, signal_report, total_value
-from .weighting import WEIGHTING_BAND_HZ
+from .weighting import MAX_WEIGHTING_DT, WEIGHTING_BAND_HZ, carries_weighting_band
 
 __all__ = ["MIN_RECORD_S", "SIGNAL_AXES", "check_record", "read_signal", "signal_comfort"]
 
@@ -108,12 +108,12 @@ def check_record(t, signals: dict, source: str = "signal") -> tuple[np.ndarray, 
             f"{source}: column t spans {duration:.4g} s; an ISO 2631-1 evaluation needs at "
             f"least {MIN_RECORD_S:g} s"
         )
-    limit = 1.0 / (2.0 * WEIGHTING_BAND_HZ)
-    if not dt <= limit * (1 + 1e-12):
+    if not carries_weighting_band(dt):
         raise ValueError(
             f"{source}: column t steps {dt:.4g} s ({1 / dt:.4g} Hz): its Nyquist frequency "
             f"{0.5 / dt:.4g} Hz is below {WEIGHTING_BAND_HZ:g} Hz, the top of ISO 2631-1's "
-            f"weighting band (a step of at most {limit:g} s, {2 * WEIGHTING_BAND_HZ:g} Hz)"
+            f"weighting band (a step of at most {MAX_WEIGHTING_DT:g} s, "
+            f"{2 * WEIGHTING_BAND_HZ:g} Hz)"
         )
     return t, out, dt
 

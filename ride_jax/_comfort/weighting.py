@@ -183,12 +183,21 @@ def _min_decay_rate(name: str) -> float:
 WEIGHTING_BAND_HZ = 80.0
 
 
+# The longest sample step whose Nyquist frequency reaches the band: 1 / (2 x 80 Hz) = 6.25 ms.
+MAX_WEIGHTING_DT = 1.0 / (2.0 * WEIGHTING_BAND_HZ)
+
+
+def carries_weighting_band(dt: float) -> bool:
+    """Whether samples ``dt`` apart carry ISO 2631-1's weighting band (``1 / (2 dt) >= 80 Hz``)."""
+    return dt <= MAX_WEIGHTING_DT * (1 + 1e-12)
+
+
 def check_weighting_dt(dt, name: str = "dt") -> float:
     """``dt`` if its samples can carry ISO 2631-1's weighting band (``1 / (2 dt) >= 80 Hz``),
     else a ``ValueError`` naming ``name`` (``"--dt"`` at the command line)."""
     dt = float(dt)
-    limit = 1.0 / (2.0 * WEIGHTING_BAND_HZ)
-    if not dt <= limit * (1 + 1e-12):
+    limit = MAX_WEIGHTING_DT
+    if not carries_weighting_band(dt):
         raise ValueError(
             f"{name} must be <= {limit:g} s for a time-domain comfort value (its Nyquist "
             f"frequency 1/(2 {name}) must reach {WEIGHTING_BAND_HZ:g} Hz, the top of ISO "
