@@ -25,12 +25,16 @@ motion are
 The anti-roll bars are torsion elements on the axle roll angle
 ``(deflection_right - deflection_left) / track`` with stiffness in N m/rad.
 
-**Invalid designs.** Inside ``jax.jit``/``vmap`` the vehicle's values cannot be checked, so
-:func:`assemble` computes ``valid`` (:func:`ride_jax._vehicle.vehicle.is_valid`) and replaces the
-matrices
-and element values of an invalid design by NaN: every response of that design is then NaN, and the
-other designs of a batch are untouched. Outside tracing the :class:`~ride_jax.Vehicle` constructor
-raises a ``ValueError`` first.
+**Invalid designs.** A design is valid when every field obeys its rule
+(:func:`ride_jax._vehicle.vehicle.is_valid`) and it can exist (:func:`design_check`: every static
+tyre load > 0, every undamped mode within 0.01 Hz..1 MHz; tested in :func:`assemble` by two
+Cholesky factorisations, no eigen solve). Inside ``jax.jit``/``vmap`` the values cannot be
+checked, so :func:`assemble` computes ``valid`` and passes every array of the model through
+:func:`nan_unless`: an invalid design's matrices, and so every response of it, are NaN, and so is
+every derivative (``jnp.where`` alone would give 0, a stationary point to an optimiser); the
+other designs of a batch are untouched. For a concrete single design the response entry points
+raise a ``ValueError`` naming the problem (:func:`refuse_invalid`), as the
+:class:`~ride_jax.Vehicle` constructor does for a field out of range.
 """
 
 from __future__ import annotations
@@ -787,7 +791,8 @@ def design_check(vehicle: Vehicle | Model) -> DesignCheck:
     positive definite with every undamped natural frequency >= :data:`MIN_NATURAL_FREQUENCY_HZ`
     (``k_susp = 1e-30`` N/m leaves a 0 Hz mechanism, whose damping ratio and damped frequency
     are round-off: -15, 1e13). With M, K positive definite and C positive semi-definite the
-    model is then stable, so damping ratios are >= 0. Uses ``eigh`` only (runs on every backend).
+    model is then stable, so damping ratios are >= 0. ``ok`` is :func:`assemble`'s ``valid``
+    (Cholesky factorisations); the reported frequencies come from ``eigvalsh`` (every backend).
 
     Arguments:
         vehicle: a :class:`Vehicle` or its :class:`Model` (batch axes allowed under ``vmap``).
