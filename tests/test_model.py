@@ -99,7 +99,7 @@ vehicles = st.builds(
     half_track=corner(0.4, 1.0),
     x_seat=positive(-1.0, 1.0),
     y_seat=positive(-0.6, 0.6),
-)
+).filter(lambda v: bool(rj.design_check(v).ok))  # a car that stands: every tyre load > 0
 
 
 @settings(max_examples=40, deadline=None)
