@@ -453,15 +453,23 @@ def test_the_psd_figures_program_is_traced_once_per_machine(watch_exported_calls
 
 
 def test_ride_metrics_assembles_the_model_once(monkeypatch):
+    from ride_jax import _programs
     from ride_jax._model import assembly as _model
 
     F._patterns(layout(rj.paper_vehicle()))  # cached once per process; warm it first
+    # The assembly is a jitted program of its own, called through ride_jax._programs (its trace
+    # may be cached by an earlier test, so the count is of calls, not of traces).
     calls = []
-    real = _model._elements
-    monkeypatch.setattr(_model, "_elements", lambda *a: calls.append(1) or real(*a))
+    real = _programs.call
+
+    def call(jitted, *args, **kwargs):
+        calls.append(jitted is _model._assemble)
+        return real(jitted, *args, **kwargs)
+
+    monkeypatch.setattr(_programs, "call", call)
     grid = F.Grid(n_base=15)  # a grid no other test uses, so this call traces afresh
     m = rj.ride_metrics(rj.paper_vehicle(), iso8608_road("C"), speed=20.0, grid=grid)
-    assert len(calls) == 1
+    assert sum(calls) == 1
     assert np.isfinite(float(m.seat_aw))
 
 

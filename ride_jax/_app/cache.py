@@ -267,6 +267,7 @@ def exported_call(
     """
     import jax
     import jaxlib
+    from jax._src import core as jax_core
 
     from .._checks import is_concrete
 
@@ -274,7 +275,11 @@ def exported_call(
     # The program takes the arguments' leaves, so their classes (a Vehicle, a road) need no
     # serialisation of their own: the tree structure is part of the key instead.
     leaves, tree = jax.tree.flatten(args)
-    concrete = all(map(is_concrete, leaves))
+    # Concrete arguments inside someone else's trace (a jax.eval_shape or jit that closes over a
+    # concrete design) are a nested call: no options of its own (jax refuses compiler_options on
+    # a nested jit), nothing exported. jax has no public "at top level" query; trace_state_clean
+    # is what jit itself asks (jax 0.9.2 and 0.12.1 alike).
+    concrete = all(map(is_concrete, leaves)) and jax_core.trace_state_clean()
     if fingerprint is None or not cache or not concrete:
         if concrete and compiler_options:
             options = tuple(sorted(compiler_options.items()))
