@@ -5,7 +5,6 @@ imports its module on first use.
 """
 
 from ._app.cache import enable_compilation_cache as enable_compilation_cache
-from ._app.xla_cpu import set_xla_cpu_flags as set_xla_cpu_flags
 from ._app.plot import plot_comfort as plot_comfort
 from ._app.plot import plot_modes as plot_modes
 from ._app.plot import plot_optimisation_history as plot_optimisation_history
@@ -20,6 +19,7 @@ from ._app.plot_nonlinear import plot_damper_curve as plot_damper_curve
 from ._app.plot_nonlinear import plot_nonlinear_events as plot_nonlinear_events
 from ._app.reproduce import table3 as table3
 from ._app.reproduce import table5 as table5
+from ._app.xla_cpu import set_xla_cpu_flags as set_xla_cpu_flags
 from ._comfort.exposure import EU_A8_ACTION as EU_A8_ACTION
 from ._comfort.exposure import EU_A8_LIMIT as EU_A8_LIMIT
 from ._comfort.exposure import EU_VDV_ACTION as EU_VDV_ACTION
@@ -59,7 +59,8 @@ from ._comfort.weighting import weighting_response as weighting_response
 from ._comfort.weighting import weighting_state_space as weighting_state_space
 from ._design.batch import evaluate as evaluate
 from ._design.columns import COMFORT_BAND_NAMES as COMFORT_BAND_NAMES
-from ._design.fit import FitResult as FitResult, fit as fit  # model calibration
+from ._design.fit import FitResult as FitResult  # model calibration
+from ._design.fit import fit as fit
 from ._design.optimise import OptimisationNaNError as OptimisationNaNError
 from ._design.optimise import OptimiseResult as OptimiseResult
 from ._design.optimise import ParetoFront as ParetoFront

@@ -177,6 +177,7 @@ def test_jax_rebuilds_pass_unchecked_and_gradients_are_vehicles():
     np.testing.assert_array_equal(g.k_susp, [-2e5] * 4)
     np.testing.assert_array_equal(g.bump_stop_k, [-15000.0] * 4)
     assert float(g.m_sprung) == 3.0 and float(jnp.sum(g.c_susp)) == 0.0
+
     # A nonlinear function: closed form gap / (2 sqrt(m)) and a central difference (step
     # sqrt(eps) x scale) agree with the gradient a Vehicle carries.
     def f2(w):
