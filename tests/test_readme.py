@@ -28,7 +28,10 @@ SMALL = (
     (r"--duration \d+", "--duration 8"),
 )
 # Commands another test already runs in full with the same options: here only parsed (time).
-RUN_ELSEWHERE = {"reproduce": "tests/test_cli.py::test_reproduce_json_and_files"}
+RUN_ELSEWHERE = {
+    "reproduce": "tests/test_cli.py::test_reproduce_json_and_files",
+    "fit": "tests/test_fit.py::test_cli_fit_json_vehicle_file_and_plot",  # compiles for ~40 s
+}
 # Each optimise run compiles the optimiser (tens of seconds): the first one runs (one start), the
 # variants after it are parsed only; tests/test_optimise.py runs such options itself.
 _PARSE = (
