@@ -11,7 +11,11 @@ The architecture issue (#38) moves every module; its numbers must not move. Befo
 frequency and time methods), a 64-design ``sweep`` table, ``optimise --json`` and a nonlinear
 ``simulate`` CSV, each in a fresh process, and writes their outputs to the folder. ``compare``
 walks every number of every output (JSON leaves, CSV cells) and prints the worst relative
-difference per file; it exits 1 if any exceeds the tolerance or a key or column is missing.
+difference per file; it exits 1 if any exceeds the tolerance or a key or column is missing. A
+number that is itself a difference of nearly equal ones (reproduce's ``rel_diff_*`` against the
+paper, an active constraint's ``value - limit`` at the optimum, ~1e-7) moves by far more than
+1e-10 of itself when its terms move by round-off: ``--atol`` (default 1e-14: the terms are O(1)) passes an absolute
+change that small, and such numbers are listed under their file.
 """
 
 from __future__ import annotations
@@ -126,12 +130,12 @@ def _number(value):
 IGNORED = ("seconds", "time_s", "elapsed", "path", "version", "out", "cache", "files", "written")
 
 
-def compare(a: Path, b: Path, rtol: float) -> int:
+def compare(a: Path, b: Path, rtol: float, atol: float) -> int:
     failed = 0
     for name in RUNS:
         left, right = _read(a / name), _read(b / name)
         missing = sorted(set(left) ^ set(right))
-        worst, where = 0.0, ""
+        worst, where, absolute = 0.0, "", []
         for key in sorted(set(left) & set(right)):
             if any(word in key.lower() for word in IGNORED):
                 continue
@@ -143,6 +147,9 @@ def compare(a: Path, b: Path, rtol: float) -> int:
             if math.isnan(x) and math.isnan(y):
                 continue
             rel = abs(x - y) / max(abs(x), abs(y), 1e-300)
+            if rel > rtol and abs(x - y) <= atol:
+                absolute.append(f"{key}: {x!r} -> {y!r} (relative {rel:.1e})")
+                continue
             if rel > worst:
                 worst, where = rel, key
         ok = worst <= rtol and not missing
@@ -150,6 +157,8 @@ def compare(a: Path, b: Path, rtol: float) -> int:
         print(f"{'ok  ' if ok else 'FAIL'} {name:32s} worst {worst:.2e} at {where}")
         for key in missing[:5]:
             print(f"     missing on one side: {key}")
+        for line in absolute:
+            print(f"     within atol, not rtol: {line}")
     return 1 if failed else 0
 
 
@@ -161,11 +170,12 @@ def main() -> int:
     cmp.add_argument("before", type=Path)
     cmp.add_argument("after", type=Path)
     cmp.add_argument("--rtol", type=float, default=1e-10)
+    cmp.add_argument("--atol", type=float, default=1e-14)
     args = parser.parse_args()
     if args.command == "record":
         record(args.folder)
         return 0
-    return compare(args.before, args.after, args.rtol)
+    return compare(args.before, args.after, args.rtol, args.atol)
 
 
 if __name__ == "__main__":
