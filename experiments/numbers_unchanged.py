@@ -14,8 +14,8 @@ walks every number of every output (JSON leaves, CSV cells) and prints the worst
 difference per file; it exits 1 if any exceeds the tolerance or a key or column is missing. A
 number that is itself a difference of nearly equal ones (reproduce's ``rel_diff_*`` against the
 paper, an active constraint's ``value - limit`` at the optimum, ~1e-7) moves by far more than
-1e-10 of itself when its terms move by round-off: ``--atol`` (default 1e-14: the terms are O(1)) passes an absolute
-change that small, and such numbers are listed under their file.
+1e-10 of itself when its terms move by round-off: ``--atol`` (default 1e-14: the terms are
+O(1)) passes an absolute change that small, and such numbers are listed under their file.
 """
 
 from __future__ import annotations
