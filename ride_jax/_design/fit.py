@@ -399,6 +399,10 @@ def fit(
         atol=float(atol),
         progress=progress,
     )
+    # optimistix (and equinox under it) imported before the trace: imported inside it, on jax
+    # 0.12 its context managers join the tracing context, and the second fit traces again.
+    import optimistix  # noqa: F401
+
     p, r, J, Yfit, code, steps = _programs.call(_fit_jit, (z0, base, data), static)
     p, r, J = np.asarray(p), np.asarray(r), np.asarray(J)
     names = tuple(q.name for q in params)
