@@ -32,9 +32,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _programs
-from .._model.assembly import assemble, channel_names
+from .._model.assembly import channel_names
 from .._response.nonlinear import is_nonlinear
-from .._response.simulate import discretise
+from .._response.simulate import histories_from_inputs
 from .._road.crg import crg_for_vehicle
 from .._road.roads import Road
 from .._road.wheel_inputs import wheel_inputs as road_wheel_inputs
@@ -108,19 +108,7 @@ def _with_values(vehicle: Vehicle, params: tuple[Parameter, ...], p: jax.Array) 
 
 def _histories(vehicle: Vehicle, U: jax.Array, Ud: jax.Array, dt, channels) -> jax.Array:
     """(n, c) channels of ``vehicle`` on wheel inputs ``U`` (n, 4), at rest on ``U[0]``."""
-    model = assemble(vehicle)
-    d = discretise(model, dt, channels)
-    mats = model.matrices
-    q0 = jnp.linalg.solve(mats.K, mats.K_road @ U[0])  # static equilibrium, as simulate starts
-    x0 = jnp.concatenate([q0, jnp.zeros_like(q0)])
-
-    def step(x, uu):
-        x1 = d.Phi @ x + d.G0 @ uu[0] + d.G1 @ uu[1]
-        return x1, x1
-
-    _, xs = jax.lax.scan(step, x0, (U[:-1], U[1:]), unroll=4)
-    X = jnp.concatenate([x0[None], xs])
-    return X @ d.C.T + U @ d.D_u.T + Ud @ d.D_v.T
+    return histories_from_inputs(vehicle, U, Ud, dt, channels)
 
 
 class _Problem:

@@ -310,14 +310,20 @@ def _dense_states(d: Discrete, x0: jax.Array, U: jax.Array, unroll: int) -> jax.
     return jnp.concatenate([x0[None], xs])
 
 
-def _simulate_one(vehicle, road, speed, dt, n, channels, unroll):
-    """Histories of one vehicle on a prepared road."""
+def histories_from_inputs(vehicle, U, Ud, dt, channels, unroll: int = 4) -> jax.Array:
+    """(n, c) ``channels`` of one vehicle driven by wheel heights ``U`` and rates ``Ud`` (n, 4),
+    starting at rest in static equilibrium on ``U[0]`` (what :func:`simulate` computes on a road;
+    ``rj.fit`` drives it with measured wheel inputs)."""
     model = assemble(vehicle)
-    U, Ud = _road_samples(road, vehicle.wheelbase, speed, dt, n)
     d = discretise(model, dt, channels)
     X = _dense_states(d, _static_state(model, U[0]), U, unroll)
-    Y = X @ d.C.T + U @ d.D_u.T + Ud @ d.D_v.T
-    return Y, U
+    return X @ d.C.T + U @ d.D_u.T + Ud @ d.D_v.T
+
+
+def _simulate_one(vehicle, road, speed, dt, n, channels, unroll):
+    """Histories of one vehicle on a prepared road."""
+    U, Ud = _road_samples(road, vehicle.wheelbase, speed, dt, n)
+    return histories_from_inputs(vehicle, U, Ud, dt, channels, unroll), U
 
 
 @partial(jax.jit, static_argnames=("n", "channels", "grid", "unroll"))
