@@ -350,7 +350,9 @@ def test_stationary_rms_agrees_with_long_time_domain_simulation():
     ch = ("seat_acc", "head_acc", "susp_defl_1", "susp_defl_3", "bounce", "pitch")
     wt = ("Wk", "Wk", None, None, None, None)
     dt = 0.004  # the band reaches n_max v = 100 Hz < Nyquist
-    grid = rj._road.wheel_inputs.profile_grid(road)
+    from ride_jax._road.wheel_inputs import profile_grid
+
+    grid = profile_grid(road)
     period_s = grid.n_points * grid.dx / 10.0  # 327.68 s
     r = rj.simulate(v, road, speed=10.0, duration=5.0 + period_s, dt=dt, key=jax.random.key(0),
                     channels=ch)  # fmt: skip
