@@ -48,7 +48,11 @@ import scipy.optimize  # noqa: E402
 from scipy.stats import qmc  # noqa: E402
 
 import ride_jax as rj  # noqa: E402
-from ride_jax._design.optimise import evaluate_batch, problem_evaluator  # noqa: E402
+from ride_jax._design.optimise import (  # noqa: E402
+    evaluate_batch,
+    problem_evaluator,
+    start_designs,
+)
 
 
 def dense_sweep(problem: rj.DesignProblem, log2_n: int, chunk: int = 4096):
@@ -131,7 +135,7 @@ def main(argv=None) -> int:
     result = rj.optimise(problem, starts=args.starts, progress=log)
     t_opt = time.perf_counter() - t0
     x_sweep, j_sweep, n_ok, n_sweep, t_sweep = dense_sweep(problem, args.sweep_log2)
-    starts = rj._design.optimise.start_designs(problem, 4, seed=1)
+    starts = start_designs(problem, 4, seed=1)
     (x_sl, j_sl, ok_sl, _), runs, t_sl = slsqp(problem, starts, args.starts)
 
     rows = [

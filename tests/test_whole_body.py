@@ -12,6 +12,7 @@ from scipy.integrate import simpson
 
 import ride_jax as rj
 from ride_jax._app.cli import main
+from ride_jax._design.columns import SEAT_AXIS_METRICS
 from ride_jax._response.whole_body import seat_axes_aw, seat_total_value
 
 # Lively pitch and roll (soft rear, seat high above the CG) so both terms of each axis matter.
@@ -198,7 +199,7 @@ def test_sweep_columns_and_problem_objective():
     speed = 20.0
     designs = rj.sample([rj.Parameter("h_seat", -0.2, 0.4)], 3, method="grid", vehicle=CAR)
     drive = rj.Condition(road=road, speed=speed)
-    table = rj.evaluate(designs, drive, metrics=("seat_aw", *rj._design.columns.SEAT_AXIS_METRICS))
+    table = rj.evaluate(designs, drive, metrics=("seat_aw", *SEAT_AXIS_METRICS))
     for i, h in enumerate(np.asarray(designs.h_seat)):
         aw = np.asarray(seat_axes_aw(CAR.replace(h_seat=float(h)), road, speed=speed))
         got = [table[c][i] for c in ("seat_aw_x", "seat_aw_y", "seat_aw_z")]
