@@ -951,11 +951,11 @@ def psd_curves(vehicle, road, freq_hz, *, speed, channel: str, solver: str = REP
     ``channel`` at ``freq_hz`` (as :func:`stationary_psd`), its Wk-weighted r.m.s. (as
     :func:`stationary_rms`) and ``|Wk|`` at ``freq_hz``, as one program.
 
-    A concrete design with the compilation cache on runs a program traced once per machine
-    (:func:`ride_jax._app.cache.exported_call`): tracing and lowering the three programs took
-    0.8-1.5 s of every ``ride-jax optimise`` (BENCHMARKS.md, 2026-12-18, eleventh session).
-    One design, so compilation is its cost: LAPACK's LU by default (``REPORT_SOLVER``) and, for
-    a concrete design, LLVM's optimisation off (``ride_jax._app.cache.ONE_DESIGN_OPTIONS``).
+    A concrete design with the compilation cache on runs a program traced once per machine,
+    compiled with LLVM's optimisation off (the runner the cache installs through
+    ``ride_jax._programs``; without it a plain jitted call): tracing and lowering the three
+    programs took 0.8-1.5 s of every ``ride-jax optimise`` (BENCHMARKS.md journal, 2026-12-18).
+    One design, so compilation is its cost: LAPACK's LU by default (``REPORT_SOLVER``).
 
     Returns:
         ``(psd (n_f,), weighted psd (n_f,), a_w (), |Wk| (n_f,))``.

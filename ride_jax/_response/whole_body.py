@@ -226,8 +226,9 @@ def stationary_comfort(
     :func:`ride_jax.seat_resonance`, from one program instead of four (what ``ride-jax comfort``
     reads); jit-able, vmappable, differentiable. A concrete design with the compilation cache
     on (:func:`ride_jax.enable_compilation_cache`) runs a program traced once per machine and
-    kept in the cache, as the optimiser's is. A concrete design's program is compiled for one
-    run (``ride_jax._app.cache.ONE_DESIGN_OPTIONS``: LLVM's optimisation off; equal to 5e-15).
+    kept in the cache, as the optimiser's is, and compiled as a one-design program (LLVM's
+    optimisation off; equal to 5e-15): the runner that cache installs (``ride_jax._programs``)
+    decides that; without it this is a plain jitted call.
 
     Arguments:
         vehicle: a single :class:`~ride_jax.Vehicle` or its :class:`~ride_jax.Model`.
