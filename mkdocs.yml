@@ -117,6 +117,7 @@ nav:
       - Tuning: notebooks/03_tuning.ipynb
       - Nonlinear and semi-active: notebooks/04_nonlinear.ipynb
       - Roads (OpenCRG, measured profiles): notebooks/05_roads.ipynb
+      - From a test drive: notebooks/06_test_drive.ipynb
   - Reference:
       - Command line: reference/cli.md
       - API:

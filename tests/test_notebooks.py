@@ -22,6 +22,7 @@ EXPECTED = (
     "03_tuning.ipynb",
     "04_nonlinear.ipynb",
     "05_roads.ipynb",
+    "06_test_drive.ipynb",
 )
 
 
