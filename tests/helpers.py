@@ -233,3 +233,54 @@ def central_difference(f, x0, scale=None):
     scale = abs(x0) if scale is None else scale
     h = np.sqrt(np.finfo(float).eps) * scale
     return (f(x0 + h) - f(x0 - h)) / (2 * h)
+
+
+def bump_stops_reference(vehicle, t, U, gap, k_stop, channels=CHANNELS):
+    """Time histories (n, n_channels) of the reference model with linear bump stops.
+
+    The stop of corner i pushes body and wheel apart with ``k_stop max(-e_i - gap, 0)``, ``e_i``
+    the suspension extension; its generalised force is that times ``de_i/dq`` (from
+    ``_elongations``). The road is linear between the samples of ``U`` (n, 4), each interval
+    integrated by scipy's DOP853 (rtol 1e-10), the car starting in static equilibrium on U[0];
+    outputs at the samples with the road rate taken by central differences (as ride_jax samples
+    it). The stops must be open at rest (``gap >= 0``).
+    """
+    from scipy.integrate import solve_ivp
+
+    M, C, K, Kr, Cr = reference_matrices(vehicle)
+    m_inv = 1.0 / np.diag(M)
+    zero = np.zeros(4)
+    S = np.array(
+        [
+            [_elongations(vehicle, np.eye(10)[j], zero)[3 + i][0] for j in range(10)]
+            for i in range(4)
+        ]
+    )
+    t, U = np.asarray(t, dtype=float), np.asarray(U, dtype=float)
+    dt = t[1] - t[0]
+    slope = np.diff(U, axis=0) / dt
+
+    def force(q, qd, u, ud):
+        e = q @ S.T
+        stop = k_stop * np.maximum(-e - gap, 0.0)
+        return -q @ K.T - qd @ C.T + u @ Kr.T + ud @ Cr.T + stop @ S
+
+    def rhs(tt, x, k):
+        u = U[k] + (tt - t[k]) * slope[k]
+        return np.concatenate([x[10:], force(x[:10], x[10:], u, slope[k]) * m_inv])
+
+    X = [static_state_reference(vehicle, U[0])]
+    for k in range(len(t) - 1):
+        sol = solve_ivp(
+            rhs, (t[k], t[k + 1]), X[-1], method="DOP853", rtol=1e-10, atol=1e-12, args=(k,)
+        )
+        X.append(sol.y[:, -1])
+    X = np.array(X)
+    q, qd = X[:, :10], X[:, 10:]
+    Ud = np.gradient(U, t, axis=0)
+    qdd = force(q, qd, U, Ud) * m_inv
+    out = reference_outputs(vehicle, q, qd, qdd, U, Ud)
+    out.update(
+        {f"bump_stop_force_{i + 1}": k_stop * np.maximum(-(q @ S[i]) - gap, 0.0) for i in range(4)}
+    )
+    return np.stack([out[c] for c in channels], axis=1)

@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 import scipy.stats
-from helpers import lsim_reference
+from helpers import bump_stops_reference, lsim_reference
 
 import ride_jax as rj
 from ride_jax._app.cli import main
@@ -166,7 +166,6 @@ def test_correlated_parameters_are_named_in_a_warning():
         (dict(measured={"seat_acc": CLEAN[:, 0] * np.nan}), "NaN"),
         (dict(measured={"seat_acc": 0 * CLEAN[:, 0]}), "zero over the fitted window"),
         (dict(vary=("l_front=0.5:2",), road=rj.SineRoad(), wheel_inputs=None, speed=10.0), "road"),
-        (dict(vehicle=CAR.replace(bump_stop_gap=0.05, bump_stop_k=1e6)), "linear vehicles"),
         (dict(wheel_inputs=U[:10]), "shape"),
     ],
 )
@@ -175,6 +174,67 @@ def test_bad_input_is_refused_before_tracing(change, match):
     kw.update(change)
     with pytest.raises(ValueError, match=match):
         rj.fit(kw.pop("measured"), kw.pop("vary"), **kw)
+
+
+# --- a nonlinear vehicle: bump stops on a bump ---------------------------------------------------
+
+STOP_GAP, STOP_DT = 0.02, 0.002
+STOP_T = np.arange(int(round(1.2 / STOP_DT)) + 1) * STOP_DT
+STOP_BASE = CAR.replace(bump_stop_gap=STOP_GAP, bump_stop_k=60000.0)
+STOP_TRUE = {"k_susp": 17500.0, "c_susp": 240.0, "bump_stop_k": 90000.0}
+
+
+def _bump_inputs(t):
+    """A 7 cm half-sine bump 0.6 m long at 10 m/s (left track 10 % higher), the rear wheels a
+    wheelbase later, on a faint sum-of-sines texture."""
+    rng = np.random.default_rng(5)
+    f = np.geomspace(0.7, 15.0, 20)
+    phase = rng.uniform(0, 2 * np.pi, (2, f.size))
+    speed, delay = 10.0, float(CAR.l_front + CAR.l_rear) / 10.0
+
+    def track(tt, side):
+        s = np.clip(speed * tt - 2.0, 0.0, 0.6)
+        bump = 0.07 * np.sin(np.pi * s / 0.6) * (1.1 if side == 0 else 1.0)
+        texture = 0.001 / f * np.sin(2 * np.pi * f * np.maximum(tt, 0)[:, None] + phase[side])
+        return bump + texture.sum(axis=1)
+
+    return np.stack([track(t, 0), track(t, 1), track(t - delay, 1), track(t - delay, 0)], axis=1)
+
+
+def test_nonlinear_fit_recovers_bump_stop_stiffness_from_a_reference_with_stops():
+    """Springs, dampers and the bump-stop rate of a car whose stops engage on a bump, from
+    seat and body accelerations made by an independent DOP853 model of the stops with 3 %
+    noise: the nonlinear path (Tsit5, forward-mode Jacobian) estimates within 3 % and 3 SE."""
+    U = _bump_inputs(STOP_T)
+    truth = STOP_BASE.replace(
+        k_susp=STOP_TRUE["k_susp"], c_susp=STOP_TRUE["c_susp"], bump_stop_k=STOP_TRUE["bump_stop_k"]
+    )
+    channels = ("seat_acc", "bounce_acc", "pitch_acc", "roll_acc")
+    force = [f"bump_stop_force_{i}" for i in range(1, 5)]
+    ref = bump_stops_reference(
+        truth, STOP_T, U, STOP_GAP, STOP_TRUE["bump_stop_k"], (*channels, *force)
+    )
+    assert np.all(ref[:, 4:].max(axis=0) > 3000.0)  # every stop engages, hard
+    clean = ref[:, :4]
+    scale = np.sqrt(np.mean(clean**2, axis=0))
+    noisy = clean + NOISE * scale * np.random.default_rng(0).standard_normal(clean.shape)
+    vary = ("k_susp=5000:60000", "c_susp=50:2000", "bump_stop_k=10000:1e6")
+    res = rj.fit(
+        {c: noisy[:, i] for i, c in enumerate(channels)},
+        vary,
+        t=STOP_T,
+        wheel_inputs=U,
+        vehicle=STOP_BASE,
+    )
+    assert res.converged, res.reason
+    for name, truth_value in STOP_TRUE.items():
+        est, se = res.estimates[name], res.std_errors[name]
+        assert abs(est / truth_value - 1) < 0.03, (name, est)
+        assert abs(est - truth_value) < 3 * se, (name, est, se)
+        assert 0 < se < 0.01 * truth_value
+    for i, c in enumerate(channels):  # the residual is the noise put in
+        assert res.residual_rms[c] == pytest.approx(NOISE * scale[i], rel=0.1)
+    assert float(res.vehicle.bump_stop_k[0]) == pytest.approx(res.estimates["bump_stop_k"])
 
 
 def test_cli_fit_json_vehicle_file_and_plot(tmp_path, capsys):

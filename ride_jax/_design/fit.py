@@ -1,10 +1,13 @@
 """Model calibration: vehicle parameters from measured time histories, by least squares.
 
-The differentiable simulator (the exact first-order-hold discretisation of
-``ride_jax._response.simulate``) is driven by the road under the wheels, the car starting at rest
-on it as :func:`ride_jax.simulate` starts it, and the chosen parameters are moved until its
-channels match the measured ones. Each channel's residual is divided by the measured channel's
-r.m.s. (or multiplied by a given weight), so channels of different units count alike.
+The differentiable simulator is driven by the road under the wheels, the car starting at rest on
+it as :func:`ride_jax.simulate` starts it: for a linear vehicle the exact first-order-hold
+discretisation of ``ride_jax._response.simulate``, for one with stops, lift-off, damper tables or
+semi-active damping the Tsit5 stepping of ``ride_jax._response.nonlinear`` (its substeps chosen
+once per fit, from the stiffest design the bounds allow, so that every iterate is resolved).
+The chosen parameters are moved until its channels match the measured ones. Each channel's
+residual is divided by the measured channel's r.m.s. (or multiplied by a given weight), so
+channels of different units count alike.
 
 The search runs in an unconstrained ``z``: ``p = lower + (upper - lower) sigmoid(z)`` on a linear
 range and ``log p`` the same on a log range (:func:`ride_jax._design.space.to_design`), so every
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from typing import Any
@@ -33,6 +37,7 @@ import numpy as np
 
 from .. import _programs
 from .._model.assembly import channel_names
+from .._response import nonlinear
 from .._response.nonlinear import is_nonlinear
 from .._response.simulate import histories_from_inputs
 from .._road.crg import crg_for_vehicle
@@ -43,6 +48,11 @@ from .space import Parameter, from_design, parameters, to_design
 
 __all__ = ["FitResult", "fit", "CORRELATION_WARNING"]
 
+FLOAT32_WARNING = (
+    "rj.fit runs in float32 (jax_enable_x64 is off), but its tolerances (rtol 1e-8) and the "
+    "standard errors' (J^T J)^-1 want float64; call jax.config.update('jax_enable_x64', True) "
+    "before any computation"
+)
 CORRELATION_WARNING = 0.95  # |corr| above this: the pair is not identifiable from these channels
 GEOMETRY_FIELDS = ("l_front", "l_rear")  # move the rear wheels' delay behind the front ones
 
@@ -106,21 +116,27 @@ def _with_values(vehicle: Vehicle, params: tuple[Parameter, ...], p: jax.Array) 
     return vehicle.replace(**values)
 
 
-def _histories(vehicle: Vehicle, U: jax.Array, Ud: jax.Array, dt, channels) -> jax.Array:
-    """(n, c) channels of ``vehicle`` on wheel inputs ``U`` (n, 4), at rest on ``U[0]``."""
-    return histories_from_inputs(vehicle, U, Ud, dt, channels)
+def _histories(problem: _Problem, vehicle: Vehicle, data) -> jax.Array:
+    """(n, c) channels of ``vehicle`` on the wheel inputs ``U`` (n, 4), at rest on ``U[0]``:
+    the linear model's exact discretisation, or the nonlinear one's Tsit5 substeps."""
+    U, Ud, dt = data["U"], data["Ud"], data["dt"]
+    if problem.substeps is None:
+        return histories_from_inputs(vehicle, U, Ud, dt, problem.channels)
+    return nonlinear.histories_from_inputs(vehicle, U, Ud, dt, problem.channels, problem.substeps)
 
 
 class _Problem:
-    """What a fit holds fixed (static): the parameters' structure and the channels."""
+    """What a fit holds fixed (static): the parameters' structure, the channels and, for a
+    nonlinear vehicle, the Tsit5 substeps per sample (None: the linear model)."""
 
-    def __init__(self, params: tuple[Parameter, ...], channels: tuple[str, ...]):
+    def __init__(self, params: tuple[Parameter, ...], channels: tuple[str, ...], substeps):
         self.params = params
         self.channels = channels
+        self.substeps = substeps
 
     def __hash__(self):
         key = tuple((p.field, p.corner_index, p.log) for p in self.params)
-        return hash((key, self.channels))
+        return hash((key, self.channels, self.substeps))
 
     def __eq__(self, other):
         return isinstance(other, _Problem) and hash(self) == hash(other)
@@ -128,8 +144,7 @@ class _Problem:
 
 def _residual_p(problem: _Problem, base: Vehicle, p, data):
     """Weighted residuals (N,) in physical parameters ``p``."""
-    vehicle = _with_values(base, problem.params, p)
-    Y = _histories(vehicle, data["U"], data["Ud"], data["dt"], problem.channels)
+    Y = _histories(problem, _with_values(base, problem.params, p), data)
     r = (Y - data["Y"]) * data["weights"][None, :] * data["mask"][:, None]
     return r.ravel()
 
@@ -153,8 +168,7 @@ def _fit_jit(z0, base, data, *, problem, max_steps, rtol, atol, progress):
     p = to_design(sol.value, lower, upper, log)
     r = _residual_p(problem, base, p, data)
     J = jax.jacfwd(lambda q: _residual_p(problem, base, q, data))(p)  # J_p = J_z dz/dp
-    vehicle = _with_values(base, problem.params, p)
-    Y = _histories(vehicle, data["U"], data["Ud"], data["dt"], problem.channels)
+    Y = _histories(problem, _with_values(base, problem.params, p), data)
     return p, r, J, Y, sol.result._value, sol.stats["num_steps"]
 
 
@@ -190,7 +204,7 @@ def _uniform_step(t: np.ndarray) -> float:
 
 
 def _check_channels(measured: Mapping[str, Any], vehicle: Vehicle, n: int) -> tuple[str, ...]:
-    known = channel_names(vehicle)
+    known = nonlinear.ALL_CHANNELS if is_nonlinear(vehicle) else channel_names(vehicle)
     if not measured:
         raise ValueError(f"measured holds no channel; give any of {', '.join(known)}")
     for name, y in measured.items():
@@ -213,6 +227,28 @@ def _check_params(params: tuple[Parameter, ...], vehicle: Vehicle, on_road: bool
                 f"parameter {p.name!r} moves the rear wheels' road input; fit it on measured "
                 "wheel inputs (wheel_inputs=, or road_1..road_4 in the file) instead of a road"
             )
+
+
+def _substeps(base: Vehicle, params: tuple[Parameter, ...], dt: float) -> int | None:
+    """Tsit5 steps per sample that resolve every design in the bounds' box (None: linear).
+
+    The substeps follow the fastest rate of the stiffest element (``ride_jax._response.
+    nonlinear``), which grows with each stiffness and damping and falls with each mass: it is
+    largest at a corner of the box. All 2^d corners for d <= 10 parameters, else the box's two
+    ends and each parameter alone at either bound.
+    """
+    if not is_nonlinear(base):
+        return None
+    d = len(params)
+    lower = np.array([q.lower for q in params])
+    upper = np.array([q.upper for q in params])
+    if d <= 10:
+        picks = np.array(np.meshgrid(*[[0, 1]] * d, indexing="ij")).reshape(d, -1).T
+    else:
+        picks = np.concatenate([np.zeros((1, d)), np.ones((1, d)), np.eye(d), 1 - np.eye(d)])
+    corners = [_with_values(base, params, jnp.asarray(np.where(k, upper, lower))) for k in picks]
+    batch = jax.tree.map(lambda *x: np.stack([np.asarray(a) for a in x]), *corners)
+    return nonlinear.resolving_substeps(batch, dt)
 
 
 def _weights(channels, Y: np.ndarray, mask: np.ndarray, weights) -> np.ndarray:
@@ -306,7 +342,9 @@ def fit(
 
     Arguments:
         measured: {channel: (n,) history} with names from :data:`ride_jax.CHANNELS`
-            (``seat_acc``, ``body_acc``, ``bounce_acc``, ``pitch_acc``, ``floor_acc``, ...), SI.
+            (``seat_acc``, ``body_acc``, ``bounce_acc``, ``pitch_acc``, ``floor_acc``, ...), SI;
+            for a nonlinear vehicle also :data:`ride_jax.NONLINEAR_CHANNELS` (a damper's
+            measured force, a load cell's tyre load).
         vary: the parameters to estimate with their bounds: :class:`~ride_jax.Parameter` or
             ``"NAME=LO:HI[:log]"`` (the sweep's spelling; log by default where ``LO > 0``).
         t: (n,) sample times, s, equally spaced from 0.
@@ -330,17 +368,18 @@ def fit(
 
     Raises:
         ValueError: for unequal or non-zero-based times, an unknown or non-finite channel, a
-            channel that is zero over the window without a weight, a bad parameter, a nonlinear
-            vehicle, or fewer residuals than parameters.
+            channel that is zero over the window without a weight, a bad parameter, or fewer
+            residuals than parameters.
+
+    Warns:
+        UserWarning: without ``jax_enable_x64`` (JAX's float32 default): the tolerances and
+            the covariance are float64's.
     """
+    if not jax.config.jax_enable_x64:
+        warnings.warn(FLOAT32_WARNING, UserWarning, stacklevel=2)
     base = paper_vehicle() if vehicle is None else vehicle
     if not isinstance(base, Vehicle) or base.batch_shape:
         raise ValueError("vehicle must be a single ride_jax.Vehicle")
-    if is_nonlinear(base):
-        raise ValueError(
-            "fit handles linear vehicles (no stops, lift-off, damper tables or semi-active "
-            "damping) for now"
-        )
     params = parameters(vary)
     t = np.asarray(t, dtype=float)
     dt = _uniform_step(t)
@@ -381,7 +420,7 @@ def fit(
         "log": jnp.asarray(log),
     }
     static = dict(
-        problem=_Problem(params, channels),
+        problem=_Problem(params, channels, _substeps(base, params, dt)),
         max_steps=int(max_steps),
         rtol=float(rtol),
         atol=float(atol),

@@ -88,6 +88,8 @@ __all__ = [
     "NONLINEAR_OBJECTIVE_NAMES",
     "TimeMetrics",
     "time_metrics",
+    "histories_from_inputs",
+    "resolving_substeps",
 ]
 
 N_DOF = 10
@@ -277,13 +279,20 @@ def _outputs(v: Vehicle, rows: _Rows, x, u, ud) -> jax.Array:
 # --- time stepping ------------------------------------------------------------------------------
 
 
-def _interval_step(v: Vehicle, rows: _Rows, dt, substeps: int):
-    """One sample interval: ``x_k, u_k, u_{k+1} -> x_{k+1}`` with ``substeps`` Tsit5 steps."""
+def _interval_step(v: Vehicle, rows: _Rows, dt, substeps: int, scan_kind: str | None = None):
+    """One sample interval: ``x_k, u_k, u_{k+1} -> x_{k+1}`` with ``substeps`` Tsit5 steps.
+
+    ``scan_kind``: diffrax's loop over the Runge-Kutta stages. Its default (None, a checkpointed
+    loop) is a custom_vjp: the fastest forward and reverse mode (a batch of 256 designs ran
+    0.36 s, against 0.60 s with "bounded"), but forward-mode differentiation cannot pass it;
+    ``"lax"`` (a while loop) can, which :func:`histories_from_inputs` uses for ``rj.fit``'s
+    forward-mode Jacobians. The arithmetic is the same.
+    """
     # Imported here: diffrax (with equinox and optimistix) takes about as long to import as jax,
     # and only a nonlinear simulation needs it; every linear command is spared the wait.
     import diffrax
 
-    solver = diffrax.Tsit5()
+    solver = diffrax.Tsit5(scan_kind=scan_kind)
 
     def field(s, x, args):
         u0, slope = args
@@ -321,11 +330,11 @@ def _initial_state(rows: _Rows, u0) -> jax.Array:
     return jnp.concatenate([q0, jnp.zeros_like(q0)])
 
 
-def _run_one(v: Vehicle, road: Road, speed, dt, n: int, substeps: int, index, reduce):
-    """Scan one design over the run; ``reduce(carry, y, k)`` accumulates the selected outputs."""
+def _run_inputs(v: Vehicle, U, Ud, dt, substeps: int, index, reduce, scan_kind=None):
+    """Scan one design over wheel inputs ``U``, ``Ud`` (n, 4); ``reduce(carry, y, k)``
+    accumulates the selected outputs."""
     rows = _corner_rows(v)
-    U, Ud = _road_samples(road, v.wheelbase, speed, dt, n)
-    step = _interval_step(v, rows, dt, substeps)
+    step = _interval_step(v, rows, dt, substeps, scan_kind)
     out = lambda x, u, ud: _outputs(v, rows, x, u, ud)[index]  # noqa: E731
     U_next = jnp.concatenate([U[1:], U[-1:]])
 
@@ -340,7 +349,19 @@ def _run_one(v: Vehicle, road: Road, speed, dt, n: int, substeps: int, index, re
     rate = _fastest_rate(jax.tree.map(lambda x: x[None], v))[0]
     resolved = rate * (dt / substeps) <= STEP_RATE * (1 + 1e-9)
     x0 = jnp.where(_valid(v) & resolved, _initial_state(rows, U[0]), jnp.nan)
-    return body, (x0, (jnp.arange(n), U, U_next, Ud)), U
+    return body, (x0, (jnp.arange(U.shape[0]), U, U_next, Ud))
+
+
+def histories_from_inputs(vehicle: Vehicle, U, Ud, dt, channels, substeps: int) -> jax.Array:
+    """(n, c) ``channels`` of one nonlinear vehicle driven by wheel heights ``U`` and rates
+    ``Ud`` (n, 4), linear between samples, starting in static equilibrium on ``U[0]`` (what
+    :func:`simulate_nonlinear` computes on a road; ``rj.fit`` drives it with measured inputs).
+    ``substeps``: Tsit5 steps per sample, from :func:`resolving_substeps`. Differentiable in
+    forward mode (``jax.jvp``, ``jax.jacfwd``), not in reverse mode (:func:`_interval_step`)."""
+    index = np.array([ALL_CHANNELS.index(c) for c in channels])
+    keep = lambda a, y, k: (a, y)  # noqa: E731
+    body, (x0, inputs) = _run_inputs(vehicle, U, Ud, dt, substeps, index, keep, "lax")
+    return jax.lax.scan(body, (x0, ()), inputs)[1]
 
 
 def _fastest_rate(v: Vehicle, xp=jnp, stops: bool = True):
@@ -470,11 +491,9 @@ def _flatten_np(vehicle: Vehicle):
 
 
 def _histories_one(v, road, speed, dt, n, substeps, index):
-    body, (x0, inputs), U = _run_one(
-        v, road, speed, dt, n, substeps, index, lambda acc, y, k: (acc, y)
-    )
-    _, Y = jax.lax.scan(body, (x0, ()), inputs)
-    return Y, U
+    U, Ud = _road_samples(road, v.wheelbase, speed, dt, n)
+    body, (x0, inputs) = _run_inputs(v, U, Ud, dt, substeps, index, lambda a, y, k: (a, y))
+    return jax.lax.scan(body, (x0, ()), inputs)[1], U
 
 
 def _metrics_one(v, road, speed, dt, n, substeps, index, k_start):
@@ -483,7 +502,8 @@ def _metrics_one(v, road, speed, dt, n, substeps, index, k_start):
         w = (k >= k_start).astype(y.dtype)
         return (ss + w * y * y, jnp.maximum(pk, w * jnp.abs(y)), count + w), None
 
-    body, (x0, inputs), _ = _run_one(v, road, speed, dt, n, substeps, index, reduce)
+    U, Ud = _road_samples(road, v.wheelbase, speed, dt, n)
+    body, (x0, inputs) = _run_inputs(v, U, Ud, dt, substeps, index, reduce)
     zeros = jnp.zeros(len(index), dtype=x0.dtype)
     (_, (ss, pk, count)), _ = jax.lax.scan(body, (x0, (zeros, zeros, 0.0)), inputs)
     return jnp.sqrt(ss / count), pk
@@ -531,7 +551,7 @@ def _check_channels(channels) -> tuple[str, ...]:
     return check_channels(channels, ALL_CHANNELS)
 
 
-def _prepare(vehicle, road, speed, duration, dt, key, max_step):
+def _prepare(vehicle, road, speed, duration, dt, key=None, max_step=DEFAULT_MAX_STEP):
     if not isinstance(vehicle, Vehicle):
         raise ValueError(f"vehicle must be a ride_jax.Vehicle, got {type(vehicle).__name__}")
     dt = check_scalar("dt", dt, "pos", "s")
@@ -554,15 +574,22 @@ def _prepare(vehicle, road, speed, duration, dt, key, max_step):
     return dt, n, flat, shape, grid, key, substeps
 
 
-def resolving_max_step(vehicle: Vehicle, dt: float, max_step: float = DEFAULT_MAX_STEP) -> float:
-    """The ``max_step`` (s) that resolves every design of a concrete ``vehicle`` batch at ``dt``:
-    for a caller that traces the simulation later (its own jit, vmap or grad), where the
-    substeps can no longer follow the design. ``dt / substeps`` of :func:`_substeps`."""
+def resolving_substeps(vehicle: Vehicle, dt: float, max_step: float = DEFAULT_MAX_STEP) -> int:
+    """Tsit5 steps per sample interval ``dt`` that resolve every design of a concrete
+    ``vehicle`` batch (:func:`_substeps`): at least ``dt / max_step``."""
     if not isinstance(vehicle, Vehicle):
         raise ValueError(f"vehicle must be a ride_jax.Vehicle, got {type(vehicle).__name__}")
     dt = check_scalar("dt", dt, "pos", "s")
     max_step = check_scalar("max_step", max_step, "pos", "s")
-    return dt / _substeps(_flatten(vehicle)[0], dt, max_step)
+    return _substeps(_flatten(vehicle)[0], dt, max_step)
+
+
+def resolving_max_step(vehicle: Vehicle, dt: float, max_step: float = DEFAULT_MAX_STEP) -> float:
+    """The ``max_step`` (s) that resolves every design of a concrete ``vehicle`` batch at ``dt``:
+    for a caller that traces the simulation later (its own jit, vmap or grad), where the
+    substeps can no longer follow the design. ``dt / substeps`` of :func:`_substeps`."""
+    substeps = resolving_substeps(vehicle, dt, max_step)
+    return float(dt) / substeps
 
 
 def _substeps(flat: Vehicle, dt: float, max_step: float) -> int:
@@ -570,7 +597,7 @@ def _substeps(flat: Vehicle, dt: float, max_step: float) -> int:
     ``h |lambda| <= STEP_RATE`` for its stiffest design (one static count: one program).
 
     A traced batch (inside the caller's jit or grad) has no values to choose from: it takes the
-    max_step count, and a design it cannot resolve is NaN (:func:`_run_one`); so is one that
+    max_step count, and a design it cannot resolve is NaN (:func:`_run_inputs`); so is one that
     needs more than MAX_SUBSTEPS, with a warning.
     """
     substeps = max(1, int(math.ceil(dt / max_step * (1 - 1e-12))))
@@ -670,13 +697,9 @@ def simulate_metrics_nonlinear(
     vehicle: Vehicle,
     road: Road,
     *,
-    speed,
-    duration: float,
-    dt: float,
-    key: jax.Array | None = None,
     channels: Sequence[str] = ("seat_acc", "head_acc"),
     t_start: float = 0.0,
-    max_step: float = DEFAULT_MAX_STEP,
+    **run,
 ) -> tuple[dict[str, jax.Array], dict[str, jax.Array]]:
     """Streaming r.m.s. and peak of chosen channels (:func:`ride_jax.simulate_metrics` calls it).
 
@@ -684,7 +707,10 @@ def simulate_metrics_nonlinear(
     mean square of a 0/1 indicator is its mean).
 
     Arguments:
-        as :func:`simulate_nonlinear`, and ``t_start`` (s) where the statistics begin.
+        vehicle, road, channels: as :func:`simulate_nonlinear`.
+        t_start: where the statistics begin, s.
+        **run: ``speed``, ``duration``, ``dt``, ``key`` and ``max_step``, as
+            :func:`simulate_nonlinear`.
 
     Returns:
         ``(rms, peak)``: dicts channel -> array of the vehicle's batch shape.
@@ -694,9 +720,8 @@ def simulate_metrics_nonlinear(
     """
     road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     channels = _check_channels(channels)
-    dt, n, flat, shape, grid, key, substeps = _prepare(
-        vehicle, road, speed, duration, dt, key, max_step
-    )
+    dt, n, flat, shape, grid, key, substeps = _prepare(vehicle, road, **run)
+    speed = run["speed"]
     t_start = float(t_start)
     if not (0.0 <= t_start <= (n - 1) * dt):
         raise ValueError(
@@ -731,58 +756,41 @@ NONLINEAR_OBJECTIVE_NAMES: tuple[str, ...] = (
 )
 
 
-def nonlinear_objectives(
-    vehicle: Vehicle,
-    road: Road,
-    *,
-    speed,
-    duration: float,
-    dt: float,
-    key: jax.Array | None = None,
-    t_start: float = 0.0,
-    max_step: float = DEFAULT_MAX_STEP,
-    lift_off_width: float = 0.05,
-) -> dict[str, jax.Array]:
+def nonlinear_objectives(vehicle: Vehicle, road: Road, **run) -> dict[str, jax.Array]:
     """Time-domain design objectives and constraints from the nonlinear simulation, name -> value.
 
-    Differentiable in every vehicle field and table value (``jax.grad`` of any entry); a seeded
-    road (``key``) is the same road for every design and call (common random numbers). Works for
-    linear vehicles too (then the nonlinear elements are absent, not linearised).
+    :func:`time_metrics` with each per-corner entry reduced to its worst corner
+    (:meth:`TimeMetrics.worst_corners`): one scalar per objective and design, the form a
+    :class:`~ride_jax.DesignProblem` or an optimiser wants. Differentiable in every vehicle field
+    and table value (``jax.grad`` of any entry); a seeded road (``key``) is the same road for
+    every design and call (common random numbers). Works for linear vehicles too (then the
+    nonlinear elements are absent, not linearised).
 
     Arguments:
         vehicle: a :class:`Vehicle` or a batch.
-        road, speed, duration, dt, key, max_step: as for :func:`simulate_nonlinear`; an
-            :class:`~ride_jax.EventRoad` gives event values (VDV on a bump, peak forces).
-        t_start: statistics over ``t >= t_start``, s.
-        lift_off_width: width of the smooth lift-off indicator, as a fraction of the static load.
+        road: the road; an :class:`~ride_jax.EventRoad` gives event values (VDV on a bump, peak
+            forces).
+        **run: the keyword arguments of :func:`time_metrics` (``speed``, ``duration``, ``dt``,
+            ``key``, ``t_start``, ``max_step``, ``lift_off_width``).
 
     Returns:
         dict with the keys :data:`NONLINEAR_OBJECTIVE_NAMES`, each of the vehicle's batch shape:
         ``seat_aw`` and ``head_aw`` (Wk r.m.s., m/s^2; the weighting filter starts at t = 0),
-        ``seat_vdv``
-        (m/s^1.75), ``seat_peak_acc`` (unweighted, m/s^2), ``bump_stop_force_peak`` and
-        ``rebound_stop_force_peak`` (N, largest over corners), ``lift_off_fraction`` (fraction of
-        time the worst corner's tyre is in tension or in the air: piecewise constant, so its
-        gradient is zero), ``lift_off_smooth`` (the same with the indicator replaced by
-        ``sigmoid(-load / (lift_off_width * static load))`` of the would-be linear load: use it
-        for gradients), ``susp_defl_peak`` (m) and ``tyre_load_min`` (N, total load).
+        ``seat_vdv`` (m/s^1.75), ``seat_peak_acc`` (unweighted, m/s^2), ``bump_stop_force_peak``
+        and ``rebound_stop_force_peak`` (N, largest over corners), ``lift_off_fraction``
+        (fraction of time the worst corner's tyre is in tension or in the air: piecewise
+        constant, so its gradient is zero), ``lift_off_smooth`` (the same with the indicator
+        replaced by ``sigmoid(-load / (lift_off_width * static load))`` of the would-be linear
+        load: use it for gradients), ``susp_defl_peak`` (m) and ``tyre_load_min`` (N, total
+        load).
 
     Raises:
         ValueError: as :func:`time_metrics`, and for a ``dt`` whose samples cannot carry the
             comfort weighting (``1 / (2 dt) < 80 Hz``: :func:`check_weighting_dt`).
     """
-    check_weighting_dt(dt)
-    run = dict(speed=speed, duration=duration, dt=dt, key=key, max_step=max_step)
-    m = time_metrics(vehicle, road, **run, t_start=t_start, lift_off_width=lift_off_width)
-    # The worst corner of each per-corner metric: one scalar objective per design.
-    worst = {"tyre_load_min": jnp.min}
-    out = {}
-    for name in NONLINEAR_OBJECTIVE_NAMES:
-        value = getattr(m, name)
-        if value.ndim > jnp.ndim(m.seat_aw):
-            value = worst.get(name, jnp.max)(value, axis=-1)
-        out[name] = value
-    return out
+    if "dt" in run:
+        check_weighting_dt(run["dt"])
+    return time_metrics(vehicle, road, **run).worst_corners()
 
 
 @jax.tree_util.register_dataclass
@@ -825,18 +833,23 @@ class TimeMetrics:
     lift_off_fraction: jax.Array
     lift_off_smooth: jax.Array
 
+    def worst_corners(self) -> dict[str, jax.Array]:
+        """The :data:`NONLINEAR_OBJECTIVE_NAMES`, each per-corner entry at its worst corner.
+
+        The least corner for ``tyre_load_min``, the largest for the others: one value per
+        design, name -> array of the batch shape.
+        """
+        out = {}
+        for name in NONLINEAR_OBJECTIVE_NAMES:
+            value = getattr(self, name)
+            if value.ndim > jnp.ndim(self.seat_aw):
+                value = (jnp.min if name == "tyre_load_min" else jnp.max)(value, axis=-1)
+            out[name] = value
+        return out
+
 
 def time_metrics(
-    vehicle: Vehicle,
-    road: Road,
-    *,
-    speed,
-    duration: float,
-    dt: float,
-    key: jax.Array | None = None,
-    t_start: float = 0.0,
-    max_step: float = DEFAULT_MAX_STEP,
-    lift_off_width: float = 0.05,
+    vehicle: Vehicle, road: Road, *, t_start: float = 0.0, lift_off_width: float = 0.05, **run
 ) -> TimeMetrics:
     """Time-domain ride metrics from the nonlinear simulation: a :class:`TimeMetrics`.
 
@@ -847,9 +860,12 @@ def time_metrics(
 
     Arguments:
         vehicle: a :class:`Vehicle` or a batch.
-        road, speed, duration, dt, key, max_step: as for :func:`simulate_nonlinear`.
+        road: the road, as for :func:`ride_jax.simulate`.
         t_start: statistics over ``t >= t_start``, s (the weighting filter starts at t = 0).
         lift_off_width: width of the smooth lift-off indicator, fraction of the static load.
+        **run: the run, keyword arguments as for :func:`ride_jax.simulate`: ``speed`` (m/s),
+            ``duration`` (s), ``dt`` (s), ``key`` (for a random road), and ``max_step`` (s,
+            the largest integration substep; default 1 ms, refined for stiff stops).
 
     Returns:
         :class:`TimeMetrics`, each entry of the vehicle's batch shape (per corner: (..., 4)).
@@ -859,11 +875,10 @@ def time_metrics(
             ``lift_off_width <= 0``.
     """
     lift_off_width = check_scalar("lift_off_width", lift_off_width, "pos", "")
-    run = dict(speed=speed, duration=duration, dt=dt, key=key, max_step=max_step)
     # All channels: the same compiled program as a default simulate() of the same run.
     t, ch, _ = simulate_nonlinear(vehicle, road, **run)
     n = ch["seat_acc"].shape[-1]
-    dt = float(dt)
+    dt = float(run["dt"])
     if not 0.0 <= float(t_start) <= (n - 1) * dt:
         raise ValueError(f"t_start must be in [0, {(n - 1) * dt!r}] s, got {t_start!r}")
     k_start = int(math.ceil(float(t_start) / dt - 1e-9))
