@@ -214,6 +214,34 @@ def test_a_device_solves_its_rows_in_sub_chunks(designs, monkeypatch, without_th
         np.testing.assert_allclose(table["head_aw"][i], m.head_aw, rtol=1e-12)
 
 
+def test_sub_chunks_on_an_isotropic_road_each_design_at_its_own_track(
+    monkeypatch, without_the_cache
+):
+    """An isotropic road not bound to a vehicle (track_width None): each design's tracks are its
+    own half_track apart, in sub-chunks too (their lax.map runs inside shard_map, whose type
+    check batch.py switches off: experiments/shard_map_cond_vma.py). Against the dense numpy
+    reference with scipy's a K1(a)."""
+    from helpers import stationary_rms_reference
+    from scipy.special import k1
+
+    monkeypatch.setattr(_batch, "SUB_CHUNK", 2)  # chunks of 6: three sub-chunks of 2
+    designs = rj.sample(["half_track=0.55:0.95", "k_susp=12000:30000"], 6, seed=3)
+    road = rj.iso8608_road("C", tracks="isotropic")
+    assert road.track_width is None
+    drive = rj.Drive(road=road, speed=20.0)
+    table = rj.evaluate(designs, drive, metrics="seat_aw", chunk=6, progress=False)
+    for i in range(6):
+        v = jax.tree.map(lambda x, i=i: x[i], designs)
+        width = 2.0 * float(v.half_track[0])
+
+        def coherence(n, width=width):
+            a = 2 * np.pi * n * width
+            return a * k1(a)
+
+        ref = stationary_rms_reference(v, road, 20.0, ("seat_acc",), ("Wk",), coherence=coherence)
+        np.testing.assert_allclose(table["seat_aw"][i], ref[0], rtol=2e-3)
+
+
 def test_the_program_traced_once_per_machine_gives_the_same_table(
     designs, without_the_cache, watch_exported_calls
 ):

@@ -164,8 +164,18 @@ def _program(
         def on_device(v, r, s):
             return jax.lax.map(lambda x: one(x, r, s), v, batch_size=size)
 
+        # check_vma=False: with jax's varying-manual-axes type check on, a design-dependent
+        # lax.cond under the sub-chunks' vmap (the track coherence's interpolant test,
+        # _response.frequency._band_coherence, on a road not bound to a track width) fails to
+        # trace, "Primitive div requires varying manual axes to match" (jax 0.9.2 and 0.12.1;
+        # cond's VMA typing under shard_map: jax-ml/jax#40823). Nothing here is a collective,
+        # so the check has nothing to guard. Reproducer: experiments/shard_map_cond_vma.py.
         return jax.shard_map(
-            on_device, mesh=mesh, in_specs=(P("designs"), P(), P()), out_specs=P("designs")
+            on_device,
+            mesh=mesh,
+            in_specs=(P("designs"), P(), P()),
+            out_specs=P("designs"),
+            check_vma=False,
         )(vehicle, road, speed)
 
     return jax.jit(per_chunk, in_shardings=(rows, replicated, replicated), out_shardings=rows)
