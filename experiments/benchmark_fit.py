@@ -75,7 +75,7 @@ def main() -> None:
 
     # --- scipy.optimize.least_squares on the same residual and Jacobian
     params = parameters(VARY)
-    problem = _fit._Problem(params, CHANNELS)
+    problem = _fit._Problem(params, CHANNELS)  # a linear car: no substeps
     Y = np.stack([measured[c] for c in CHANNELS], axis=1)
     Uh, Ud = _fit._inputs(car, None, U, None, None, n, args.dt)
     lower = jnp.array([p.lower for p in params])

@@ -198,6 +198,20 @@ def check_channels(channels, valid: tuple[str, ...]) -> tuple[str, ...]:
 MAX_HISTORY_BYTES = 2 * 1024**3  # 2 GiB of stored time history before a simulation refuses
 
 
+def warn_if_float32(what: str, why: str, stacklevel: int = 3) -> None:
+    """Warn the caller of ``what`` (a public entry point) that it runs in float32 because
+    ``jax_enable_x64`` is off, and ``why`` that matters to it."""
+    if not jax.config.jax_enable_x64:
+        import warnings
+
+        warnings.warn(
+            f"{what} runs in float32 (jax_enable_x64 is off), but {why}; call "
+            "jax.config.update('jax_enable_x64', True) before any computation",
+            UserWarning,
+            stacklevel=stacklevel,
+        )
+
+
 def memory_bytes() -> float:
     """This machine's physical memory, bytes (16 GB where the system does not say)."""
     import os

@@ -239,7 +239,9 @@ def test_sub_chunks_on_an_isotropic_road_each_design_at_its_own_track(
             return a * k1(a)
 
         ref = stationary_rms_reference(v, road, 20.0, ("seat_acc",), ("Wk",), coherence=coherence)
-        np.testing.assert_allclose(table["seat_aw"][i], ref[0], rtol=2e-3)
+        # The quadrature's worst error is about 3e-4 (BENCHMARKS.md); these rows are within
+        # 1.3e-4; evaluated at a 1.5 m track instead of its own, each would be 0.3-1.9 % off.
+        np.testing.assert_allclose(table["seat_aw"][i], ref[0], rtol=5e-4)
 
 
 def test_the_program_traced_once_per_machine_gives_the_same_table(

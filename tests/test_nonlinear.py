@@ -710,6 +710,20 @@ def test_comfort_time_refuses_a_dt_that_cannot_carry_the_weighting(capsys):
         rj.nonlinear_objectives(_nonlinear_vehicle(), BUMP, speed=SPEED, duration=1.0, dt=0.01)
 
 
+def test_time_metrics_refuse_a_keyword_of_the_simulation_they_do_not_take():
+    """time_metrics and nonlinear_objectives forward the run (speed, duration, dt, key,
+    max_step) to the simulation, and nothing else: simulate's ``channels`` and ``max_bytes``
+    are refused as a misspelt keyword is, before any work."""
+    run = dict(speed=SPEED, duration=1.0, dt=1e-3)
+    for extra in ({"channels": ("seat_acc",)}, {"max_bytes": 1e9}):
+        with pytest.raises(TypeError, match=f"unexpected keyword argument '{next(iter(extra))}'"):
+            rj.time_metrics(_nonlinear_vehicle(), BUMP, **run, **extra)
+        with pytest.raises(TypeError, match="unexpected keyword argument"):
+            rj.nonlinear_objectives(_nonlinear_vehicle(), BUMP, **run, **extra)
+    with pytest.raises(TypeError, match="durration"):
+        rj.time_metrics(_nonlinear_vehicle(), BUMP, speed=SPEED, durration=1.0, dt=1e-3)
+
+
 def test_simulate_and_sweep_warn_of_a_dt_coarse_against_the_fastest_mode(tmp_path, capsys):
     """dt > 1 / (10 f_max), f_max ~ 11.3 Hz for the paper's vehicle (a 71 1/s estimate of the
     9.4 Hz highest mode): one warning line naming --dt, the run still done (exit 0)."""

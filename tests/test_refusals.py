@@ -20,19 +20,12 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from commands import command_env, ride_jax, signal_mid_run
 
 import ride_jax as rj
 from ride_jax import _io
 
-REPO = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 120  # a hang (a FIFO read) fails the case instead of the suite
-
-
-def _env(**extra):
-    env = dict(os.environ)
-    env.update(PYTHONPATH=str(REPO), MPLBACKEND="Agg", **extra)
-    env.pop("TF_CPP_MIN_LOG_LEVEL", None)
-    return env
 
 
 def listing(folder: Path) -> list[str]:
@@ -262,9 +255,9 @@ def _run(case_id: str, case: Case, root: Path) -> Run:
     argv = list(case.argv)
     start = time.perf_counter()
     proc = subprocess.run(
-        [sys.executable, "-m", "ride_jax", *argv],
+        ride_jax(*argv),
         cwd=folder,
-        env=_env(),
+        env=command_env(),
         capture_output=True,
         text=True,
         timeout=TIMEOUT_S,
@@ -360,33 +353,12 @@ def test_warnings_go_to_stderr_in_text_mode(runs):
 def test_sigterm_exits_143_and_leaves_nothing(tmp_path):
     """SIGTERM (timeout, docker, CI) during ``simulate --out s.npz --plot``: exit 143, no file,
     no hidden partial ``.s.npz.*`` file."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ride_jax", "simulate", "--out", "s.npz", "--plot"]
-        + ["--duration", "600", "--road", "iso8608:C"],
-        cwd=tmp_path,
-        env=_env(RIDE_JAX_CACHE_DIR=""),
-        stderr=subprocess.PIPE,
-        stdout=subprocess.DEVNULL,
+    argv = ["simulate", "--out", "s.npz", "--plot", "--duration", "600", "--road", "iso8608:C"]
+    # "[simulate] 600001 time steps ...": the work begins; SIGTERM 1 s into it.
+    code, text = signal_mid_run(
+        argv, tmp_path, sig=signal.SIGTERM, after_text="time steps", after_s=1.0, timeout=TIMEOUT_S
     )
-    try:
-        os.set_blocking(proc.stderr.fileno(), False)
-        err, deadline = b"", time.monotonic() + TIMEOUT_S
-        while b"time steps" not in err:  # "[simulate] 600001 time steps ...": the work begins
-            assert proc.poll() is None, err.decode()
-            assert time.monotonic() < deadline
-            err += proc.stderr.read() or b""
-            time.sleep(0.05)
-        os.set_blocking(proc.stderr.fileno(), True)
-        time.sleep(1.0)
-        assert proc.poll() is None
-        proc.send_signal(signal.SIGTERM)
-        _, rest = proc.communicate(timeout=60)
-        err += rest
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    text = err.decode()
-    assert proc.returncode == 143, text
+    assert code == 143, text
     assert "Traceback" not in text
     assert text.splitlines()[-1] == "ride-jax simulate: terminated"
     assert listing(tmp_path) == []
@@ -412,7 +384,7 @@ def test_a_signal_after_the_commit_exits_0(tmp_path, when, status, left):
     proc = subprocess.run(
         [sys.executable, "-c", _SIGNAL_SCRIPT, when],
         cwd=tmp_path,
-        env=_env(),
+        env=command_env(),
         capture_output=True,
         text=True,
         timeout=TIMEOUT_S,

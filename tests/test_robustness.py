@@ -6,8 +6,6 @@ Most commands run in-process (``main``); the interrupt tests and the warm-cache 
 """
 
 import json
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -17,6 +15,7 @@ import jax
 import numpy as np
 import pytest
 import scipy.linalg
+from commands import command_env, ride_jax, signal_mid_run
 
 from ride_jax import assemble, paper_vehicle
 from ride_jax._app.cli import EXIT_INFEASIBLE, EXIT_INTERRUPTED, TRACKS, _print_json, main
@@ -337,20 +336,13 @@ def test_cli_track_names_match_the_library():
     assert TRACKS == LIBRARY_TRACKS
 
 
-def _env(**extra):
-    env = dict(os.environ)
-    env.update(PYTHONPATH=str(REPO), MPLBACKEND="Agg", **extra)
-    env.pop("TF_CPP_MIN_LOG_LEVEL", None)
-    return env
-
-
 def test_save_problem_writes_exact_values_without_x64(tmp_path):
     f = tmp_path / "p.toml"
     code = (
         "import ride_jax as rj; v = rj.paper_vehicle().replace(m_seat=7.7, x_seat=0.1); "
         f"rj.save_problem(rj.standard_problem().replace(vehicle=v), {str(f)!r})"
     )
-    subprocess.run([sys.executable, "-c", code], env=_env(), check=True, timeout=300)
+    subprocess.run([sys.executable, "-c", code], env=command_env(), check=True, timeout=300)
     text = f.read_text()
     assert "m_seat = 7.7" in text and "x_seat = 0.1" in text
     assert "7.699999" not in text and "0.10000000149" not in text
@@ -359,14 +351,10 @@ def test_save_problem_writes_exact_values_without_x64(tmp_path):
 # --- cache log and interrupts: real processes ----------------------------------------------------
 
 
-def _ride_jax(*argv):
-    return [sys.executable, "-m", "ride_jax", *argv]
-
-
 def test_warm_cache_command_has_clean_stderr(tmp_path):
     # Started as from a process that has imported jax, which sets TF_CPP_MIN_LOG_LEVEL=1.
-    env = _env(RIDE_JAX_CACHE_DIR=str(tmp_path / "cache"), TF_CPP_MIN_LOG_LEVEL="1")
-    argv = _ride_jax("comfort")  # modes compiles nothing (numpy for one design)
+    env = command_env(RIDE_JAX_CACHE_DIR=str(tmp_path / "cache"), TF_CPP_MIN_LOG_LEVEL="1")
+    argv = ride_jax("comfort")  # modes compiles nothing (numpy for one design)
     first = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
     assert any((tmp_path / "cache").iterdir())  # the cache was filled
@@ -376,36 +364,6 @@ def test_warm_cache_command_has_clean_stderr(tmp_path):
     # tension now and then, and that warning is stderr's (issue 39: warnings on stderr).
     lines = second.stderr.splitlines()
     assert [ln for ln in lines if not ln.startswith("ride-jax comfort: warning: ")] == []
-
-
-def _interrupt(argv, cwd, *, after_s=None, after_text=None, timeout=300):
-    """Start ``ride-jax argv``, send SIGINT after ``after_s`` s or once stderr shows
-    ``after_text``; return (status, stderr)."""
-    env = _env(RIDE_JAX_CACHE_DIR="")  # no cache: the run compiles, so there is time to land
-    proc = subprocess.Popen(
-        _ride_jax(*argv), cwd=cwd, env=env, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL
-    )
-    err = b""
-    try:
-        if after_text is not None:
-            os.set_blocking(proc.stderr.fileno(), False)
-            deadline = time.monotonic() + timeout
-            while after_text.encode() not in err:
-                assert proc.poll() is None, err.decode()
-                assert time.monotonic() < deadline
-                err += proc.stderr.read() or b""
-                time.sleep(0.05)
-            os.set_blocking(proc.stderr.fileno(), True)
-        else:
-            time.sleep(after_s)
-            assert proc.poll() is None
-        proc.send_signal(signal.SIGINT)
-        _, rest = proc.communicate(timeout=60)
-        err += rest
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    return proc.returncode, err.decode()
 
 
 def _check_interrupted(code, err, command, folder):
@@ -419,19 +377,19 @@ def test_interrupt_during_compilation_and_during_work(tmp_path):
     # optimise: SIGINT 4 s in, while jax compiles the first solve (no cache).
     a = tmp_path / "a"
     a.mkdir()
-    code, err = _interrupt(["optimise", "--starts", "2", "--out", "opt"], a, after_s=4.0)
+    code, err = signal_mid_run(["optimise", "--starts", "2", "--out", "opt"], a, after_s=4.0)
     _check_interrupted(code, err, "optimise", a)
     # sweep: SIGINT once the progress bar runs (the work), time-domain metrics so it lasts.
     b = tmp_path / "b"
     b.mkdir()
     argv = ["sweep", "--n", "64", "--chunk", "8", "--vary", "k_susp=1e4:3e4", "--plot"]
     argv += ["--road", "sine", "--metrics", "seat_acc_rms", "--duration", "60", "--out", "s.csv"]
-    code, err = _interrupt(argv, b, after_text="evaluate:")
+    code, err = signal_mid_run(argv, b, after_text="evaluate:")
     _check_interrupted(code, err, "sweep", b)
     # comfort: SIGINT at 2 s, during imports and the first compilation.
     c = tmp_path / "c"
     c.mkdir()
-    code, err = _interrupt(["comfort", "--method", "time", "--json"], c, after_s=2.0)
+    code, err = signal_mid_run(["comfort", "--method", "time", "--json"], c, after_s=2.0)
     _check_interrupted(code, err, "comfort", c)
 
 

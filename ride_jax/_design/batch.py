@@ -168,7 +168,8 @@ def _program(
         # lax.cond under the sub-chunks' vmap (the track coherence's interpolant test,
         # _response.frequency._band_coherence, on a road not bound to a track width) fails to
         # trace, "Primitive div requires varying manual axes to match" (jax 0.9.2 and 0.12.1;
-        # cond's VMA typing under shard_map: jax-ml/jax#40823). Nothing here is a collective,
+        # not reported upstream as such; the nearest open report of cond's VMA typing under
+        # shard_map is jax-ml/jax#40823). Nothing here is a collective,
         # so the check has nothing to guard. Reproducer: experiments/shard_map_cond_vma.py.
         return jax.shard_map(
             on_device,

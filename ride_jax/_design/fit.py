@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from typing import Any
@@ -36,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _programs
+from .._checks import warn_if_float32
 from .._model.assembly import channel_names
 from .._response import nonlinear
 from .._response.nonlinear import is_nonlinear
@@ -48,11 +48,6 @@ from .space import Parameter, from_design, parameters, to_design
 
 __all__ = ["FitResult", "fit", "CORRELATION_WARNING"]
 
-FLOAT32_WARNING = (
-    "rj.fit runs in float32 (jax_enable_x64 is off), but its tolerances (rtol 1e-8) and the "
-    "standard errors' (J^T J)^-1 want float64; call jax.config.update('jax_enable_x64', True) "
-    "before any computation"
-)
 CORRELATION_WARNING = 0.95  # |corr| above this: the pair is not identifiable from these channels
 GEOMETRY_FIELDS = ("l_front", "l_rear")  # move the rear wheels' delay behind the front ones
 
@@ -129,7 +124,7 @@ class _Problem:
     """What a fit holds fixed (static): the parameters' structure, the channels and, for a
     nonlinear vehicle, the Tsit5 substeps per sample (None: the linear model)."""
 
-    def __init__(self, params: tuple[Parameter, ...], channels: tuple[str, ...], substeps):
+    def __init__(self, params: tuple[Parameter, ...], channels: tuple[str, ...], substeps=None):
         self.params = params
         self.channels = channels
         self.substeps = substeps
@@ -246,8 +241,8 @@ def _substeps(base: Vehicle, params: tuple[Parameter, ...], dt: float) -> int | 
         picks = np.array(np.meshgrid(*[[0, 1]] * d, indexing="ij")).reshape(d, -1).T
     else:
         picks = np.concatenate([np.zeros((1, d)), np.ones((1, d)), np.eye(d), 1 - np.eye(d)])
-    corners = [_with_values(base, params, jnp.asarray(np.where(k, upper, lower))) for k in picks]
-    batch = jax.tree.map(lambda *x: np.stack([np.asarray(a) for a in x]), *corners)
+    values = jnp.asarray(np.where(picks, upper, lower))
+    batch = jax.vmap(lambda p: _with_values(base, params, p))(values)  # one design a corner
     return nonlinear.resolving_substeps(batch, dt)
 
 
@@ -375,8 +370,9 @@ def fit(
         UserWarning: without ``jax_enable_x64`` (JAX's float32 default): the tolerances and
             the covariance are float64's.
     """
-    if not jax.config.jax_enable_x64:
-        warnings.warn(FLOAT32_WARNING, UserWarning, stacklevel=2)
+    warn_if_float32(
+        "rj.fit", "its tolerances (rtol 1e-8) and the standard errors' (J^T J)^-1 want float64"
+    )
     base = paper_vehicle() if vehicle is None else vehicle
     if not isinstance(base, Vehicle) or base.batch_shape:
         raise ValueError("vehicle must be a single ride_jax.Vehicle")

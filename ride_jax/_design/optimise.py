@@ -31,7 +31,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
@@ -41,7 +40,7 @@ import numpy as np
 import optax
 
 from .. import _programs
-from .._checks import as_jax_arrays
+from .._checks import as_jax_arrays, warn_if_float32
 from .._vehicle.vehicle import Vehicle
 from .problem import DesignProblem, comfort_value
 from .space import from_design, to_design, unit_to_value
@@ -65,17 +64,15 @@ ACTIVE_TOL = 1e-3  # a constraint within 0.1 % of its limit is reported active
 # the standard problem (jaxlib 0.12.1) took 42-66 s and 13 outer iterations to the same objective
 # to five digits, against about 3 s and 5 in float64 (docs/model.md, "Precision"). The command
 # line always runs in float64.
-FLOAT32_WARNING = (
-    "the optimiser runs in float32 (jax_enable_x64 is off), but its tolerances are set for "
-    "float64: expect many more iterations (the standard problem: 15-20 times as long); call "
-    "jax.config.update('jax_enable_x64', True) before any computation"
+FLOAT32_WHY = (
+    "its tolerances are set for float64: expect many more iterations (the standard problem: "
+    "15-20 times as long)"
 )
 
 
 def _warn_if_float32() -> None:
-    """:data:`FLOAT32_WARNING` for the caller of a public optimiser entry point."""
-    if not jax.config.jax_enable_x64:
-        warnings.warn(FLOAT32_WARNING, UserWarning, stacklevel=3)
+    """:func:`ride_jax._checks.warn_if_float32` for the caller of a public optimiser entry point."""
+    warn_if_float32("the optimiser", FLOAT32_WHY, stacklevel=4)
 
 
 class OptimisationNaNError(FloatingPointError):
@@ -1202,7 +1199,7 @@ def optimise(
     Warns:
         UserWarning: without ``jax_enable_x64`` (JAX's float32 default): the tolerances are set
             for float64, and the run takes far longer to meet them
-            (``ride_jax._design.optimise.FLOAT32_WARNING``).
+            (``ride_jax._design.optimise.FLOAT32_WHY``).
     """
     if not isinstance(problem, DesignProblem):
         raise ValueError(f"problem must be a DesignProblem, got {type(problem).__name__}")

@@ -742,6 +742,9 @@ def simulate_metrics_nonlinear(
 
 # --- time-domain design objectives ---------------------------------------------------------------
 
+# The run's keyword arguments that time_metrics and nonlinear_objectives pass on to the simulation.
+RUN_KEYS = ("speed", "duration", "dt", "key", "max_step")
+
 NONLINEAR_OBJECTIVE_NAMES: tuple[str, ...] = (
     "seat_aw",
     "head_aw",
@@ -875,6 +878,9 @@ def time_metrics(
             ``lift_off_width <= 0``.
     """
     lift_off_width = check_scalar("lift_off_width", lift_off_width, "pos", "")
+    unknown = sorted(set(run) - set(RUN_KEYS))
+    if unknown:  # simulate_nonlinear takes more (channels, max_bytes): not metrics' business
+        raise TypeError(f"time_metrics() got an unexpected keyword argument {unknown[0]!r}")
     # All channels: the same compiled program as a default simulate() of the same run.
     t, ch, _ = simulate_nonlinear(vehicle, road, **run)
     n = ch["seat_acc"].shape[-1]
