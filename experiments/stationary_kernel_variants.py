@@ -190,18 +190,19 @@ def compare_substitution(batch, args) -> int:
 
     def by_products(lay, z, rhs):
         """The library's factors and substitutions (written out here, as the library has
-        only the dividing form), with ``x_k = acc_k * (1 / a_kk)`` in the back pass."""
+        only the dividing form), with ``x_k = acc_k * (1 / a_kk)`` in the back pass; right-hand
+        sides (n_rhs, n_f), columns first, as the library's value takes them."""
         a, mult = F._factor(lay, z)
         sched, r = F._schedule(lay), dict(rhs)
         for k in F._order(lay):
             if k in r:
-                r.update({i: r.get(i, 0.0) - mult[k][i][..., None] * r[k] for i in sched[k]})
+                r.update({i: r.get(i, 0.0) - mult[k][i] * r[k] for i in sched[k]})
         x = {}
         for k in reversed(F._order(lay)):
             acc = r.get(k, 0.0)
             for j in sched[k]:
-                acc = acc - a[F._key(k, j)][..., None] * x[j]
-            x[k] = acc * F._reciprocal(a[(k, k)])[..., None]
+                acc = acc - a[F._key(k, j)] * x[j]
+            x[k] = acc * F._reciprocal(a[(k, k)])
         return x
 
     results = {}

@@ -202,8 +202,9 @@ def test_chunked_equals_unchunked_and_compiles_once(designs, without_the_cache):
 def test_a_device_solves_its_rows_in_sub_chunks(designs, monkeypatch, without_the_cache):
     """_batch.SUB_CHUNK: a device's rows of a chunk go through lax.map in sub-chunks (a divisor
     of its rows, so no remainder); the table is still each design's own."""
-    rule = {24: 24, 512: 512, 1024: 512, 2048: 512, 1000: 500, 1030: 206, 1031: 1031, 1262: 1262}
-    assert {n: _batch._sub_chunk(n) for n in rule} == rule  # 1262 = 2 x 631: 2 < 512 / 4
+    assert _batch.SUB_CHUNK == 8  # the rule below is for 8
+    rule = {6: 6, 24: 8, 1024: 8, 2048: 8, 1000: 8, 1030: 5, 1001: 7, 1262: 2, 1031: 1031}
+    assert {n: _batch._sub_chunk(n) for n in rule} == rule  # 1031 is prime: 1 < 8 / 4
     monkeypatch.setattr(_batch, "SUB_CHUNK", 2)  # chunks of 6: three sub-chunks of 2
     metrics = ("seat_aw", "head_aw")
     table = rj.evaluate(designs, metrics=metrics, chunk=6, progress=False)
@@ -248,7 +249,12 @@ def test_the_program_traced_once_per_machine_gives_the_same_table(
     designs, without_the_cache, watch_exported_calls
 ):
     """With the compilation cache on, a sweep's chunks run the exported program
-    (ride_jax._app.cache.exported_call): the same table as the jitted program, bit for bit."""
+    (ride_jax._app.cache.exported_call): the same table as the jitted program, to round-off.
+
+    Not bit for bit: XLA compiles the exported module (the same computation inside one more
+    call) with fusion choices of its own around the solve's loop over the two tracks
+    (ride_jax._response.frequency._ldl_solve), 1 ulp apart in one a_w of seven (jaxlib 0.9.2).
+    """
     metrics = ("seat_aw", "head_aw", "feasible")
     problem = rj.standard_problem()
     jitted = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
@@ -256,7 +262,9 @@ def test_the_program_traced_once_per_machine_gives_the_same_table(
     exported = rj.evaluate(designs, metrics=metrics, problem=problem, chunk=3, progress=False)
     assert calls == [("sweep", True)] * 3  # 3 + 3 + 1 (padded), each exported or loaded
     assert list(Path(jax.config.jax_compilation_cache_dir, "exported").glob("*.jax"))
-    for col in ("seat_aw", "head_aw", "feasible", "valid"):
+    for col in ("seat_aw", "head_aw"):
+        np.testing.assert_allclose(exported[col], jitted[col], rtol=4 * np.finfo(float).eps)
+    for col in ("feasible", "valid"):
         np.testing.assert_array_equal(exported[col], jitted[col])
 
 
@@ -497,3 +505,39 @@ def test_invalid_design_gives_a_nan_row_and_valid_false(designs, table):
     rows = [0, 1, 2, 4, 5, 6]  # the other designs of the batch are untouched
     for col in ("seat_aw", "susp_defl_rms_1", "constraint_max", "f_seat_hz"):
         np.testing.assert_array_equal(got[col][rows], good[col][rows])
+
+
+def test_a_table_written_chunk_by_chunk_reads_back_as_returned(tmp_path, designs, monkeypatch):
+    """evaluate writes each chunk's rows as it finishes (table.table_writer): the file holds the
+    returned table exactly, an invalid row included, and a failure in a later chunk leaves no
+    file at all."""
+    leaves = [np.array(leaf) for leaf in jax.tree.leaves(designs)]  # the check bypassed
+    leaves[rj.FIELD_NAMES.index("c_seat")][4] = -1.0  # row 4 invalid, in the second chunk
+    bad = jax.tree.unflatten(jax.tree.structure(designs), leaves)
+    metrics = ("seat_aw", "comfort_band")
+    for suffix in (".csv", ".npz"):
+        path = tmp_path / f"t{suffix}"
+        with pytest.warns(RuntimeWarning, match="1 design"):
+            table = rj.evaluate(
+                bad, metrics=metrics, parameters=("c_seat",), chunk=3, progress=False, out=path
+            )
+        assert list(table) == ["c_seat", "seat_aw", "comfort_band", "valid"]
+        assert table["valid"].tolist() == [i != 4 for i in range(N)]
+        assert table["comfort_band"][4] == -1 and np.isnan(table["seat_aw"][4])
+        back = rj.read_table(path)
+        assert list(back) == list(table)
+        for col in table:
+            np.testing.assert_array_equal(back[col], table[col].astype(float))
+    calls = []
+    real = _batch._to_host
+
+    def fail_second(tree):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("a device failed")
+        return real(tree)
+
+    monkeypatch.setattr(_batch, "_to_host", fail_second)
+    with pytest.raises(RuntimeError, match="a device failed"):
+        rj.evaluate(designs, metrics=metrics, chunk=3, progress=False, out=tmp_path / "f.csv")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.npz"]

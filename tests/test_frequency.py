@@ -489,9 +489,9 @@ def test_solve_second_derivatives_match_the_dense_closed_form():
     def solve(s):
         z = {(i, j): K[i, j] - omega**2 * M[i, j] + 1j * omega * s * C[i, j] for i, j in pairs}
         z = {p: jnp.asarray(v) for p, v in z.items()}
-        rhs = {i: jnp.asarray(r[:, i : i + 1]) for i in range(10) if np.any(r[:, i])}
+        rhs = {i: jnp.asarray(r[None, :, i]) for i in range(10) if np.any(r[:, i])}  # (1, n_f)
         x = F._ldl_solve(lay, z, rhs)
-        return jnp.stack([x[i][:, 0] for i in range(10)], axis=-1)
+        return jnp.stack([x[i][0] for i in range(10)], axis=-1)
 
     d2 = jax.jacfwd(jax.jacfwd(solve))(1.0)
     e2 = jax.grad(jax.grad(lambda s: jnp.sum(jnp.abs(solve(s)) ** 2)))(1.0)

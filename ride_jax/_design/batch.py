@@ -26,6 +26,7 @@ lift-off), and :func:`evaluate` warns so. ``feasible`` uses the problem's own do
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import warnings
@@ -59,7 +60,7 @@ from .space import (
     Condition,
     Drive,
 )
-from .table import check_output_path, write_table
+from .table import check_output_path, table_writer
 
 __all__ = ["Drive", "evaluate", "request_cpu_devices", "cpu_device_count"]
 
@@ -183,10 +184,13 @@ def _program(
 
 
 # The most designs a device solves at once in :func:`evaluate`: its rows of a chunk go through
-# ``lax.map`` in sub-chunks of at most this many. Against one ``vmap`` of a device's 2 048
-# designs the stationary a_w ran 14 % faster on jaxlib 0.12.1 and 0.9.2, with a quarter of the
-# temporaries (BENCHMARKS.md, fourteenth session).
-SUB_CHUNK = 512
+# ``lax.map`` in sub-chunks of at most this many. Small sub-chunks keep the solve's factors
+# (ride_jax._response.frequency._ldl_solve, held in memory for its loop over the two tracks) in
+# the core's cache: against 8, a 2 048-design chunk of the isotropic a_w ran 3 / 4 / 8 % slower
+# with 16 / 32 / 64 on jaxlib 0.9.2 and 16 / 27 / 46 % on 0.12.1, and the default table 4-6 %
+# and 11-32 % (interleaved in one process, 2 cores; BENCHMARKS.md, issue 41). With one vmap of
+# the whole chunk, and the solve as it was before, 512 had been best.
+SUB_CHUNK = 8
 
 
 def _sub_chunk(local: int) -> int:
@@ -400,7 +404,28 @@ def evaluate(
     run = dict(speed=drive.speed, duration=drive.duration, dt=drive.dt, key=key)
     run["t_start"] = drive.t_start
     speed = jnp.asarray(drive.speed, dtype=float)
-    with Progress(n, "evaluate", unit="designs", enabled=progress) as bar:
+    names = (*table, *columns, "valid")
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(Progress(n, "evaluate", unit="designs", enabled=progress))
+        write = None if path is None else stack.enter_context(table_writer(path, names))
+
+        def finish(start: int, stop: int, part: dict[str, Any]) -> None:
+            """A chunk's rows to the host, their ``valid`` marks, the table and the file."""
+            done = {p: table[p][start:stop] for p in table}
+            host = _to_host(part)
+            done.update({col: host[col][: stop - start] for col in columns})
+            _mark_valid(done, [leaf[start:stop] for leaf in leaves], tuple(columns))
+            for col, value in done.items():
+                if col not in results:
+                    results[col] = np.empty(n, dtype=value.dtype)
+                results[col][start:stop] = value
+            if write is not None:
+                write(done)
+            bar.update(stop - start)
+
+        # Each chunk is dispatched before the one before it is fetched and written, so the
+        # devices compute while the host formats the rows (jax dispatches asynchronously).
+        pending = None
         for start in range(0, n, size):
             stop = min(start + size, n)
             batch = _put(_chunk(leaves, start, size, n), rows, treedef)
@@ -420,17 +445,12 @@ def evaluate(
                 from .._response.nonlinear import time_metrics
 
                 part.update(_time_columns(time_metrics(batch, drive.road, **run)))
-            for col, value in _to_host(part).items():
-                if col not in results:
-                    results[col] = np.empty(n, dtype=value.dtype)
-                results[col][start:stop] = value[: stop - start]
-            bar.update(stop - start)
-    for col in columns:
-        table[col] = results[col]
-    _mark_valid(table, leaves, tuple(columns))
+            if pending is not None:
+                finish(*pending)
+            pending = (start, stop, part)
+        finish(*pending)
+    table = {col: results[col] for col in names}
     _warn_nan(table)
-    if path is not None:
-        write_table(table, path)
     return table
 
 

@@ -31,10 +31,10 @@ have the same one-sided temporal PSD ``G(f) = G_d(f / v) / v`` (m^2/Hz, ``iso860
 cross-spectrum ``gamma(f / v) G(f)`` with ``gamma`` from ``ride_jax._road.roads.track_coherence``
 (identical: 1, independent: 0, coherent: ``exp(-n / n_coherence)``). So an output ``y`` with
 responses ``a`` to the left track and ``b`` to the right track has the PSD
-``G (|a|^2 + |b|^2 + 2 gamma Re(a conj(b)))``. Both tracks are solved with one factorisation of
-``Z`` per frequency, as two right-hand sides (``_ldl_solve``), and the stationary response takes
-``gamma`` at its nodes from a Chebyshev series fitted once per road, not per design
-(``_band_coherence``).
+``G (|a|^2 + |b|^2 + 2 gamma Re(a conj(b)))`` (identical tracks: ``G |a + b|^2``). Both tracks
+are solved with one factorisation of ``Z`` per frequency, as two right-hand sides (``_ldl_solve``),
+and the stationary response takes ``gamma`` at its nodes from a Chebyshev series fitted once per
+road, not per design (``_band_coherence``).
 
 **Quadrature (the grid).** ``rms^2 = int_{n_min v}^{n_max v} |W(f)|^2 G_y(f) df`` is integrated in
 ``x = ln f`` by Gauss-Legendre panels (``GRID.order`` points each) between sorted breakpoints:
@@ -318,8 +318,8 @@ def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
     ``lay`` (static) is the models' :class:`~ride_jax._model.assembly.Layout`, which fixes the
     pattern
     and the elimination order; ``z`` maps index pairs (i <= j) to arrays (n_f,); ``rhs`` maps
-    rows to arrays (n_f, n_rhs) (missing rows are zero). Returns the solution as a dict row ->
-    (n_f, n_rhs). The derivative is ``dx = Z^-1 (dr - dZ x)`` with the same factors, solved by
+    rows to arrays (n_rhs, n_f) (missing rows are zero). Returns the solution as a dict row ->
+    (n_rhs, n_f). The derivative is ``dx = Z^-1 (dr - dZ x)`` with the same factors, solved by
     ``lax.custom_linear_solve``: reverse mode then solves ``Z^T l = x_bar`` (``Z`` is
     symmetric: the same substitution) with those factors, instead of transposing the
     substitution's unrolled graph (which XLA fused into a reverse pass 1.3-1.5x slower and
@@ -336,29 +336,38 @@ def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
     are divisions (with products the transposed reverse pass of before cost 15x the value; with
     ``custom_linear_solve`` the two measured alike, 176 against 182 us a design).
 
-    Columns first. The value factorises once per frequency and substitutes every right-hand
-    side column at once, as (n_rhs, n_f) arrays against which the factors (n_f,) broadcast: the
-    two tracks of a road cost one factorisation and two substitutions in one vectorised pass
-    over frequencies. A trailing axis of columns, (n_f, n_rhs), made the stationary value of
-    two tracks 1.9-2.5x slower on jaxlib 0.12.1 and 1.2-1.4x on 0.9.2 (XLA:CPU vectorised the
-    axis of 2); a ``lax.map`` over the columns, (n_f, 1) each, materialised the factors for
-    its loop: with columns first the stationary a_w of independent tracks costs 1.0-1.2x that
-    of identical tracks, against 1.5-1.8x with the map (2 048 designs, jaxlib 0.9.2, 2 shared
-    cores; BENCHMARKS.md, issue 41). The derivative keeps its trailing layout: split by
-    columns, the gradient of two tracks was 1.2x slower (196 against 169 us on jaxlib 0.12.1,
-    212 against 179 on 0.9.2).
+    Columns first, one loop over them. ``rhs`` maps rows to (n_rhs, n_f) arrays, and so does
+    the solution. The value factorises every frequency once and substitutes the columns in a
+    ``lax.map`` over them, the factors (n_f,) held in memory for the loop. Without the loop,
+    XLA:CPU fuses the elimination's cheap products into each consumer and so computes the
+    factors again for every column and every row that reads them: two tracks cost twice one,
+    and the isotropic a_w sweep ran 1.8-2.0x the identical-track one on jaxlib 0.9.2 and
+    2.2-3.3x on 0.12.1; with the loop, 1.1x on both (issue 41; ``lax.optimization_barrier``
+    does not stop the fusion: XLA:CPU removes it). A road's stationary response therefore
+    always solves both tracks, identical ones too (:func:`_output_psd`). One column has no
+    loop (XLA would remove it). The derivative keeps the layout (n_f, n_rhs): split by columns,
+    the gradient of two tracks was 1.2x slower (196 against 169 us on jaxlib 0.12.1, 212
+    against 179 on 0.9.2).
     """
     factors = _factor(lay, z)
-    n_f, n_rhs = next(iter(rhs.values())).shape
-    columns = {k: r.T for k, r in rhs.items()}  # (n_rhs, n_f)
-    x = _substitute(lay, factors, columns, (n_rhs, n_f), columns_first=True)
-    return {k: v.T for k, v in x.items()}
+    n_rhs, n_f = next(iter(rhs.values())).shape
+    if n_rhs == 1:
+        return _substitute(lay, factors, rhs, (1, n_f), columns_first=True)
+
+    def column(r):  # r: row -> (1, n_f)
+        return _substitute(lay, factors, r, (1, n_f), columns_first=True)
+
+    x = jax.lax.map(column, {k: r[:, None] for k, r in rhs.items()})  # (n_rhs, 1, n_f) each
+    return {k: v.reshape(n_rhs, n_f) for k, v in x.items()}
 
 
 @_ldl_solve.defjvp
 def _ldl_solve_jvp(lay, primals, tangents):
     z, rhs = primals
     dz, drhs = tangents
+    # The derivative's layout is (n_f, n_rhs), right-hand side columns last (_ldl_solve).
+    rhs = {k: r.T for k, r in rhs.items()}
+    drhs = {k: r.T for k, r in drhs.items()}
     shape = next(iter(rhs.values())).shape
     factors = _factor(lay, z, divide=True)  # divisions under differentiation (_ldl_solve)
     x = _substitute(lay, factors, rhs, shape)
@@ -370,7 +379,7 @@ def _ldl_solve_jvp(lay, primals, tangents):
         lambda _, r: _substitute(lay, factors, r, shape),
         symmetric=True,
     )
-    return x, dx
+    return {k: v.T for k, v in x.items()}, {k: v.T for k, v in dx.items()}
 
 
 def _matvec(z: dict, v: dict) -> dict:
@@ -462,7 +471,7 @@ def _response(
     kr, cr = _gather(K_road, list(road)), _gather(C_road, list(road))
     force: dict = {}
     for (i, j), k_, c_ in zip(road, kr, cr, strict=True):
-        term = (k_ + jw * c_)[:, None] * road_in[j]
+        term = (k_ + jw * c_)[None, :] * road_in[j].T  # (n_rhs, n_f)
         force[i] = force[i] + term if i in force else term
     q = _ldl_solve(lay, z, force)
     full = jnp.concatenate([model.state_space.C, model.state_space.D], axis=1)
@@ -472,21 +481,21 @@ def _response(
     general = [ch for ch in idx if ch not in acc_dof]
     entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
-    zero = jnp.zeros((omega.shape[0], 1), dtype=complex)
-    by_column = []  # one right-hand side column at a time (_ldl_solve says why)
+    zero = jnp.zeros(omega.shape, dtype=complex)
+    by_column = []  # one right-hand side column at a time
     for c in range(road_in[0].shape[1]):
-        qc = [q[i][:, c : c + 1] for i in range(lay.n_dof)]
-        uc = [u[:, c : c + 1] for u in road_in]
+        qc = [q[i][c] for i in range(lay.n_dof)]
+        uc = [u[:, c] for u in road_in]
         # Columns of ``full``: q (0 to n-1), q' (n to 2n-1), u (the next 4), u' (the last 4).
-        terms = [*qc, *(jw[:, None] * x for x in qc), *uc, *(jw[:, None] * u for u in uc)]
+        terms = [*qc, *(jw * x for x in qc), *uc, *(jw * u for u in uc)]
         outs = [
-            -w2[:, None] * qc[acc_dof[ch]]
+            -w2 * qc[acc_dof[ch]]
             if ch in acc_dof
             else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
             for ch in idx
         ]
         by_column.append(jnp.stack(outs, axis=1))
-    return jnp.concatenate(by_column, axis=2)
+    return jnp.stack(by_column, axis=2)
 
 
 @functools.cache
@@ -796,21 +805,22 @@ def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse", 
     """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz); ``in_band``: every
     node is inside the road's band (the quadrature's: the coherence by :func:`_band_coherence`).
     """
-    n_tracks = 1 if road.paired else 2
     omega = 2 * jnp.pi * f
-    u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
-    h = _response(model, omega, u, idx, solver)  # (n_f, n_ch, n_tracks)
+    # Both tracks, even identical ones (summed below): two right-hand sides of one factorisation,
+    # whose substitution loop has XLA keep the factors in memory (_ldl_solve).
+    u = _track_inputs(omega, model.wheelbase / speed, 2)
+    h = _response(model, omega, u, idx, solver)  # (n_f, n_ch, 2)
     n = f / speed
     g = road.psd(n) / speed  # m^2/Hz
     abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731  (|c|^2 without a hypot)
-    if n_tracks == 1:
-        s = abs2(h[..., 0])
+    a, b = h[..., 0], h[..., 1]
+    if road.paired:
+        s = abs2(a + b)
     else:
         if in_band:
             gamma = _band_coherence(road, n, model.track_width)[:, None]
         else:
             gamma = road.coherence(n, track_width=model.track_width)[:, None]
-        a, b = h[..., 0], h[..., 1]
         s = abs2(a) + abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
     return g[:, None] * s * _weight_sq(weightings, f)
 
