@@ -30,7 +30,7 @@ from .._comfort.weighting import check_frequencies
 from .._model.assembly import Model, as_model, layout, refuse_invalid
 from .._road.roads import ISO8608Road, is_stationary
 from .._vehicle.vehicle import Vehicle
-from .frequency import GRID, Grid, stationary_rms
+from .frequency import GRID, Grid, _reciprocal, stationary_rms
 
 __all__ = [
     "SeatMetrics",
@@ -61,6 +61,17 @@ def _chain_response(
     resonance's gradient on jaxlib 0.9.2), so the resonance's derivative
     (:func:`_resonance`, ``eliminate_newton=False``) keeps the solve.
     """
+    numerator, z, seat = _chain_block(model, freq_hz, occupant)
+    if eliminate:
+        return numerator * _reciprocal(_last_pivot(z, seat))
+    rhs = jnp.zeros((z.shape[-1],), dtype=complex).at[seat].set(1.0)
+    col = jnp.linalg.solve(z, jnp.broadcast_to(rhs, z.shape[:-1])[..., None])[..., 0]
+    return numerator * col[..., seat]
+
+
+def _chain_block(model: Model, freq_hz: jax.Array, occupant: str):
+    """``(k_seat + j w c_seat, Z_cc, the seat's index in it)`` at ``freq_hz``: the seat
+    element's dynamic stiffness and the chain's dynamic stiffness block (..., n, n)."""
     chain = model.layout.chain(occupant)
     block = np.array(chain.dofs)  # body segments, then the seat mass (last)
     M, C, K = (a[np.ix_(block, block)] for a in model.matrices[:3])
@@ -68,24 +79,31 @@ def _chain_response(
     z = K - w**2 * M + 1j * w * C
     seat = int(np.flatnonzero(block == chain.dofs[-1])[0])
     k, c = model.elements.k[chain.elements[-1]], model.elements.c[chain.elements[-1]]
-    if eliminate:
-        return (k + 1j * w[..., 0, 0] * c) / _last_pivot(z, seat)
-    rhs = jnp.zeros((len(block),), dtype=complex).at[seat].set(1.0)
-    col = jnp.linalg.solve(z, jnp.broadcast_to(rhs, z.shape[:-1])[..., None])[..., 0]
-    return (k + 1j * w[..., 0, 0] * c) * col[..., seat]
+    return k + 1j * w[..., 0, 0] * c, z, seat
+
+
+def _gain_squared(model: Model, freq_hz: jax.Array, occupant: str = "driver") -> jax.Array:
+    """``|seat / floor|^2`` by elimination, in real arithmetic after the pivot: the resonance
+    search's grid, where only the maximum's place counts."""
+    numerator, z, seat = _chain_block(model, freq_hz, occupant)
+    p = _last_pivot(z, seat)
+    abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731
+    return abs2(numerator) / abs2(p)
 
 
 def _last_pivot(z: jax.Array, last: int) -> jax.Array:
     """``1 / [Z^-1]_last,last`` of small matrices ``z`` (..., n, n): the pivot left when every
     other row is eliminated first (Gaussian elimination without pivoting, as the stationary
-    response's sparse solve; unrolled over the static n, elementwise over the batch)."""
+    response's sparse solve; unrolled over the static n, elementwise over the batch; each
+    pivot's reciprocal by one real division, ``_reciprocal``)."""
     n = z.shape[-1]
     order = [i for i in range(n) if i != last] + [last]
     a = {(i, j): z[..., i, j] for i in range(n) for j in range(n)}
     for step, k in enumerate(order[:-1]):
         rest = order[step + 1 :]
+        inv = _reciprocal(a[(k, k)])
         for i in rest:
-            factor = a[(i, k)] / a[(k, k)]
+            factor = a[(i, k)] * inv
             for j in rest:
                 a[(i, j)] = a[(i, j)] - factor * a[(k, j)]
     return a[(last, last)]
@@ -176,7 +194,7 @@ def _resonance(
     ``vmap`` cost more than the rest of the search; equal to round-off.
     """
     grid = np.linspace(np.log(_SEARCH_HZ[0]), np.log(_SEARCH_HZ[1]), _SEARCH_POINTS)
-    gain = _log_gain(model, jnp.asarray(grid), occupant, eliminate=True)  # no derivative
+    gain = _gain_squared(model, jnp.exp(jnp.asarray(grid)), occupant)  # no derivative
     step = grid[1] - grid[0]
     x0 = jax.lax.stop_gradient(jnp.asarray(grid)[jnp.argmax(gain)])
 
