@@ -341,8 +341,8 @@ def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
     ``lax.map`` over them, the factors (n_f,) held in memory for the loop. Without the loop,
     XLA:CPU fuses the elimination's cheap products into each consumer and so computes the
     factors again for every column and every row that reads them: two tracks cost twice one,
-    and the isotropic a_w sweep ran 1.8-2.0x the identical-track one on jaxlib 0.9.2 and
-    2.2-3.3x on 0.12.1; with the loop, 1.1x on both (issue 41; ``lax.optimization_barrier``
+    and the isotropic a_w sweep ran 1.75-1.9x the identical-track one on jaxlib 0.9.2 and
+    2.0-3.3x on 0.12.1; with the loop, 1.07-1.16x (issue 41; ``lax.optimization_barrier``
     does not stop the fusion: XLA:CPU removes it). A road's stationary response therefore
     always solves both tracks, identical ones too (:func:`_output_psd`). One column has no
     loop (XLA would remove it). The derivative keeps the layout (n_f, n_rhs): split by columns,
