@@ -7,7 +7,11 @@ isotropic tracks, and the default table with ``feasible``), then calls every pro
 c_seat=50:2000:log``, as ``benchmark_defaults.py``), so a machine whose speed drifts slows them
 alike. Prints each median and its ratio to the first size::
 
-    python experiments/benchmark_chunk_program.py [--sizes 8,16,32,64] [--repeats 5]
+    python experiments/benchmark_chunk_program.py [--sizes 8,16,32,64] [--repeats 5] [--split]
+
+``--split`` adds the isotropic a_w with one more metric at a time (the default table's parts:
+the suspension and tyre channels, ``seat``, ``frequencies``, ``feasible``), to see what the
+table adds to the a_w sweep.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="8,16,32,64", help="sub-chunk sizes, comma-separated")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--split", action="store_true", help="also the table's parts")
     args = parser.parse_args()
     jax.config.update("jax_enable_x64", True)
     B.request_cpu_devices()
@@ -53,6 +58,11 @@ def main() -> None:
         "isotropic": (iso, ("seat_aw", "head_aw")),
         "table": (iso, (*DEFAULT_METRICS, "feasible")),
     }
+    if args.split:
+        aw = ("seat_aw", "head_aw")
+        cases["+channels"] = (iso, (*aw, "susp_defl_rms", "tyre_load_ratio"))
+        for extra in ("seat", "frequencies", "feasible"):
+            cases[f"+{extra}"] = (iso, (*aw, extra))
     ids = tuple(d.id for d in jax.devices())
     leaves, n = B._host_leaves(designs)
     rows = NamedSharding(B._mesh(ids), P("designs"))
