@@ -508,9 +508,9 @@ def test_invalid_design_gives_a_nan_row_and_valid_false(designs, table):
 
 
 def test_a_table_written_chunk_by_chunk_reads_back_as_returned(tmp_path, designs, monkeypatch):
-    """evaluate writes each chunk's rows as it finishes (table.table_writer): the file holds the
-    returned table exactly, an invalid row included, and a failure in a later chunk leaves no
-    file at all."""
+    """evaluate writes a CSV's rows chunk by chunk as each finishes (table.csv_writer; an NPZ
+    whole at the end): the file holds the returned table exactly, an invalid row included, and a
+    failure in a later chunk leaves no file at all, not even a temporary one."""
     leaves = [np.array(leaf) for leaf in jax.tree.leaves(designs)]  # the check bypassed
     leaves[rj.FIELD_NAMES.index("c_seat")][4] = -1.0  # row 4 invalid, in the second chunk
     bad = jax.tree.unflatten(jax.tree.structure(designs), leaves)

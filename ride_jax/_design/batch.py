@@ -60,7 +60,7 @@ from .space import (
     Condition,
     Drive,
 )
-from .table import check_output_path, table_writer
+from .table import check_output_path, csv_writer, write_table
 
 __all__ = ["Drive", "evaluate", "request_cpu_devices", "cpu_device_count"]
 
@@ -407,7 +407,9 @@ def evaluate(
     names = (*table, *columns, "valid")
     with contextlib.ExitStack() as stack:
         bar = stack.enter_context(Progress(n, "evaluate", unit="designs", enabled=progress))
-        write = None if path is None else stack.enter_context(table_writer(path, names))
+        # A CSV is written as the chunks come; an NPZ, which cannot be appended to, at the end.
+        stream = path is not None and path.suffix.lower() == ".csv"
+        write = stack.enter_context(csv_writer(path, names)) if stream else None
 
         def finish(start: int, stop: int, part: dict[str, Any]) -> None:
             """A chunk's rows to the host, their ``valid`` marks, the table and the file."""
@@ -451,6 +453,8 @@ def evaluate(
         finish(*pending)
     table = {col: results[col] for col in names}
     _warn_nan(table)
+    if path is not None and not stream:
+        write_table(table, path)
     return table
 
 

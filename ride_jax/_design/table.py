@@ -12,7 +12,7 @@ import numpy as np
 
 from .._io import atomic_path, check_writable_dir
 
-__all__ = ["check_output_path", "write_table", "table_writer", "read_table"]
+__all__ = ["check_output_path", "write_table", "csv_writer", "read_table"]
 
 
 def check_output_path(out) -> Path | None:
@@ -35,52 +35,58 @@ def write_table(table: Mapping[str, Any], path: str | os.PathLike) -> Path:
         ValueError: for another suffix, columns of unequal length, or a missing or read-only
             folder (no file is left behind on any failure).
     """
-    with table_writer(path, tuple(table)) as write:
-        write(table)
-    return Path(path)
+    path = Path(path)
+    if path.suffix.lower() == ".csv":
+        with csv_writer(path, tuple(table)) as write:
+            write(table)
+        return path
+    _check_suffix(path)
+    cols = _columns(table, tuple(table))
+    with atomic_path(path, what="table") as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **cols)
+    return path
 
 
 @contextlib.contextmanager
-def table_writer(path: str | os.PathLike, names: tuple[str, ...]) -> Iterator[Callable]:
-    """Write a table of columns ``names`` in parts, atomically: yields ``write(part)``, which
-    takes the next rows (a mapping name -> (m,) array, every column); the file appears at
-    ``path`` when the block ends without an error, and nothing does otherwise. A CSV is written
-    as the parts come (a sweep formats a chunk's rows while the next chunk computes); an NPZ
-    when the block ends. Formats and errors as :func:`write_table`."""
+def csv_writer(path: str | os.PathLike, names: tuple[str, ...]) -> Iterator[Callable]:
+    """Write a CSV table of columns ``names`` in parts, atomically: yields ``write(part)``,
+    which appends the next rows (a mapping name -> (m,) array, every column; a sweep formats a
+    chunk's rows while the next chunk computes). The file appears at ``path`` when the block
+    ends without an error, and nothing does otherwise. Format and errors as
+    :func:`write_table`. (An NPZ cannot be appended to: :func:`write_table` writes it whole.)"""
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".csv", ".npz"):
-        raise ValueError(f"output path {str(path)!r} must end in .csv or .npz")
+    if path.suffix.lower() != ".csv":
+        raise ValueError(f"output path {str(path)!r} must end in .csv")
     for name in names:
         if "," in name or "\n" in name:
             raise ValueError(f"column name {name!r} cannot hold a comma or a newline")
-    parts: list[dict[str, np.ndarray]] = []
     with atomic_path(path, what="table") as tmp, open(tmp, "wb") as fh:
-        if suffix == ".csv":
-            fh.write((",".join(names) + "\n").encode())
+        fh.write((",".join(names) + "\n").encode())
 
         def write(part: Mapping[str, Any]) -> None:
-            cols = {k: np.asarray(part[k]) for k in names}
-            lengths = {v.shape for v in cols.values()}
-            if len(lengths) > 1 or any(len(s) != 1 for s in lengths):
-                raise ValueError(
-                    f"table columns must all be (n,) arrays, got shapes {sorted(lengths)}"
-                )
-            if suffix == ".npz":
-                parts.append(cols)
-            elif cols:
-                _write_csv_rows(fh, cols)
+            cols = _columns(part, names)
+            if not cols:
+                return
+            values = list(cols.values())
+            fmt = ["%.17g" if np.issubdtype(v.dtype, np.floating) else "%d" for v in values]
+            data = np.column_stack([v.astype(float) if v.dtype == bool else v for v in values])
+            np.savetxt(fh, data, fmt=fmt, delimiter=",")
 
         yield write
-        if suffix == ".npz":
-            joined = {k: np.concatenate([p[k] for p in parts]) for k in names} if parts else {}
-            np.savez(fh, **joined)
 
 
-def _write_csv_rows(fh, cols: dict[str, np.ndarray]) -> None:
-    fmt = ["%.17g" if np.issubdtype(v.dtype, np.floating) else "%d" for v in cols.values()]
-    data = np.column_stack([v.astype(float) if v.dtype == bool else v for v in cols.values()])
-    np.savetxt(fh, data, fmt=fmt, delimiter=",")
+def _check_suffix(path: Path) -> None:
+    if path.suffix.lower() not in (".csv", ".npz"):
+        raise ValueError(f"output path {str(path)!r} must end in .csv or .npz")
+
+
+def _columns(table: Mapping[str, Any], names: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The columns ``names`` of ``table`` as arrays, checked to be (n,) of one length."""
+    cols = {k: np.asarray(table[k]) for k in names}
+    lengths = {v.shape for v in cols.values()}
+    if len(lengths) > 1 or any(len(s) != 1 for s in lengths):
+        raise ValueError(f"table columns must all be (n,) arrays, got shapes {sorted(lengths)}")
+    return cols
 
 
 def read_table(path: str | os.PathLike) -> dict[str, np.ndarray]:

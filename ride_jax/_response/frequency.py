@@ -253,11 +253,16 @@ def _schedule(lay: Layout) -> dict[int, tuple[int, ...]]:
     return sched
 
 
+def _abs2(c: jax.Array) -> jax.Array:
+    """``|c|^2`` as ``re^2 + im^2``, without the hypot of ``abs``."""
+    return c.real * c.real + c.imag * c.imag
+
+
 def _reciprocal(p: jax.Array) -> jax.Array:
     """``1 / p`` as ``conj(p) / |p|^2``: one real division where XLA's complex division scales
     against overflow (a pivot is a dynamic stiffness, ~1e3-1e9 N/m or N m/rad: |p|^2 is far
     from the limits of float32 and float64)."""
-    return jnp.conj(p) * (1.0 / (p.real * p.real + p.imag * p.imag))
+    return jnp.conj(p) * (1.0 / _abs2(p))
 
 
 def _factor(lay: Layout, z: dict, divide: bool = False) -> tuple[dict, dict]:
@@ -331,7 +336,9 @@ def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
     (BENCHMARKS.md, 2026-12-17). The back substitution always divides by the pivots: against
     products with their reciprocals the value ran 4-5x faster on jaxlib 0.12.1, and on jaxlib
     0.9.2 1.35-1.4x faster in ``lax.map`` chunks and 8-15 % slower in the sweep's plain
-    ``vmap`` (``experiments/stationary_kernel_variants.py --substitution``). The value's
+    ``vmap`` (``experiments/stationary_kernel_variants.py --substitution``), when the columns
+    shared one pass; with the factors held for the loop over columns (below) the two ran alike
+    on 0.9.2 (0.99-1.01x, the sweep's chunk program, 2026-12-24). The value's
     multipliers are products (dividing there too slowed the 0.9.2 sweep 1.5x); the derivative's
     are divisions (with products the transposed reverse pass of before cost 15x the value; with
     ``custom_linear_solve`` the two measured alike, 176 against 182 us a design).
@@ -351,12 +358,12 @@ def _ldl_solve(lay: Layout, z: dict, rhs: dict) -> dict:
     """
     factors = _factor(lay, z)
     n_rhs, n_f = next(iter(rhs.values())).shape
-    if n_rhs == 1:
-        return _substitute(lay, factors, rhs, (1, n_f), columns_first=True)
 
     def column(r):  # r: row -> (1, n_f)
         return _substitute(lay, factors, r, (1, n_f), columns_first=True)
 
+    if n_rhs == 1:
+        return column(rhs)
     x = jax.lax.map(column, {k: r[:, None] for k, r in rhs.items()})  # (n_rhs, 1, n_f) each
     return {k: v.reshape(n_rhs, n_f) for k, v in x.items()}
 
@@ -812,16 +819,15 @@ def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse", 
     h = _response(model, omega, u, idx, solver)  # (n_f, n_ch, 2)
     n = f / speed
     g = road.psd(n) / speed  # m^2/Hz
-    abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731  (|c|^2 without a hypot)
     a, b = h[..., 0], h[..., 1]
     if road.paired:
-        s = abs2(a + b)
+        s = _abs2(a + b)
     else:
         if in_band:
             gamma = _band_coherence(road, n, model.track_width)[:, None]
         else:
             gamma = road.coherence(n, track_width=model.track_width)[:, None]
-        s = abs2(a) + abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
+        s = _abs2(a) + _abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
     return g[:, None] * s * _weight_sq(weightings, f)
 
 

@@ -30,7 +30,7 @@ from .._comfort.weighting import check_frequencies
 from .._model.assembly import Model, as_model, layout, refuse_invalid
 from .._road.roads import ISO8608Road, is_stationary
 from .._vehicle.vehicle import Vehicle
-from .frequency import GRID, Grid, _reciprocal, stationary_rms
+from .frequency import GRID, Grid, _abs2, _reciprocal, stationary_rms
 
 __all__ = [
     "SeatMetrics",
@@ -86,9 +86,7 @@ def _gain_squared(model: Model, freq_hz: jax.Array, occupant: str = "driver") ->
     """``|seat / floor|^2`` by elimination, in real arithmetic after the pivot: the resonance
     search's grid, where only the maximum's place counts."""
     numerator, z, seat = _chain_block(model, freq_hz, occupant)
-    p = _last_pivot(z, seat)
-    abs2 = lambda c: c.real * c.real + c.imag * c.imag  # noqa: E731
-    return abs2(numerator) / abs2(p)
+    return _abs2(numerator) / _abs2(_last_pivot(z, seat))
 
 
 def _last_pivot(z: jax.Array, last: int) -> jax.Array:
