@@ -20,6 +20,7 @@ import pytest
 import ride_jax as rj
 from ride_jax._app.cli import main
 from ride_jax._design import batch as _batch
+from ride_jax._design import table as _table
 from ride_jax._design.columns import DEFAULT_METRICS
 from ride_jax._design.sample import _resolve
 
@@ -346,11 +347,31 @@ def test_csv_and_npz_round_trip(tmp_path, table):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.npz"]
 
 
+def test_csv_floats_read_back_exactly(tmp_path):
+    # Every float64 class the formatter meets: subnormal, huge, signed zero, non-finite, and
+    # random bit patterns; parsed back by Python's float(), not by the table's own reader.
+    rng = np.random.default_rng(7)
+    bits = rng.integers(0, 2**63, size=2000, dtype=np.int64).view(np.float64)
+    special = np.array([5e-324, -2.2250738585072014e-308, 1.7976931348623157e308, 0.0, -0.0])
+    values = np.concatenate([bits, special, [np.nan, np.inf, -np.inf], [0.1, 1 / 3, 2.5e-7]])
+    flags = np.arange(values.size) % 3 == 0
+    rj.write_table({"x": values, "n": np.arange(values.size) - 5, "flag": flags}, tmp_path / "t.csv")
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert lines[0] == "x,n,flag"
+    rows = [line.split(",") for line in lines[1:]]
+    back = np.array([float(x) for x, _, _ in rows])
+    finite = np.isfinite(values)
+    np.testing.assert_array_equal(back[finite].view(np.int64), values[finite].view(np.int64))
+    assert [x for x, _, _ in rows[-6:-3]] == ["nan", "inf", "-inf"]
+    assert [int(n) for _, n, _ in rows] == list(range(-5, values.size - 5))
+    assert [f for _, _, f in rows] == ["1" if f else "0" for f in flags]
+
+
 def test_failed_write_leaves_no_file(tmp_path, monkeypatch, table):
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(np, "savetxt", boom)
+    monkeypatch.setattr(_table, "_csv_text", boom)
     with pytest.raises(OSError, match="disk full"):
         rj.write_table(table, tmp_path / "t.csv")
     assert list(tmp_path.iterdir()) == []

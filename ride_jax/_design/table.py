@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 
 from .._io import atomic_path, check_writable_dir
 
@@ -28,8 +29,9 @@ def check_output_path(out) -> Path | None:
 def write_table(table: Mapping[str, Any], path: str | os.PathLike) -> Path:
     """Write a table (column name -> (n,) array) to ``.csv`` or ``.npz``, atomically.
 
-    CSV: a header line of the column names, then one row per design; floats with 17 significant
-    digits (they read back exactly), integer and boolean columns as integers.
+    CSV: a header line of the column names, then one row per design; each float as the shortest
+    text that reads back to the same float64 (``nan``, ``inf`` and ``-inf`` for non-finite
+    ones), integer and boolean columns as integers.
 
     Raises:
         ValueError: for another suffix, columns of unequal length, or a missing or read-only
@@ -65,14 +67,30 @@ def csv_writer(path: str | os.PathLike, names: tuple[str, ...]) -> Iterator[Call
 
         def write(part: Mapping[str, Any]) -> None:
             cols = _columns(part, names)
-            if not cols:
-                return
-            values = list(cols.values())
-            fmt = ["%.17g" if np.issubdtype(v.dtype, np.floating) else "%d" for v in values]
-            data = np.column_stack([v.astype(float) if v.dtype == bool else v for v in values])
-            np.savetxt(fh, data, fmt=fmt, delimiter=",")
+            if cols and len(next(iter(cols.values()))):
+                rows = zip(*map(_csv_text, cols.values()), strict=True)
+                fh.write(b"\n".join(map(b",".join, rows)) + b"\n")
 
         yield write
+
+
+def _csv_text(values: np.ndarray) -> list[bytes]:
+    """A column's values as CSV text, one per row: a float as its shortest text that reads back
+    to the same float64 (orjson's, as ``repr``), an integer or boolean as an integer.
+
+    orjson formats a whole array in C: 0.07 against np.savetxt's 0.55 us a number ("%.17g" in
+    Python, row by row), which had been a sixth of the default sweep's wall time (20 000 x 33
+    numbers; issue 41, BENCHMARKS.md). It writes a non-finite float as ``null``: those are
+    written by ``repr`` (``nan``, ``inf``, ``-inf``).
+    """
+    floating = np.issubdtype(values.dtype, np.floating)
+    kind = np.float64 if floating else np.int8 if values.dtype == bool else np.int64
+    values = np.ascontiguousarray(values, dtype=kind)
+    text = orjson.dumps(values, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
+    if floating:
+        for i in np.flatnonzero(~np.isfinite(values)):
+            text[i] = repr(float(values[i])).encode()
+    return text
 
 
 def _check_suffix(path: Path) -> None:
