@@ -355,7 +355,9 @@ def test_csv_floats_read_back_exactly(tmp_path):
     special = np.array([5e-324, -2.2250738585072014e-308, 1.7976931348623157e308, 0.0, -0.0])
     values = np.concatenate([bits, special, [np.nan, np.inf, -np.inf], [0.1, 1 / 3, 2.5e-7]])
     flags = np.arange(values.size) % 3 == 0
-    rj.write_table({"x": values, "n": np.arange(values.size) - 5, "flag": flags}, tmp_path / "t.csv")
+    rj.write_table(
+        {"x": values, "n": np.arange(values.size) - 5, "flag": flags}, tmp_path / "t.csv"
+    )
     lines = (tmp_path / "t.csv").read_text().splitlines()
     assert lines[0] == "x,n,flag"
     rows = [line.split(",") for line in lines[1:]]
