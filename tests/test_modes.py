@@ -9,6 +9,7 @@ from helpers import reference_matrices
 
 import ride_jax as rj
 from ride_jax._app import paper as _paper
+from ride_jax._model.modes import assign_labels
 
 # Table 3 prints four decimals; ride_jax reproduces the MATLAB column to within one unit of the
 # last printed decimal (the largest difference is 5.5e-5 Hz, on the lowest wheel mode).
@@ -139,6 +140,30 @@ def test_labelled_frequencies_match_an_independent_labelling(v):
     m = rj.modes(v)
     by_label = dict(zip(m.labels, np.asarray(m.frequency_hz), strict=True))
     np.testing.assert_array_equal(ours, [by_label[lab] for lab in rj.MODE_LABELS])
+
+
+def _greedy(score):
+    """The greedy assignment one entry at a time, in numpy: the first largest entry (row-major,
+    NaN largest) takes its row and column."""
+    s = np.array(score, dtype=float)
+    out = np.full(s.shape[1], -1)
+    for _ in range(s.shape[1]):
+        key = np.where(np.isnan(s), np.inf, s)
+        r, c = np.unravel_index(np.argmax(key), s.shape)
+        out[c] = r
+        s[r, :] = -np.inf
+        s[:, c] = -np.inf
+    return out
+
+
+def test_assign_labels_equals_the_greedy_order_with_ties_nan_and_more_rows():
+    rng = np.random.default_rng(3)
+    cases = [rng.integers(0, 3, size=(10, 10)).astype(float) for _ in range(150)]  # many ties
+    cases += [rng.random((20, 10)) for _ in range(30)]  # modes(): 20 eigenvalues, 10 shapes
+    cases += [np.ones((10, 10)), np.where(rng.random((10, 10)) < 0.2, np.nan, rng.random((10, 10)))]
+    assign = jax.jit(assign_labels)
+    for score in cases:
+        np.testing.assert_array_equal(assign(jnp.asarray(score)), _greedy(score))
 
 
 def test_labelled_frequencies_table3_gradient_and_vmap():

@@ -105,19 +105,36 @@ def _undamped_modes(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
 
 
 def assign_labels(score: jax.Array) -> jax.Array:
-    """Assign each column of ``score`` (rows x cols) a distinct row, best score first.
+    """Assign each column of ``score`` (rows x cols, rows >= cols) a distinct row, best score
+    first: the largest entry's row to its column, then the largest among the remaining rows
+    and columns, and so on (ties to the first entry in row-major order, NaN as the largest).
 
     Returns the row index chosen for each column, (cols,) int. Plain jnp, so it jits and vmaps.
+
+    In rounds rather than one entry at a time: each round assigns every remaining entry that is
+    the first maximum of both its row and its column. Those are exactly the entries the greedy
+    order takes next (no other entry can take their row or column before them), and each round
+    has at least one (the first maximum of all), so the result is the greedy one. A car's ten
+    modes take 2-4 rounds against 10 steps: 1.6 against 5.7 us a design (issue 41).
     """
     n_rows, n_cols = score.shape
-    assigned = jnp.full((n_cols,), -1)
-    s = score
-    for _ in range(n_cols):
-        flat = jnp.argmax(s)
-        r, c = flat // n_cols, flat % n_cols
-        assigned = assigned.at[c].set(r)
-        s = s.at[r, :].set(-jnp.inf).at[:, c].set(-jnp.inf)
-    return assigned
+    columns = jnp.arange(n_cols)
+
+    def unassigned(state):  # at most n_cols rounds, whatever the scores (-inf ones too)
+        return jnp.any(state[0] < 0) & (state[2] < n_cols)
+
+    def round_(state):
+        assigned, s, rounds = state
+        best_row = jnp.argmax(s, axis=0)  # first maximum of each column
+        best_col = jnp.argmax(s, axis=1)  # and of each row
+        take = (best_col[best_row] == columns) & (assigned < 0)
+        assigned = jnp.where(take, best_row, assigned)
+        taken_row = jnp.zeros(n_rows, dtype=bool).at[best_row].max(take)
+        s = jnp.where(taken_row[:, None] | (assigned >= 0)[None, :], -jnp.inf, s)
+        return assigned, s, rounds + 1
+
+    start = (jnp.full((n_cols,), -1), score, 0)
+    return jax.lax.while_loop(unassigned, round_, start)[0]
 
 
 def label_modes(m: jax.Array, shapes: jax.Array) -> tuple[jax.Array, jax.Array]:
