@@ -78,10 +78,11 @@ def _csv_text(values: np.ndarray) -> list[bytes]:
     """A column's values as CSV text, one per row: a float as its shortest text that reads back
     to the same float64 (orjson's, as ``repr``), an integer or boolean as an integer.
 
-    orjson formats a whole array in C: 0.07 against np.savetxt's 0.55 us a number ("%.17g" in
-    Python, row by row), which had been a sixth of the default sweep's wall time (20 000 x 33
-    numbers; issue 41, BENCHMARKS.md). It writes a non-finite float as ``null``: those are
-    written by ``repr`` (``nan``, ``inf``, ``-inf``).
+    orjson formats a whole array in C, 0.07 us a number against np.savetxt's 0.55 ("%.17g" in
+    Python, row by row): a table of 20 000 rows x 33 columns is written in 0.17 s against 0.49
+    (the rows joined in Python and the file synced are the rest); the CSV had been a sixth of
+    the default sweep's wall time (issue 41, BENCHMARKS.md). It writes a non-finite float as
+    ``null``: those are written by ``repr`` (``nan``, ``inf``, ``-inf``).
     """
     floating = np.issubdtype(values.dtype, np.floating)
     kind = np.float64 if floating else np.int8 if values.dtype == bool else np.int64

@@ -115,7 +115,8 @@ def assign_labels(score: jax.Array) -> jax.Array:
     the first maximum of both its row and its column. Those are exactly the entries the greedy
     order takes next (no other entry can take their row or column before them), and each round
     has at least one (the first maximum of all), so the result is the greedy one. A car's ten
-    modes take 2-4 rounds against 10 steps: 1.6 against 5.7 us a design (issue 41).
+    modes take 2-4 rounds against 10 steps: 1.6 against 5.7 us a design (lax.map chunks of
+    8, one device), about 1 % of the default sweep table's chunk program (issue 41).
     """
     n_rows, n_cols = score.shape
     columns = jnp.arange(n_cols)
