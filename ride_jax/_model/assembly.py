@@ -634,10 +634,17 @@ def assemble(vehicle: Vehicle) -> Model:
 
 
 def assemble_unchecked(vehicle: Vehicle) -> Model:
-    """:func:`assemble` without the design check: the model of whatever values ``vehicle``
-    holds (``valid`` is its field check only), for the structure of the matrices (which
-    entries can be nonzero), never for a response."""
-    return _programs.call(_raw_model_jit, (check_vehicle(vehicle),), one_design=True)
+    """:func:`assemble` without the design check: the model of whatever values a concrete
+    ``vehicle`` holds (``valid`` is its field check only), for the structure of the matrices
+    (which entries can be nonzero), never for a response.
+
+    Compiled ahead of time and run on the values, so that the model is concrete even while a
+    caller is being traced (the stationary response asks for its structure then). Under
+    ``jax.ensure_compile_time_eval`` a jitted function runs one operation at a time, each
+    compiled alone: the generic car's assembly took 3.3 s that way against 0.6 s (jax 0.9.2).
+    """
+    v = check_vehicle(vehicle)
+    return _raw_model_jit.lower(v).compile()(v)
 
 
 def _raw_model(v: Vehicle) -> Model:

@@ -161,8 +161,9 @@ def _structure(lay: Layout) -> tuple[np.ndarray, ...]:
     every field nonzero and generic, as numpy arrays: their nonzeros are the structural nonzeros
     of every model of that layout (the paper's car, extra occupants, a biodynamic driver).
 
-    :func:`assemble` of a concrete vehicle runs in numpy: no program is compiled (a compiled
-    ``assemble`` cost 1.4 s before the first stationary response of a process).
+    One compiled assembly (:func:`~ride_jax._model.assembly.assemble_unchecked`), once per
+    layout and process: 1.1 s for the paper's layout, against 3.8 s when the assembly ran under
+    ``jax.ensure_compile_time_eval`` (one operation at a time; jax 0.9.2).
     """
     rng = np.random.default_rng(0)
     generic = lambda *shape: 1.0 + rng.random(shape)  # noqa: E731
@@ -176,14 +177,14 @@ def _structure(lay: Layout) -> tuple[np.ndarray, ...]:
             )
             for chain in lay.chains[1:]
         )
-        # Unchecked: random positions may tip the car over, its structure is what counts.
-        model = assemble_unchecked(
-            Vehicle(
-                **{name: generic(*((4,) if name in PER_CORNER else ())) for name in FIELD_NAMES},
-                occupants=occupants,
-                driver_body=lay.chains[0].body,
-            )
+        vehicle = Vehicle(
+            **{name: generic(*((4,) if name in PER_CORNER else ())) for name in FIELD_NAMES},
+            occupants=occupants,
+            driver_body=lay.chains[0].body,
         )
+    # Unchecked: random positions may tip the car over, its structure is what counts. Outside
+    # the block above, which would run the assembly one operation at a time.
+    model = assemble_unchecked(vehicle)
     if model.layout != lay:
         raise AssertionError(f"the generic vehicle's layout differs from {lay}")
     out = (*model.matrices, model.state_space.C, model.state_space.D)
