@@ -404,3 +404,38 @@ def test_an_xla_flags_naming_the_fusion_emitter_option_is_left_alone(monkeypatch
     monkeypatch.setenv("XLA_FLAGS", "--xla_cpu_use_fusion_emitters=true")
     _xla_cpu.set_xla_cpu_flags()
     assert os.environ["XLA_FLAGS"] == "--xla_cpu_use_fusion_emitters=true"
+
+
+def test_the_solve_s_structure_is_one_program_a_layout_even_under_a_trace():
+    # The stationary response reads the sparsity of a layout from a generic car's matrices, once
+    # per layout and process, often while a caller is being traced. That assembly is one
+    # compiled program: under jax.ensure_compile_time_eval it had run one operation at a time,
+    # ~70 programs and 3.8 s before a process's first stationary response (issue 41's
+    # note). A fresh interpreter, as programs compiled earlier in this process would hide one.
+    script = textwrap.dedent(
+        """
+        import jax
+        jax.config.update("jax_enable_x64", True)
+        compiled = []
+        def listen(name, secs, **kwargs):
+            if name == "/jax/core/compile/backend_compile_duration":
+                compiled.append(name)
+        jax.monitoring.register_event_duration_secs_listener(listen)
+        import ride_jax as rj
+        from ride_jax._model.assembly import layout
+        from ride_jax._response.frequency import _structure
+        counts = [len(compiled)]
+        _structure(layout(rj.paper_vehicle()))
+        counts.append(len(compiled))
+        passenger = rj.paper_vehicle().replace(occupants=(rj.Occupant(name="p", x=0.1, y=-0.4),))
+        jax.jit(lambda x: (_structure(layout(passenger)), x)[1]).lower(1.0)
+        counts.append(len(compiled))
+        print(*counts)
+        """
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT), RIDE_JAX_CACHE_DIR="")
+    run = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.split() == ["0", "1", "2"]
