@@ -127,21 +127,36 @@ def test_repeated_command_loads_its_programs_from_the_cache(tmp_path):
     assert not (tmp_path / "xdg").exists() and not (tmp_path / "home").exists()
 
 
+_COUNT_COMPILES = """
+import jax
+jax.config.update("jax_enable_x64", True)
+compiled = []
+def listen(name, secs, **kwargs):
+    if name == "/jax/core/compile/backend_compile_duration":
+        compiled.append(name)
+jax.monitoring.register_event_duration_secs_listener(listen)
+"""
+
+
+def _run_counting_compiles(body: str) -> list[str]:
+    """The printed words of ``body`` run in a fresh interpreter whose ``compiled`` list grows by
+    one at every XLA compile (programs compiled earlier in this process would hide one)."""
+    script = _COUNT_COMPILES + textwrap.dedent(body)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), RIDE_JAX_CACHE_DIR="")
+    run = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    return run.stdout.split()
+
+
 def test_a_concrete_vehicle_compiles_no_program_and_its_model_one():
     # A vehicle from Python numbers is numpy checks and device transfers: no XLA program
     # (jnp.asarray of a numpy array compiles a "stage" program per shape on jax 0.12). Its model
     # is one program (the jit of assemble, not ~130 one-operation programs), compiled once per
-    # vehicle structure: another design of the same structure compiles nothing. A fresh
-    # interpreter, as programs compiled earlier in this process would hide one.
-    script = textwrap.dedent(
+    # vehicle structure: another design of the same structure compiles nothing.
+    words = _run_counting_compiles(
         """
-        import jax
-        jax.config.update("jax_enable_x64", True)
-        compiled = []
-        def listen(name, secs, **kwargs):
-            if name == "/jax/core/compile/backend_compile_duration":
-                compiled.append(name)
-        jax.monitoring.register_event_duration_secs_listener(listen)
         import ride_jax as rj
         vehicle = rj.paper_vehicle().replace(k_susp=[15e3, 15.5e3, 16e3, 16.5e3], c_seat=480.0)
         rear = rj.Occupant(name="rear", x=-0.9, y=0.35, body="boileau-rakheja", k_seat=2.0e4)
@@ -156,12 +171,7 @@ def test_a_concrete_vehicle_compiles_no_program_and_its_model_one():
         print(*counts, model.matrices.M.dtype, type(model.matrices.K).__module__)
         """
     )
-    env = dict(os.environ, PYTHONPATH=str(ROOT), RIDE_JAX_CACHE_DIR="")
-    run = subprocess.run(
-        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120
-    )
-    assert run.returncode == 0, run.stderr[-2000:]
-    before, one, two, dtype, module = run.stdout.split()
+    before, one, two, dtype, module = words
     assert (before, one, two, dtype) == ("0", "1", "2", "float64") and module.startswith("jax")
 
 
@@ -411,16 +421,9 @@ def test_the_solve_s_structure_is_one_program_a_layout_even_under_a_trace():
     # per layout and process, often while a caller is being traced. That assembly is one
     # compiled program: under jax.ensure_compile_time_eval it had run one operation at a time,
     # ~70 programs and 3.8 s before a process's first stationary response (issue 41's
-    # note). A fresh interpreter, as programs compiled earlier in this process would hide one.
-    script = textwrap.dedent(
+    # note).
+    words = _run_counting_compiles(
         """
-        import jax
-        jax.config.update("jax_enable_x64", True)
-        compiled = []
-        def listen(name, secs, **kwargs):
-            if name == "/jax/core/compile/backend_compile_duration":
-                compiled.append(name)
-        jax.monitoring.register_event_duration_secs_listener(listen)
         import ride_jax as rj
         from ride_jax._model.assembly import layout
         from ride_jax._response.frequency import _structure
@@ -433,9 +436,4 @@ def test_the_solve_s_structure_is_one_program_a_layout_even_under_a_trace():
         print(*counts)
         """
     )
-    env = dict(os.environ, PYTHONPATH=str(ROOT), RIDE_JAX_CACHE_DIR="")
-    run = subprocess.run(
-        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=120
-    )
-    assert run.returncode == 0, run.stderr[-2000:]
-    assert run.stdout.split() == ["0", "1", "2"]
+    assert words == ["0", "1", "2"]
