@@ -20,8 +20,7 @@ def check_output_path(out) -> Path | None:
     if out is None:
         return None
     path = Path(out)
-    if path.suffix.lower() not in (".csv", ".npz"):
-        raise ValueError(f"output path {str(out)!r} must end in .csv or .npz")
+    _check_suffix(path)
     check_writable_dir(path)
     return path
 

@@ -638,8 +638,10 @@ def assemble_unchecked(vehicle: Vehicle) -> Model:
     ``vehicle`` holds (``valid`` is its field check only), for the structure of the matrices
     (which entries can be nonzero), never for a response.
 
-    Compiled ahead of time and run on the values, so that the model is concrete even while a
-    caller is being traced (the stationary response asks for its structure then). Under
+    Compiled ahead of time on every call (not through :mod:`ride_jax._programs`, whose plain
+    jit call would give tracers under a caller's trace) and run on the values, so that the model
+    is concrete even while a caller is being traced (the stationary response asks for its
+    structure then, once per layout: ``frequency._structure`` is cached). Under
     ``jax.ensure_compile_time_eval`` a jitted function runs one operation at a time, each
     compiled alone: the generic car's assembly took 3.3 s that way against 0.6 s (jax 0.9.2).
     """
