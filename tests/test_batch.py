@@ -216,6 +216,20 @@ def test_a_device_solves_its_rows_in_sub_chunks(designs, monkeypatch, without_th
         np.testing.assert_allclose(table["head_aw"][i], m.head_aw, rtol=1e-12)
 
 
+def test_the_table_program_solves_one_eigenproblem_a_design(designs, monkeypatch):
+    """The quadrature grid and the mode labels share one ``eigh`` (undamped_eigen): XLA does not
+    merge two equal ones inside the sub-chunks' lax.map (it had two, issue 41)."""
+    import re
+
+    monkeypatch.setattr(_batch, "SUB_CHUNK", 2)
+    ids = tuple(d.id for d in jax.devices())
+    program = _batch._program("metrics", DEFAULT_METRICS, (), None, ids, None)
+    chunk = jax.tree.map(lambda x: np.concatenate([x] * (4 * len(ids)))[: 4 * len(ids)], designs)
+    road = rj.iso8608_road("C", tracks="isotropic")
+    text = program.lower(chunk, road, np.float64(20.0)).compile().as_text()
+    assert len(re.findall(r'custom_call_target="[^"]*syevd', text)) == 1
+
+
 def test_sub_chunks_on_an_isotropic_road_each_design_at_its_own_track(
     monkeypatch, without_the_cache
 ):

@@ -49,7 +49,7 @@ import jax.numpy as jnp
 
 from .._comfort.metrics import ANNEX_C_BANDS, MAIN_BAND_EDGES
 from .._model.assembly import CHANNELS, as_model, static_equilibrium
-from .._model.modes import MODE_LABELS, labelled_frequencies
+from .._model.modes import MODE_LABELS, model_labelled_frequencies, undamped_eigen
 from .._response.lift_off import lift_off_probability
 from .._response.nonlinear import ALL_CHANNELS
 from .._response.seat import resonance_jit as seat_resonance
@@ -191,9 +191,17 @@ def _stationary_columns(
     takes the solve whose derivative compiles smaller, not the table's elimination
     (:func:`ride_jax._response.seat.table_resonance`).
     """
-    from .._response.frequency import GRID, METRIC_CHANNELS, model_ride_metrics, stationary_rms
+    from .._response.frequency import (
+        GRID,
+        METRIC_CHANNELS,
+        channel_index,
+        model_ride_metrics,
+        model_stationary_rms,
+    )
 
     model = as_model(vehicle)
+    # One eigh for the quadrature grid and the mode labels (undamped_eigen).
+    eigen = undamped_eigen(model) if "frequencies" in metrics else None
     channels: list[str] = []
     weights: list[str | None] = []
     if any(m in metrics for m in ("seat_aw", "head_aw", "comfort", "comfort_band")):
@@ -218,13 +226,12 @@ def _stationary_columns(
         names, wts = tuple(c for c, _ in more), tuple(w for _, w in more)
         # GRID and the sparse solve: what DesignProblem.scenario_metrics takes (ride_metrics'
         # defaults), so the shared metrics are the problem's own.
-        ride, rms = model_ride_metrics(model, road, speed, GRID, "sparse", names, wts)
+        ride, rms = model_ride_metrics(model, road, speed, GRID, "sparse", names, wts, eigen)
         known = {shared: ride}
         at = {c: rms[i] for i, c in enumerate((*METRIC_CHANNELS, *names))}
     elif channels:
-        rms = stationary_rms(
-            model, road, speed=speed, channels=tuple(channels), weightings=tuple(weights)
-        )
+        idx = channel_index(tuple(channels))
+        rms = model_stationary_rms(model, road, speed, idx, tuple(weights), GRID, "sparse", eigen)
         at = {c: rms[i] for i, c in enumerate(channels)}
     if channels:
         if "seat_aw" in metrics:
@@ -255,7 +262,7 @@ def _stationary_columns(
             out["comfort_band"] = jnp.sum(at["seat_acc"] >= edges).astype(jnp.int32)
     out.update(_seat_axis_columns(model, road, speed, metrics))
     if "frequencies" in metrics:
-        freq = labelled_frequencies(model)
+        freq = model_labelled_frequencies(model, eigen)
         for i, col in enumerate(_MODE_COLUMNS):
             out[col] = freq[i]
     if "feasible" in metrics:

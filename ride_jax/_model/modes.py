@@ -94,14 +94,35 @@ def undamped_modes(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
     return _entry(_undamped_modes, vehicle, "undamped_modes")
 
 
+def undamped_eigen(model: Model) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """The undamped eigenproblem ``K v = w^2 M v`` of an assembled model, as the symmetric
+    ``M^-1/2 K M^-1/2 u = w^2 u`` (plain jnp: jit, vmap, differentiable for distinct w^2).
+
+    The one ``eigh`` of the modes, the mode labels and the stationary response's quadrature
+    grid (``ride_jax._response.frequency``): a program that needs two of them takes this once
+    and hands it to both (XLA does not merge two equal ``eigh`` calls inside the sweep's
+    ``lax.map`` of sub-chunks; issue 41).
+
+    Returns:
+        ``(w2, u, s)``: squared undamped circular frequencies (rad^2/s^2, ascending, (n,)),
+        their orthonormal eigenvectors (columns, (n, n)) and ``s = diag(M)^-1/2`` (n,), so that
+        the mass-normalised shapes are ``s[:, None] * u``.
+    """
+    # M is diagonal by construction (every DOF is a separate mass or a principal rotation).
+    s = 1.0 / jnp.sqrt(jnp.diag(model.matrices.M))
+    w2, u = jnp.linalg.eigh(s[:, None] * model.matrices.K * s[None, :])
+    return w2, u, s
+
+
+def _frequencies_and_shapes(eigen) -> tuple[jax.Array, jax.Array]:
+    """Undamped frequencies (Hz) and mass-normalised shapes of :func:`undamped_eigen`'s result."""
+    w2, u, s = eigen
+    return jnp.sqrt(jnp.clip(w2, 0.0, None)) / (2 * jnp.pi), s[:, None] * u
+
+
 @jax.jit
 def _undamped_modes(vehicle: Vehicle | Model) -> tuple[jax.Array, jax.Array]:
-    mats = as_model(vehicle).matrices
-    # M is diagonal by construction (every DOF is a separate mass or a principal rotation).
-    s = 1.0 / jnp.sqrt(jnp.diag(mats.M))
-    w2, u = jnp.linalg.eigh(s[:, None] * mats.K * s[None, :])
-    freq = jnp.sqrt(jnp.clip(w2, 0.0, None)) / (2 * jnp.pi)
-    return freq, s[:, None] * u
+    return _frequencies_and_shapes(undamped_eigen(as_model(vehicle)))
 
 
 def assign_labels(score: jax.Array) -> jax.Array:
@@ -176,7 +197,13 @@ def labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
 @jax.jit
 def _labelled_frequencies(vehicle: Vehicle | Model) -> jax.Array:
     model = as_model(vehicle)
-    freq, shapes = _undamped_modes(model)
+    return model_labelled_frequencies(model, undamped_eigen(model))
+
+
+def model_labelled_frequencies(model: Model, eigen) -> jax.Array:
+    """:func:`labelled_frequencies` of an assembled model from its :func:`undamped_eigen`
+    (plain jnp)."""
+    freq, shapes = _frequencies_and_shapes(eigen)
     label_index, _ = label_modes(jnp.diag(model.matrices.M), shapes)
     # Scatter by label: label_index is a permutation, so each label gets exactly one mode.
     return jnp.zeros_like(freq).at[label_index].set(freq)

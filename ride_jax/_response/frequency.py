@@ -81,6 +81,7 @@ from .._model.assembly import (
     channel_names,
     refuse_invalid,
 )
+from .._model.modes import undamped_eigen
 from .._road.roads import ISO8608Road, is_stationary
 from .._vehicle.occupants import Occupant
 from .._vehicle.vehicle import FIELD_NAMES, PER_CORNER, Vehicle
@@ -650,7 +651,7 @@ def _gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
 ZETA_UNDAMPED = 1e-9
 
 
-def _modal_resonances(model: Model) -> tuple[jax.Array, jax.Array, jax.Array]:
+def _modal_resonances(model: Model, eigen=None) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Centre (ln Hz), half-power half-width in ln f, and status of each of the ten modes.
 
     The centre is the undamped natural frequency (``eigh`` of ``M^-1/2 K M^-1/2``, differentiable
@@ -661,11 +662,11 @@ def _modal_resonances(model: Model) -> tuple[jax.Array, jax.Array, jax.Array]:
     differentiable (distinct frequencies), so the gradient is that of the computed value.
     Status 0: finite; 1: a mode without damping (C u_k = 0 for a positive semi-definite C, so
     the damped system has that undamped mode exactly: unbounded response); 2: unstable (a
-    non-positive stiffness eigenvalue or a negative modal damping).
+    non-positive stiffness eigenvalue or a negative modal damping). ``eigen``: the model's
+    :func:`~ride_jax._model.modes.undamped_eigen`, where the caller has it (else computed).
     """
-    M, C, K = model.matrices.M, model.matrices.C, model.matrices.K
-    s = 1.0 / jnp.sqrt(jnp.diag(M))
-    w2, u = jnp.linalg.eigh(s[:, None] * K * s[None, :])
+    w2, u, s = undamped_eigen(model) if eigen is None else eigen
+    C = model.matrices.C
     x_k = 0.5 * jnp.log(jnp.clip(w2, 1e-12)) - jnp.log(2 * jnp.pi)
     w0 = w2
     c_modal = jnp.sum(u * ((s[:, None] * C * s[None, :]) @ u), axis=0)
@@ -832,8 +833,12 @@ def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse", 
     return g[:, None] * s * _weight_sq(weightings, f)
 
 
-def model_stationary_rms(model: Model, road, speed, idx, weightings, grid, solver="sparse"):
-    x_k, zeta, status = _modal_resonances(model)
+def model_stationary_rms(
+    model: Model, road, speed, idx, weightings, grid, solver="sparse", eigen=None
+):
+    """:func:`stationary_rms` of an assembled model (plain jnp); ``eigen`` as
+    :func:`_modal_resonances`."""
+    x_k, zeta, status = _modal_resonances(model, eigen)
     f, w = _grid(x_k, zeta, road, speed, grid)
     psd = _output_psd(model, road, speed, f, idx, weightings, solver, in_band=True)
     rms = jnp.sqrt(jnp.sum(w[:, None] * psd, axis=0))
@@ -1024,14 +1029,15 @@ METRIC_WEIGHTS = ("Wk", "Wk", *([None] * 8))
 
 
 def model_ride_metrics(
-    model: Model, road, speed, grid, solver, channels=(), weightings=()
+    model: Model, road, speed, grid, solver, channels=(), weightings=(), eigen=None
 ) -> tuple[RideMetrics, jax.Array]:
     """:class:`RideMetrics` of an assembled model, and the r.m.s. of every channel solved:
     :data:`METRIC_CHANNELS`, then the further ``channels`` (names from :data:`CHANNELS`, with
-    their ``weightings``), from the same grid and solve."""
+    their ``weightings``), from the same grid and solve; ``eigen`` as
+    :func:`_modal_resonances`."""
     idx = tuple(CHANNELS.index(c) for c in (*METRIC_CHANNELS, *channels))
     weights = (*METRIC_WEIGHTS, *weightings)
-    rms = model_stationary_rms(model, road, speed, idx, weights, grid, solver)
+    rms = model_stationary_rms(model, road, speed, idx, weights, grid, solver, eigen)
     static = model.static.tyre_load
     metrics = RideMetrics(
         seat_aw=rms[0],
