@@ -416,7 +416,8 @@ def channel_index(channels: tuple[str, ...], vehicle=None) -> tuple[int, ...]:
 
 
 def _dense_response(model: Model, omega: jax.Array, road_in: tuple, idx: tuple[int, ...]):
-    """:func:`_response` by a dense complex solve (``solver="dense"``), for any layout:
+    """:func:`_response` by a dense complex solve (``solver="dense"``), for any layout, in its
+    own layout (n_f, len(idx), n_rhs):
     ``q = Z^-1 (K_road + j w C_road) u`` per frequency, outputs from the state-space rows
     ``C [q, j w q] + D [u, j w u]``."""
     M, C, K, K_road, C_road = model.matrices
@@ -458,10 +459,12 @@ def _response(
     """Outputs ``idx`` at ``omega`` (n_f,) rad/s for road inputs ``road_in``: a tuple of 4 arrays
     (n_f, n_rhs), the displacement under each wheel; ``solver`` one of ``SOLVERS``.
 
-    Returns complex (n_f, len(idx), n_rhs).
+    Returns complex (n_rhs, len(idx), n_f): columns first, as the solve's, and frequencies
+    last, so that the stationary response's quadrature sums along contiguous rows
+    (:func:`model_stationary_rms`).
     """
     if solver == "dense":
-        return _dense_response(model, omega, road_in, idx)
+        return jnp.transpose(_dense_response(model, omega, road_in, idx), (2, 1, 0))
     lay = model.layout
     pairs, road, cols = _patterns(lay)
     m_pairs, c_pairs = _matrix_patterns(lay)
@@ -503,8 +506,8 @@ def _response(
             else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
             for ch in idx
         ]
-        by_column.append(jnp.stack(outs, axis=1))
-    return jnp.stack(by_column, axis=2)
+        by_column.append(jnp.stack(outs))
+    return jnp.stack(by_column)
 
 
 @functools.cache
@@ -537,7 +540,7 @@ def _frequency_response_jit(vehicle, freq_hz, idx):
     f = jnp.ravel(jnp.asarray(freq_hz, dtype=float))
     eye = np.eye(N_ROAD, dtype=complex)
     unit = tuple(jnp.broadcast_to(jnp.asarray(eye[i]), (f.shape[0], N_ROAD)) for i in range(N_ROAD))
-    h = _response(as_model(vehicle), 2 * jnp.pi * f, unit, idx)
+    h = jnp.transpose(_response(as_model(vehicle), 2 * jnp.pi * f, unit, idx), (2, 1, 0))
     return h.reshape((*jnp.shape(freq_hz), len(idx), N_ROAD))
 
 
@@ -584,7 +587,7 @@ def _track_response_jit(vehicle, freq_hz, speed, idx, n_tracks):
     omega = 2 * jnp.pi * f
     model = as_model(vehicle)
     u = _track_inputs(omega, model.wheelbase / speed, n_tracks)
-    h = _response(model, omega, u, idx)
+    h = jnp.transpose(_response(model, omega, u, idx), (2, 1, 0))
     return h.reshape((*jnp.shape(freq_hz), len(idx), n_tracks))
 
 
@@ -751,10 +754,9 @@ def stationary_status(vehicle: Vehicle | Model) -> str | None:
 
 
 def _weight_sq(weightings: tuple[str | None, ...], f: jax.Array) -> jax.Array:
-    """|W|^2 per channel, (n_f, n_channels)."""
+    """|W|^2 per channel, (n_channels, n_f)."""
     sq = {w: weighting_squared(w, f) for w in dict.fromkeys(weightings) if w is not None}
-    cols = [jnp.ones_like(f) if w is None else sq[w] for w in weightings]
-    return jnp.stack(cols, axis=-1)
+    return jnp.stack([jnp.ones_like(f) if w is None else sq[w] for w in weightings])
 
 
 # Chebyshev points of the interpolant of a road's coherence across its band (_band_coherence):
@@ -811,26 +813,25 @@ def _band_coherence(road, n: jax.Array, track_width) -> jax.Array:
 
 
 def _output_psd(model: Model, road, speed, f, idx, weightings, solver="sparse", in_band=False):
-    """Weighted one-sided output PSD (n_f, n_channels) at nodes ``f`` (Hz); ``in_band``: every
+    """Weighted one-sided output PSD (n_channels, n_f) at nodes ``f`` (Hz); ``in_band``: every
     node is inside the road's band (the quadrature's: the coherence by :func:`_band_coherence`).
     """
     omega = 2 * jnp.pi * f
     # Both tracks, even identical ones (summed below): two right-hand sides of one factorisation,
     # whose substitution loop has XLA keep the factors in memory (_ldl_solve).
     u = _track_inputs(omega, model.wheelbase / speed, 2)
-    h = _response(model, omega, u, idx, solver)  # (n_f, n_ch, 2)
+    a, b = _response(model, omega, u, idx, solver)  # (n_ch, n_f) each
     n = f / speed
     g = road.psd(n) / speed  # m^2/Hz
-    a, b = h[..., 0], h[..., 1]
     if road.paired:
         s = _abs2(a + b)
     else:
         if in_band:
-            gamma = _band_coherence(road, n, model.track_width)[:, None]
+            gamma = _band_coherence(road, n, model.track_width)
         else:
-            gamma = road.coherence(n, track_width=model.track_width)[:, None]
+            gamma = road.coherence(n, track_width=model.track_width)
         s = _abs2(a) + _abs2(b) + 2 * gamma * (a.real * b.real + a.imag * b.imag)
-    return g[:, None] * s * _weight_sq(weightings, f)
+    return g * s * _weight_sq(weightings, f)
 
 
 def model_stationary_rms(
@@ -841,7 +842,10 @@ def model_stationary_rms(
     x_k, zeta, status = _modal_resonances(model, eigen)
     f, w = _grid(x_k, zeta, road, speed, grid)
     psd = _output_psd(model, road, speed, f, idx, weightings, solver, in_band=True)
-    rms = jnp.sqrt(jnp.sum(w[:, None] * psd, axis=0))
+    # A matrix-vector product along the PSD's contiguous rows: as a sum over the nodes of
+    # (n_f, n_channels) it was one YNNPACK fusion that took 14 % of the sweep table's program
+    # on jaxlib 0.12.1 (this form: 0.88x the table; on jaxlib 0.9.2 the same, 0.99x; issue 41).
+    rms = jnp.sqrt(psd @ w)
     # An undamped design has no finite stationary response and an unstable one none at all:
     # say so with inf / NaN rather than the finite value of a quadrature (stationary_status).
     return jnp.where(status == 0, rms, jnp.where(status == 1, jnp.inf, jnp.nan))
@@ -854,7 +858,7 @@ def _stationary_rms_jit(vehicle, road, speed, idx, weightings, grid, solver):
 
 @functools.partial(jax.jit, static_argnames=("idx", "weightings", "solver"))
 def _stationary_psd_jit(vehicle, road, speed, f, idx, weightings, solver):
-    return _output_psd(as_model(vehicle), road, speed, f, idx, weightings, solver)
+    return _output_psd(as_model(vehicle), road, speed, f, idx, weightings, solver).T
 
 
 def _normalise_weightings(weightings, n: int) -> tuple[str | None, ...]:
@@ -962,7 +966,7 @@ def stationary_psd(
 @functools.partial(jax.jit, static_argnames=("idx", "solver"))
 def _psd_curves_jit(vehicle, road, speed, f, idx, solver):
     model = as_model(vehicle)
-    psd = _output_psd(model, road, speed, f, idx, (None,), solver)[:, 0]
+    psd = _output_psd(model, road, speed, f, idx, (None,), solver)[0]
     wk2 = weighting_squared("Wk", f)  # _output_psd's weighted PSD is the unweighted times this
     a_w = model_stationary_rms(model, road, speed, idx, ("Wk",), GRID, solver)[0]
     return psd, psd * wk2, a_w, jnp.sqrt(wk2)
