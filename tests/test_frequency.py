@@ -84,6 +84,8 @@ _FR_CHANNELS = (
     "susp_defl_4",
     "tyre_force_1",
     "pitch_acc",
+    "floor_acc",  # -w^2 times the seat attachment point's displacement (not its state row)
+    "seat_acc_x",
 )
 
 

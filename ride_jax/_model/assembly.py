@@ -527,9 +527,7 @@ def _channel_rows(
     # Dynamic tyre force (compression positive) = -(k e + c e'), e = r q - s u.
     tyre_x = jnp.concatenate([-kt * e.r[tyre], -ct * e.r[tyre]], axis=1)
     tyre_w = jnp.concatenate([kt * e.s[tyre], ct * e.s[tyre]], axis=1)
-    # The seat attachment point ("floor") is minus the body part of the seat element's row
-    # (e_seat = z_seat - floor point): its acceleration mixes bounce, pitch and roll.
-    floor = -e.r[2, 3:6]
+    floor = floor_point(e)
     floor_x, floor_w = floor @ acc_x[3:6], floor @ acc_w[3:6]
     rows = [
         (acc_x[0:3], acc_w[0:3]),  # head_acc, body_acc, seat_acc
@@ -547,7 +545,7 @@ def _channel_rows(
         # OCCUPANT_CHANNELS: head_acc, body_acc, seat_acc, floor_acc, seat_acc_x, seat_acc_y,
         # z_head, z_body, z_seat of this occupant.
         pick = jnp.array(chain.measured_dofs)
-        fl = -e.r[chain.elements[-1], 3:6]  # its seat attachment point, as for the driver
+        fl = floor_point(e, chain)
         rows += [
             (acc_x[pick], acc_w[pick]),
             ((fl @ acc_x[3:6])[None], (fl @ acc_w[3:6])[None]),
@@ -555,6 +553,14 @@ def _channel_rows(
             (eye[pick], none(3)),
         ]
     return jnp.concatenate([r[0] for r in rows]), jnp.concatenate([r[1] for r in rows])
+
+
+def floor_point(e: Elements, chain=None) -> jax.Array:
+    """The seat attachment point ("floor") of an occupant's chain (the driver's for ``None``)
+    as coefficients on bounce, pitch and roll (3,): minus the body part of the seat element's
+    row (e_seat = z_seat - floor point). ``floor_acc`` is its acceleration."""
+    seat = 2 if chain is None else chain.elements[-1]
+    return -e.r[seat, 3:6]
 
 
 def _seat_axis_rows(acc_x, acc_w, eye, h):

@@ -79,6 +79,7 @@ from .._model.assembly import (
     as_model,
     assemble_unchecked,
     channel_names,
+    floor_point,
     refuse_invalid,
 )
 from .._model.modes import undamped_eigen
@@ -487,10 +488,14 @@ def _response(
         force[i] = force[i] + term if i in force else term
     q = _ldl_solve(lay, z, force)
     full = jnp.concatenate([model.state_space.C, model.state_space.D], axis=1)
-    # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system);
-    # other channels use the state-space output rows.
+    # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system):
+    # a DOF's, and a seat attachment point's (bounce, pitch and roll at the point, where its
+    # state-space row mixes every DOF that acts on the body: with it the seat metrics ran 1.2x
+    # the a_w sweep on one core, against 1.35x; issue 41). Other channels use the state-space
+    # output rows.
     acc_dof = _acc_dofs(lay)
-    general = [ch for ch in idx if ch not in acc_dof]
+    floor = {ch: floor_point(model.elements, chain) for ch, chain in _floor_channels(lay).items()}
+    general = [ch for ch in idx if ch not in acc_dof and ch not in floor]
     entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
     zero = jnp.zeros(omega.shape, dtype=complex)
@@ -500,14 +505,28 @@ def _response(
         uc = [u[:, c] for u in road_in]
         # Columns of ``full``: q (0 to n-1), q' (n to 2n-1), u (the next 4), u' (the last 4).
         terms = [*qc, *(jw * x for x in qc), *uc, *(jw * u for u in uc)]
+        body = qc[_BODY_ROWS[0] : _BODY_ROWS[-1] + 1]
         outs = [
             -w2 * qc[acc_dof[ch]]
             if ch in acc_dof
+            else -w2 * sum(floor[ch][k] * body[k] for k in range(3))
+            if ch in floor
             else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
             for ch in idx
         ]
         by_column.append(jnp.stack(outs))
     return jnp.stack(by_column)
+
+
+@functools.cache
+def _floor_channels(lay: Layout) -> dict[int, object]:
+    """Channel index -> occupant chain of each seat attachment point's acceleration of layout
+    ``lay``: ``floor_acc`` (the driver's, chain None for :func:`floor_point`) and every extra
+    occupant's ``floor_acc@name``."""
+    out = {lay.channels.index("floor_acc"): None}
+    for chain in lay.chains[1:]:
+        out[lay.channels.index(f"floor_acc@{chain.name}")] = chain
+    return out
 
 
 @functools.cache
