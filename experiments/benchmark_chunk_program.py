@@ -1,4 +1,5 @@
-"""The sweep's chunk program by sub-chunk size: interleaved in one process, relative timings.
+"""The sweep's chunk program by sub-chunk size, or against an older commit: interleaved in one
+process, relative timings.
 
 Builds ``ride_jax._design.batch._program`` (the jitted, sharded chunk program of ``ride-jax
 sweep``) once per sub-chunk size for three cases (seat and head a_w on identical and on
@@ -8,18 +9,30 @@ c_seat=50:2000:log``, as ``benchmark_defaults.py``), so a machine whose speed dr
 alike. Prints each median and its ratio to the first size::
 
     python experiments/benchmark_chunk_program.py [--sizes 8,16,32,64] [--repeats 5] [--split]
+        [--baseline REV]
 
 ``--split`` adds the isotropic a_w with one more metric at a time (the default table's parts:
 the suspension and tyre channels, ``seat``, ``frequencies``, ``feasible``), to see what the
 table adds to the a_w sweep.
+
+``--baseline REV`` also builds every case from the package as it was at git revision ``REV``
+(``git archive`` into a temporary folder, imported under another name: the package imports
+itself relatively), at the first size, and prints each case's time against it and the largest
+relative difference of their columns. On a VM whose speed drifts by 1.5x within a minute this
+in-process A/B is the comparison that holds; two processes run one after the other do not.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 from ride_jax._app.xla_cpu import set_xla_cpu_flags
 
@@ -27,39 +40,53 @@ set_xla_cpu_flags()  # the command line's XLA option, before jax starts
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
 from jax.sharding import NamedSharding  # noqa: E402
 from jax.sharding import PartitionSpec as P  # noqa: E402
 
-import ride_jax as rj  # noqa: E402
-from ride_jax._design import batch as B  # noqa: E402
-from ride_jax._design.columns import DEFAULT_METRICS  # noqa: E402
-from ride_jax._design.space import parse_parameter  # noqa: E402
-from ride_jax._road.roads import for_vehicle  # noqa: E402
+import ride_jax._design.batch  # noqa: E402
+
+BASELINE = "ride_jax_baseline"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="8,16,32,64", help="sub-chunk sizes, comma-separated")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--split", action="store_true", help="also the table's parts")
-    args = parser.parse_args()
-    jax.config.update("jax_enable_x64", True)
-    B.request_cpu_devices()
+def import_baseline(rev: str, folder: Path) -> str:
+    """The package at git revision ``rev``, extracted into ``folder`` as :data:`BASELINE`."""
+    root = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(
+        ["git", "-C", str(root), "archive", rev, "ride_jax"], check=True, capture_output=True
+    ).stdout
+    target = folder / BASELINE
+    target.mkdir()
+    subprocess.run(
+        ["tar", "-x", "-C", str(target), "--strip-components=1"], input=archive, check=True
+    )
+    sys.path.insert(0, str(folder))
+    return BASELINE
+
+
+def build(pkg: str, split: bool, n: int):
+    """Every case's (call, drive) of package ``pkg`` on one chunk of ``n`` designs, as a
+    function of the sub-chunk size."""
+    rj = importlib.import_module(pkg)
+    B = importlib.import_module(f"{pkg}._design.batch")
+    default = importlib.import_module(f"{pkg}._design.columns").DEFAULT_METRICS
+    parse = importlib.import_module(f"{pkg}._design.space").parse_parameter
+    for_vehicle = importlib.import_module(f"{pkg}._road.roads").for_vehicle
     vehicle = rj.paper_vehicle()
-    ranges = [parse_parameter("k_susp=8000:60000:log"), parse_parameter("c_seat=50:2000:log")]
-    designs = rj.sample(ranges, 2048, vehicle=vehicle)
+    ranges = [parse("k_susp=8000:60000:log"), parse("c_seat=50:2000:log")]
+    designs = rj.sample(ranges, n, vehicle=vehicle)
     iso = rj.Drive(road=for_vehicle(rj.iso8608_road("C", tracks="isotropic"), vehicle))
     ident = dataclasses.replace(iso, road=rj.iso8608_road("C", tracks="identical"))
     problem = rj.standard_problem().replace(
         scenarios=(rj.Drive(road=iso.road, speed=iso.speed),), vehicle=vehicle
     )
+    aw = ("seat_aw", "head_aw")
     cases = {
-        "identical": (ident, ("seat_aw", "head_aw")),
-        "isotropic": (iso, ("seat_aw", "head_aw")),
-        "table": (iso, (*DEFAULT_METRICS, "feasible")),
+        "identical": (ident, aw),
+        "isotropic": (iso, aw),
+        "table": (iso, (*default, "feasible")),
     }
-    if args.split:
-        aw = ("seat_aw", "head_aw")
+    if split:
         cases["+channels"] = (iso, (*aw, "susp_defl_rms", "tyre_load_ratio"))
         for extra in ("seat", "frequencies", "feasible"):
             cases[f"+{extra}"] = (iso, (*aw, extra))
@@ -68,28 +95,81 @@ def main() -> None:
     rows = NamedSharding(B._mesh(ids), P("designs"))
     chunk = B._put(B._chunk(leaves, 0, n, n), rows, jax.tree.structure(designs))
     speed = jnp.asarray(iso.speed, dtype=float)
-    calls = {}
-    for size in (int(s) for s in args.sizes.split(",")):
+
+    def programs(size: int) -> dict:
         B.SUB_CHUNK = size
+        out = {}
         for name, (drive, metrics) in cases.items():
             B._program.cache_clear()
             shared = B._shared_scenario(problem, drive) if "feasible" in metrics else None
             prog = B._program("metrics", metrics, (), problem, ids, shared)
-            call = calls[size, name] = lambda p=prog, d=drive: jax.block_until_ready(
-                p(chunk, d.road, speed)
+            out[name] = lambda p=prog, d=drive: jax.block_until_ready(p(chunk, d.road, speed))
+        return out
+
+    return programs
+
+
+def largest_difference(a: dict, b: dict) -> float:
+    """The largest relative difference of two tables' columns."""
+    worst = 0.0
+    for k in a:
+        x, y = np.asarray(a[k], dtype=float), np.asarray(b[k], dtype=float)
+        worst = max(worst, float(np.nanmax(np.abs(x - y) / np.maximum(np.abs(y), 1e-300))))
+    return worst
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="8,16,32,64", help="sub-chunk sizes, comma-separated")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--split", action="store_true", help="also the table's parts")
+    parser.add_argument("--baseline", help="a git revision to compare with, in this process")
+    parser.add_argument("--designs", type=int, default=2048, help="designs of the chunk")
+    args = parser.parse_args()
+    jax.config.update("jax_enable_x64", True)
+    ride_jax._design.batch.request_cpu_devices()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    with tempfile.TemporaryDirectory() as tmp:
+        builders = {"this": build("ride_jax", args.split, args.designs)}
+        if args.baseline:
+            builders[args.baseline] = build(
+                import_baseline(args.baseline, Path(tmp)), args.split, args.designs
             )
-            call()  # compiles
-    times = {key: [] for key in calls}
-    for _ in range(args.repeats):
-        for key, call in calls.items():
-            start = time.perf_counter()
-            call()
-            times[key].append(time.perf_counter() - start)
-    first = min(size for size, _ in calls)
-    print(f"{n} designs, {len(ids)} devices, median of {args.repeats} interleaved calls:")
-    for (size, name), t in times.items():
-        ratio = statistics.median(a / b for a, b in zip(t, times[first, name], strict=True))
-        print(f"sub-chunk {size:4d} {name:10s} {statistics.median(t) * 1e3:7.1f} ms  {ratio:.2f}x")
+        calls, outs = {}, {}
+        for label, programs in builders.items():
+            for size in sizes if label == "this" else sizes[:1]:
+                for name, call in programs(size).items():
+                    outs[label, size, name] = call()  # compiles
+                    calls[label, size, name] = call
+        times = {key: [] for key in calls}
+        for _ in range(args.repeats):
+            for key, call in calls.items():
+                start = time.perf_counter()
+                call()
+                times[key].append(time.perf_counter() - start)
+    first = ("this", sizes[0])
+    print(
+        f"{args.designs} designs, {len(jax.devices())} devices, median of {args.repeats} "
+        "interleaved calls, ratio to sub-chunk "
+        f"{sizes[0]}{f' and to {args.baseline}' if args.baseline else ''}:"
+    )
+    for (label, size, name), t in times.items():
+        ratio = statistics.median(a / b for a, b in zip(t, times[(*first, name)], strict=True))
+        line = f"{label:>10s} sub-chunk {size:4d} {name:12s} {statistics.median(t) * 1e3:7.1f} ms"
+        if label == "this" and args.baseline and size == sizes[0]:
+            base = times[args.baseline, size, name]
+            vs = statistics.median(a / b for a, b in zip(t, base, strict=True))
+            diff = largest_difference(outs[label, size, name], outs[args.baseline, size, name])
+            line += f"  {vs:.2f}x {args.baseline} (columns within {diff:.1e})"
+        elif label == "this":
+            line += f"  {ratio:.2f}x"
+        print(line)
+    for label in builders:
+        key = (label, sizes[0])
+        iso = statistics.median(times[(*key, "isotropic")])
+        parts = [k for k in calls if k[:2] == key and k[2] != "isotropic"]
+        each = ", ".join(f"{k[2]} {statistics.median(times[k]) / iso:.2f}" for k in parts)
+        print(f"{label}, against its isotropic a_w: {each}")
 
 
 if __name__ == "__main__":
