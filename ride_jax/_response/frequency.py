@@ -11,7 +11,9 @@ and a biodynamic driver alike. A frequency costs a few hundred complex operation
 call, vectorised over frequencies and, under ``jax.vmap``, over designs. No pivoting is needed:
 every pivot carries the damping of its element (``j w c``), which is nonzero for a damped design.
 Outputs are the model's :data:`ride_jax.CHANNELS`, computed with the state-space output rows
-(``y = C x + D w``), so the frequency response agrees with :func:`ride_jax.state_space` exactly.
+(``y = C x + D w``), an absolute acceleration (a DOF's, a seat attachment point's) as ``-w^2``
+times its displacement, which is the same number given ``q`` solves the system: the frequency
+response agrees with :func:`ride_jax.state_space` to round-off.
 
 **Two solvers, one system.** ``solver="sparse"`` (the default) is the unrolled elimination above:
 the fastest per design, so sweeps and batches use it, but the unrolled graph is large and XLA
