@@ -29,6 +29,7 @@ already names the option is left as it is.
 
 from __future__ import annotations
 
+import gc
 import os
 from pathlib import Path
 
@@ -96,6 +97,22 @@ def watch_exported_calls(monkeypatch):
     _programs.install_runner(previous)
     yield watch
     _programs.install_runner(previous)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _release_compiled_programs():
+    """Drop every compiled program when a test file ends (``jax.clear_caches``; the next file's
+    are on disk, in the persistent cache, if it needs them again).
+
+    XLA:CPU maps each executable's machine code into memory, three or more mappings a program
+    (jaxlib 0.12.1 splits a large one into several), and frees them only with the executable. A
+    worker that keeps every program it compiles passes Linux's ``vm.max_map_count`` (65 530 by
+    default) late in the suite: 30 000 mappings after 7 minutes on jaxlib 0.12.1, and from then
+    on every compile fails with "Failed to materialize symbols" (or aborts in the persistent
+    cache's write). ``experiments/jit_memory_mappings.py`` counts them."""
+    yield
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.hookimpl(optionalhook=True)
