@@ -154,7 +154,6 @@ def main() -> None:
         f"{sizes[0]}{f' and to {args.baseline}' if args.baseline else ''}:"
     )
     for (label, size, name), t in times.items():
-        ratio = statistics.median(a / b for a, b in zip(t, times[(*first, name)], strict=True))
         line = f"{label:>10s} sub-chunk {size:4d} {name:12s} {statistics.median(t) * 1e3:7.1f} ms"
         if label == "this" and args.baseline and size == sizes[0]:
             base = times[args.baseline, size, name]
@@ -162,7 +161,8 @@ def main() -> None:
             diff = largest_difference(outs[label, size, name], outs[args.baseline, size, name])
             line += f"  {vs:.2f}x {args.baseline} (columns within {diff:.1e})"
         elif label == "this":
-            line += f"  {ratio:.2f}x"
+            own = times[(*first, name)]
+            line += f"  {statistics.median(a / b for a, b in zip(t, own, strict=True)):.2f}x"
         print(line)
     for label in builders:
         key = (label, sizes[0])

@@ -3,8 +3,8 @@
 A long-lived process that compiles many programs (a test-suite worker) runs into Linux's
 ``vm.max_map_count`` (``/proc/sys/vm/max_map_count``, 65 530 by default): from then on each new
 compile fails with "INTERNAL: Failed to materialize symbols: { (<xla_jit_dylib_N>, { ... }) }"
-(seen on jaxlib 0.12.1, in a worker at about 65 000 mappings; once it aborted in the persistent
-cache's write instead). This script compiles ``--programs`` small distinct programs, then one of
+(seen in a jaxlib 0.12.1 test worker; in the next run, which passed, a worker reached 60 300
+mappings). This script compiles ``--programs`` small distinct programs, then one of
 ride_jax's (the frequency response's metrics), and prints the process's mapping count after each
 step and after ``jax.clear_caches()``, which frees them: the test suite clears the caches when
 each test file ends (``tests/conftest.py``)::

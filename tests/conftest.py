@@ -104,12 +104,12 @@ def _release_compiled_programs():
     """Drop every compiled program when a test file ends (``jax.clear_caches``; the next file's
     are on disk, in the persistent cache, if it needs them again).
 
-    XLA:CPU maps each executable's machine code into memory, three or more mappings a program
-    (jaxlib 0.12.1 splits a large one into several), and frees them only with the executable. A
-    worker that keeps every program it compiles passes Linux's ``vm.max_map_count`` (65 530 by
-    default) late in the suite: 30 000 mappings after 7 minutes on jaxlib 0.12.1, and from then
-    on every compile fails with "Failed to materialize symbols" (or aborts in the persistent
-    cache's write). ``experiments/jit_memory_mappings.py`` counts them."""
+    XLA:CPU maps each executable's machine code into memory and frees the mappings only with the
+    executable: about 3 for a tiny program, about 780 for ``ride_metrics``' programs (jaxlib 0.9.2
+    and 0.12.1 alike; ``experiments/jit_memory_mappings.py``). A worker that kept every program
+    reached 60 300 of Linux's ``vm.max_map_count`` (65 530 by default) on jaxlib 0.12.1, and one
+    that passed it failed every later compile with "Failed to materialize symbols"; with this
+    fixture the most was 13 500."""
     yield
     jax.clear_caches()
     gc.collect()

@@ -224,7 +224,8 @@ def test_the_table_program_solves_one_eigenproblem_a_design(designs, monkeypatch
     monkeypatch.setattr(_batch, "SUB_CHUNK", 2)
     ids = tuple(d.id for d in jax.devices())
     program = _batch._program("metrics", DEFAULT_METRICS, (), None, ids, None)
-    chunk = jax.tree.map(lambda x: np.concatenate([x] * (4 * len(ids)))[: 4 * len(ids)], designs)
+    rows = 4 * len(ids)  # two sub-chunks a device
+    chunk = jax.tree.map(lambda x: np.resize(x, (rows, *x.shape[1:])), designs)
     road = rj.iso8608_road("C", tracks="isotropic")
     text = program.lower(chunk, road, np.float64(20.0)).compile().as_text()
     assert len(re.findall(r'custom_call_target="[^"]*syevd', text)) == 1

@@ -507,7 +507,7 @@ def state_matrix(mats: Matrices) -> jax.Array:
 
 
 def _channel_rows(
-    mats: Matrices, e: Elements, h_seat=0.0, lay: Layout | None = None, occupants=()
+    mats: Matrices, e: Elements, h_seat, lay: Layout, occupants
 ) -> tuple[jax.Array, jax.Array]:
     """``C`` (n_channels, 2n) and ``D`` (n_channels, 8) for ``lay.channels``, in that order.
 
@@ -527,7 +527,7 @@ def _channel_rows(
     # Dynamic tyre force (compression positive) = -(k e + c e'), e = r q - s u.
     tyre_x = jnp.concatenate([-kt * e.r[tyre], -ct * e.r[tyre]], axis=1)
     tyre_w = jnp.concatenate([kt * e.s[tyre], ct * e.s[tyre]], axis=1)
-    floor = floor_point(e)
+    floor = floor_point(e, lay.chains[0])
     floor_x, floor_w = floor @ acc_x[3:6], floor @ acc_w[3:6]
     rows = [
         (acc_x[0:3], acc_w[0:3]),  # head_acc, body_acc, seat_acc
@@ -541,7 +541,7 @@ def _channel_rows(
         (floor_x[None], floor_w[None]),  # floor_acc
         *_seat_axis_rows(acc_x, acc_w, eye, h_seat),  # seat_acc_x, seat_acc_y
     ]
-    for chain in lay.chains[1:] if lay is not None else ():
+    for chain in lay.chains[1:]:
         # OCCUPANT_CHANNELS: head_acc, body_acc, seat_acc, floor_acc, seat_acc_x, seat_acc_y,
         # z_head, z_body, z_seat of this occupant.
         pick = jnp.array(chain.measured_dofs)
@@ -555,12 +555,11 @@ def _channel_rows(
     return jnp.concatenate([r[0] for r in rows]), jnp.concatenate([r[1] for r in rows])
 
 
-def floor_point(e: Elements, chain=None) -> jax.Array:
-    """The seat attachment point ("floor") of an occupant's chain (the driver's for ``None``)
-    as coefficients on bounce, pitch and roll (3,): minus the body part of the seat element's
-    row (e_seat = z_seat - floor point). ``floor_acc`` is its acceleration."""
-    seat = 2 if chain is None else chain.elements[-1]
-    return -e.r[seat, 3:6]
+def floor_point(e: Elements, chain: Chain) -> jax.Array:
+    """The seat attachment point ("floor") of an occupant's chain as coefficients on bounce,
+    pitch and roll (3,): minus the body part of its seat element's row (e_seat = z_seat - floor
+    point). ``floor_acc`` (``floor_acc@name``) is its acceleration."""
+    return -e.r[chain.elements[-1], 3:6]
 
 
 def _seat_axis_rows(acc_x, acc_w, eye, h):

@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import operator
 
 import jax
 import jax.numpy as jnp
@@ -490,14 +491,8 @@ def _response(
         force[i] = force[i] + term if i in force else term
     q = _ldl_solve(lay, z, force)
     full = jnp.concatenate([model.state_space.C, model.state_space.D], axis=1)
-    # An absolute acceleration is -w^2 times its displacement (exact, given q solves the system):
-    # a DOF's, and a seat attachment point's (bounce, pitch and roll at the point, where its
-    # state-space row mixes every DOF that acts on the body: with it the seat metrics ran 1.2x
-    # the a_w sweep on one core, against 1.35x; issue 41). Other channels use the state-space
-    # output rows.
-    acc_dof = _acc_dofs(lay)
-    floor = {ch: floor_point(model.elements, chain) for ch, chain in _floor_channels(lay).items()}
-    general = [ch for ch in idx if ch not in acc_dof and ch not in floor]
+    acc = _accelerations(model, idx)  # -w^2 times a combination of displacements
+    general = [ch for ch in idx if ch not in acc]  # the state-space output rows
     entries = [(ch, col) for ch in general for col in cols[ch]]
     coef = dict(zip(entries, _gather(full, entries), strict=True))
     zero = jnp.zeros(omega.shape, dtype=complex)
@@ -507,12 +502,9 @@ def _response(
         uc = [u[:, c] for u in road_in]
         # Columns of ``full``: q (0 to n-1), q' (n to 2n-1), u (the next 4), u' (the last 4).
         terms = [*qc, *(jw * x for x in qc), *uc, *(jw * u for u in uc)]
-        body = qc[_BODY_ROWS[0] : _BODY_ROWS[-1] + 1]
         outs = [
-            -w2 * qc[acc_dof[ch]]
-            if ch in acc_dof
-            else -w2 * sum(floor[ch][k] * body[k] for k in range(3))
-            if ch in floor
+            -w2 * functools.reduce(operator.add, (a * qc[dof] for dof, a in acc[ch]))
+            if ch in acc
             else sum((coef[(ch, col)] * terms[col] for col in cols[ch]), zero)
             for ch in idx
         ]
@@ -520,14 +512,21 @@ def _response(
     return jnp.stack(by_column)
 
 
-@functools.cache
-def _floor_channels(lay: Layout) -> dict[int, object]:
-    """Channel index -> occupant chain of each seat attachment point's acceleration of layout
-    ``lay``: ``floor_acc`` (the driver's, chain None for :func:`floor_point`) and every extra
-    occupant's ``floor_acc@name``."""
-    out = {lay.channels.index("floor_acc"): None}
-    for chain in lay.chains[1:]:
-        out[lay.channels.index(f"floor_acc@{chain.name}")] = chain
+def _accelerations(model: Model, idx: tuple[int, ...]) -> dict[int, list[tuple[int, object]]]:
+    """Channel index -> ``[(DOF, coefficient), ...]`` of each absolute-acceleration channel among
+    ``idx``: the response takes it as ``-w^2`` times that combination of displacements, the same
+    number as its state-space row given ``q`` solves the system. A DOF's own acceleration
+    (:func:`_acc_dofs`, coefficient 1), and each seat attachment point's (``floor_acc``,
+    ``floor_acc@name``: :func:`~ride_jax._model.assembly.floor_point` on bounce, pitch and
+    roll), whose state-space row sums 16 terms over every DOF acting on the body and needs the
+    wheels' back substitution (the seat metrics 0.81-0.86x with this form; issue 41)."""
+    lay = model.layout
+    out = {ch: [(dof, 1.0)] for ch, dof in _acc_dofs(lay).items() if ch in idx}
+    for chain in lay.chains:
+        suffix = "" if chain.index is None else f"@{chain.name}"  # the driver's is unsuffixed
+        ch = lay.channels.index(f"floor_acc{suffix}")
+        if ch in idx:
+            out[ch] = list(zip(_BODY_ROWS, floor_point(model.elements, chain), strict=True))
     return out
 
 
@@ -865,7 +864,8 @@ def model_stationary_rms(
     psd = _output_psd(model, road, speed, f, idx, weightings, solver, in_band=True)
     # A matrix-vector product along the PSD's contiguous rows: as a sum over the nodes of
     # (n_f, n_channels) it was one YNNPACK fusion that took 14 % of the sweep table's program
-    # on jaxlib 0.12.1 (this form: 0.88x the table; on jaxlib 0.9.2 the same, 0.99x; issue 41).
+    # on jaxlib 0.12.1 (with this form the table ran 0.88x on jaxlib 0.12.1, 0.99x on 0.9.2;
+    # issue 41).
     rms = jnp.sqrt(psd @ w)
     # An undamped design has no finite stationary response and an unstable one none at all:
     # say so with inf / NaN rather than the finite value of a quadrature (stationary_status).
