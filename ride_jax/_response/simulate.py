@@ -333,6 +333,14 @@ def _simulate_jit(flat_vehicle, road, key, speed, dt, *, n, channels, grid, unro
     return jnp.arange(n) * dt, Y, U
 
 
+def _warn_coarse(vehicle, dt) -> None:
+    """Warn where ``dt > 1 / (10 f_max)`` (:func:`coarse_step_message`): a warning, not an
+    error."""
+    coarse = coarse_step_message(vehicle, dt)
+    if coarse is not None:
+        warnings.warn(coarse, CoarseStepWarning, stacklevel=3)
+
+
 def simulate(
     vehicle: Vehicle,
     road: Road,
@@ -379,10 +387,8 @@ def simulate(
     ``jax.grad`` compose with it.
     """
     road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
-    coarse = coarse_step_message(vehicle, dt)  # dt > 1 / (10 f_max): a warning, not an error
-    if coarse is not None:
-        warnings.warn(coarse, CoarseStepWarning, stacklevel=2)
     if is_nonlinear(vehicle):  # bump/rebound stops, lift-off, damper tables, semi-active
+        _warn_coarse(vehicle, dt)
         run = dict(speed=speed, duration=duration, dt=dt, key=key, channels=channels)
         t, ys, u = simulate_nonlinear(vehicle, road, **run, max_bytes=max_bytes)
         return Response(t=t, channels=ys, road=u)
@@ -400,6 +406,7 @@ def simulate(
         "a shorter duration, a larger dt, or raise max_bytes",
     )
     grid = road_grid(road, flat.wheelbase, speed, (n - 1) * dt, dt)
+    _warn_coarse(vehicle, dt)  # after the checks: bad input is an error, not a warning first
     key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
     # Concrete inputs with the compilation cache on: traced once per machine.
     static = dict(n=n, channels=channels, grid=grid, unroll=unroll)
