@@ -12,9 +12,9 @@ wall time over ``--repeats`` with its spread (min-max), and the ratios:
   with the same optimum (objective and design printed for each).
 
 The sweep cases run in turn within each repeat (identical, isotropic, table; then again), so a
-machine shared with other work slows them alike; the ratio of medians is printed with the range
-of the per-repeat ratios. Every sweep is ``--vary k_susp=8000:60000:log --vary
-c_seat=50:2000:log`` on the default road and speed::
+machine shared with other work slows them alike; the ratio of medians is printed with the median
+and the range of the per-repeat ratios (the same repeat's cases, seconds apart). Every sweep is
+``--vary k_susp=8000:60000:log --vary c_seat=50:2000:log`` on the default road and speed::
 
     python experiments/benchmark_defaults.py [--designs 100000] [--repeats 5] [--optimise]
 
@@ -80,8 +80,8 @@ def report(times: dict[str, list[float]], designs: int) -> None:
         ratio = statistics.median(times[num]) / statistics.median(times[den])
         each = [a / b for a, b in zip(times[num], times[den], strict=True)]
         print(
-            f"{num} / {den}: {ratio:.2f}x (per repeat {min(each):.2f}-{max(each):.2f}; "
-            f"aim <= {aim}x)"
+            f"{num} / {den}: {ratio:.2f}x (per repeat median {statistics.median(each):.2f}, "
+            f"{min(each):.2f}-{max(each):.2f}; aim <= {aim}x)"
         )
 
 
