@@ -686,8 +686,12 @@ def _solve_program(
 
 
 # The most starts one loop of :func:`_solve_program` runs in lockstep; more run in chunks of this
-# many, one chunk after another.
-START_CHUNK = 32
+# many, one chunk after another. A chunk runs to its slowest start, and a few starts take many
+# times the typical iterations: with chunks of 8 instead of 32, `optimise --starts 64` ran 33-42
+# against 70-76 s and `--starts 256` 136-156 against 294-298 s (the same optimum, bit for bit;
+# 16: 62 and 217 s; 4: 29 and 129 s, but the default 8 starts would then run in two chunks;
+# jax 0.9.2, 2 cores, 2026-12-25, experiments/benchmark_defaults.py).
+START_CHUNK = 8
 
 
 def start_chunk(n_starts: int) -> int:
