@@ -7,6 +7,7 @@ differences for gradients.
 """
 
 import json
+import warnings
 from pathlib import Path
 
 import jax
@@ -744,3 +745,11 @@ def test_simulate_and_sweep_warn_of_a_dt_coarse_against_the_fastest_mode(tmp_pat
 
     with pytest.warns(CoarseStepWarning, match="dt = 0.02 s is coarse"):
         rj.simulate(rj.paper_vehicle(), BUMP, speed=SPEED, duration=1.0, dt=0.02)
+    with pytest.warns(CoarseStepWarning, match="dt = 0.02 s is coarse"):  # the nonlinear branch
+        rj.simulate(_nonlinear_vehicle(), BUMP, speed=SPEED, duration=0.5, dt=0.02)
+    # Bad input is an error with no warning before it, on either branch.
+    for vehicle in (rj.paper_vehicle(), _nonlinear_vehicle()):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", CoarseStepWarning)
+            with pytest.raises(ValueError, match="duration"):
+                rj.simulate(vehicle, BUMP, speed=SPEED, duration=-1.0, dt=0.02)

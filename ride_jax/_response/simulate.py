@@ -335,7 +335,8 @@ def _simulate_jit(flat_vehicle, road, key, speed, dt, *, n, channels, grid, unro
 
 def _warn_coarse(vehicle, dt) -> None:
     """Warn where ``dt > 1 / (10 f_max)`` (:func:`coarse_step_message`): a warning, not an
-    error."""
+    error, given once the input has passed its checks (bad input is an error without a warning
+    before it)."""
     coarse = coarse_step_message(vehicle, dt)
     if coarse is not None:
         warnings.warn(coarse, CoarseStepWarning, stacklevel=3)
@@ -388,9 +389,9 @@ def simulate(
     """
     road = crg_for_vehicle(road, vehicle)  # a CRG road's tyres: the vehicle's track
     if is_nonlinear(vehicle):  # bump/rebound stops, lift-off, damper tables, semi-active
-        _warn_coarse(vehicle, dt)
         run = dict(speed=speed, duration=duration, dt=dt, key=key, channels=channels)
         t, ys, u = simulate_nonlinear(vehicle, road, **run, max_bytes=max_bytes)
+        _warn_coarse(vehicle, dt)  # after simulate_nonlinear's checks, as below
         return Response(t=t, channels=ys, road=u)
     dt, duration, n = _check_run(vehicle, road, speed, duration, dt, key, "dense")
     channels = _check_channels(channels, vehicle)
@@ -406,7 +407,7 @@ def simulate(
         "a shorter duration, a larger dt, or raise max_bytes",
     )
     grid = road_grid(road, flat.wheelbase, speed, (n - 1) * dt, dt)
-    _warn_coarse(vehicle, dt)  # after the checks: bad input is an error, not a warning first
+    _warn_coarse(vehicle, dt)  # after the checks
     key = jnp.zeros((2,), dtype=jnp.uint32) if key is None else key
     # Concrete inputs with the compilation cache on: traced once per machine.
     static = dict(n=n, channels=channels, grid=grid, unroll=unroll)
